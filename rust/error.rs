@@ -1,0 +1,107 @@
+//! The one error type of the crate. Every variant carries the data a user needs to see
+//! what went wrong and where; the Python edge maps each variant to one exception type.
+
+/// Everything that can go wrong in coopctl.
+#[non_exhaustive]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Error {
+    /// A model field is physically or numerically inconsistent (raised at construction).
+    #[error("{model}: {field} of link {link}: {reason}")]
+    InvalidLink {
+        model: String,
+        link: usize,
+        field: &'static str,
+        reason: String,
+    },
+    /// A model-level field (not tied to one link) is inconsistent.
+    #[error("{model}: {field}: {reason}")]
+    InvalidModel {
+        model: String,
+        field: &'static str,
+        reason: String,
+    },
+    /// An argument has the wrong length or shape.
+    #[error("{what}: expected {expected}, got {got}")]
+    Shape {
+        what: &'static str,
+        expected: String,
+        got: String,
+    },
+    /// An argument holds NaN or an infinity.
+    #[error("{what}[{index}] is not finite ({value})")]
+    NonFinite {
+        what: &'static str,
+        index: usize,
+        value: f64,
+    },
+    /// An argument is finite but outside its admissible range.
+    #[error("{what}: {reason}")]
+    InvalidArgument { what: &'static str, reason: String },
+    /// The wrist centre of a pose lies outside the arm's workspace.
+    #[error("{arm}: pose out of reach: the wrist centre is {distance:.6} m from the shoulder, the arm reaches {min_reach:.6} m to {max_reach:.6} m (off by {excess:.6} m)")]
+    Unreachable {
+        arm: String,
+        distance: f64,
+        min_reach: f64,
+        max_reach: f64,
+        excess: f64,
+    },
+    /// The orientation of a pose cannot be taken by a 5-DOF arm: its approach axis is out
+    /// of the arm's vertical plane.
+    #[error("{arm}: orientation not attainable: the approach axis leaves the arm's vertical plane by {angle:.3e} rad (use nearest=True for the nearest attainable pose)")]
+    OrientationUnattainable { arm: String, angle: f64 },
+    /// Every inverse-kinematics solution violates the joint limits.
+    #[error("{arm}: all {solutions} inverse-kinematics solutions violate the joint limits")]
+    JointLimits { arm: String, solutions: usize },
+    /// An iterative solver stopped without meeting its tolerance.
+    #[error("{solver} did not converge in {iterations} iterations: residual {residual:.3e} (tolerance {tolerance:.1e})")]
+    NoConvergence {
+        solver: &'static str,
+        iterations: usize,
+        residual: f64,
+        tolerance: f64,
+    },
+    /// A matrix that must be invertible is singular (or numerically so).
+    #[error("singular configuration in {during}: {detail}")]
+    Singular { during: &'static str, detail: String },
+    /// The closed chain cannot take the requested object pose or velocity.
+    #[error("infeasible {what}: {detail}")]
+    Infeasible { what: &'static str, detail: String },
+    /// The model has no closed-form solution for this request.
+    #[error("{what} is not available for {model}: {reason}")]
+    Unsupported {
+        what: &'static str,
+        model: String,
+        reason: String,
+    },
+    /// A simulation produced a non-finite state or left its admissible set.
+    #[error("simulation stopped at t = {t:.6} s (step {step}): {detail}")]
+    Diverged { t: f64, step: usize, detail: String },
+}
+
+/// Result with the crate's error.
+pub type Result<T> = std::result::Result<T, Error>;
+
+/// Checks that `values` has `expected` entries, all finite.
+pub fn check_vector(what: &'static str, values: &[f64], expected: usize) -> Result<()> {
+    if values.len() != expected {
+        return Err(Error::Shape {
+            what,
+            expected: format!("length {expected}"),
+            got: format!("length {}", values.len()),
+        });
+    }
+    check_finite(what, values)
+}
+
+/// Checks that every entry of `values` is finite.
+pub fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(Error::NonFinite {
+            what,
+            index,
+            value: values[index],
+        }),
+        None => Ok(()),
+    }
+}

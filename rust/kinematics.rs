@@ -1,0 +1,305 @@
+//! Forward kinematics, the geometric Jacobian and its time derivative of a DH arm.
+//!
+//! All quantities are in the arm's base frame (DH frame 0); twists are
+//! `[v of the tool origin; omega]`. Callers that need the world frame rotate by
+//! `model.base.rot` (see [`ArmData::world_jacobian`]).
+
+use nalgebra::{DMatrix, DVector, Matrix6xX};
+
+use crate::error::{check_vector, Result};
+use crate::model::ArmModel;
+use crate::spatial::{Force, Motion, Pose, Vec3};
+
+/// Workspace of one arm: every algorithm of `kinematics` and `dynamics` writes here.
+/// Built once per model by [`ArmData::new`]; no algorithm allocates.
+#[derive(Debug, Clone)]
+pub struct ArmData {
+    // ---- computed by kinematics::forward_kinematics ----
+    /// (n) pose of DH frame i in frame i-1.
+    pub joint_pose: Vec<Pose>,
+    /// (n+1) pose of DH frame i in the base; `frame[0]` is the identity, `frame[n]` the tool.
+    pub frame: Vec<Pose>,
+
+    // ---- computed by kinematics::jacobian ----
+    /// (6 x n) geometric Jacobian of the tool in the base frame, rows `[v; omega]`.
+    pub jacobian: Matrix6xX<f64>,
+
+    // ---- computed by kinematics::jacobian_dot ----
+    /// (n+1) twist of DH frame i in the base frame: velocity of its origin, angular velocity.
+    pub frame_twist: Vec<Motion>,
+    /// (6 x n) time derivative of `jacobian` along `qd`.
+    pub jacobian_dot: Matrix6xX<f64>,
+
+    // ---- computed by the dynamics algorithms (dynamics.rs) ----
+    /// (n) twist of link i in frame i (RNEA forward pass).
+    pub v: Vec<Motion>,
+    /// (n) reference twist of link i in frame i (Slotine-Li reference velocity).
+    pub v_r: Vec<Motion>,
+    /// (n) spatial (reference) acceleration of link i in frame i.
+    pub a: Vec<Motion>,
+    /// (n) wrench transmitted across joint i onto link i, in frame i.
+    pub f: Vec<Force>,
+    /// (n) joint torques of dynamics::rnea / dynamics::regressor_torques.
+    pub tau: DVector<f64>,
+    /// (n x n) joint-space inertia of dynamics::crba.
+    pub mass_matrix: DMatrix<f64>,
+    /// (n x n) lower Cholesky factor of `mass_matrix`, by dynamics::forward_dynamics.
+    pub mass_chol: DMatrix<f64>,
+    /// (n x n) Coriolis matrix with `Mdot - 2C` skew, by dynamics::coriolis_matrix.
+    pub coriolis: DMatrix<f64>,
+    /// (n) gravity torques of dynamics::gravity.
+    pub gravity: DVector<f64>,
+    /// (n) joint accelerations of dynamics::forward_dynamics.
+    pub qdd: DVector<f64>,
+    /// (n x 10 n) Slotine-Li regressor of dynamics::regressor.
+    pub regressor: DMatrix<f64>,
+    /// (n) scratch vector.
+    pub scratch: DVector<f64>,
+    /// (n) composite inertia of the subtree at link i, in frame i (CRBA).
+    pub composite: Vec<crate::spatial::SpatialInertia>,
+}
+
+impl ArmData {
+    pub fn new(model: &ArmModel) -> ArmData {
+        let n = model.dof();
+        ArmData {
+            joint_pose: vec![Pose::identity(); n],
+            frame: vec![Pose::identity(); n + 1],
+            jacobian: Matrix6xX::zeros(n),
+            frame_twist: vec![Motion::ZERO; n + 1],
+            jacobian_dot: Matrix6xX::zeros(n),
+            v: vec![Motion::ZERO; n],
+            v_r: vec![Motion::ZERO; n],
+            a: vec![Motion::ZERO; n],
+            f: vec![Force::ZERO; n],
+            tau: DVector::zeros(n),
+            mass_matrix: DMatrix::zeros(n, n),
+            mass_chol: DMatrix::zeros(n, n),
+            coriolis: DMatrix::zeros(n, n),
+            gravity: DVector::zeros(n),
+            qdd: DVector::zeros(n),
+            regressor: DMatrix::zeros(n, 10 * n),
+            scratch: DVector::zeros(n),
+            composite: model.inertia.clone(),
+        }
+    }
+
+    /// Tool pose (DH frame n) in the base frame, after `forward_kinematics`.
+    #[inline]
+    pub fn tool(&self) -> &Pose {
+        &self.frame[self.frame.len() - 1]
+    }
+
+    /// Tool pose in the world, after `forward_kinematics`.
+    #[inline]
+    pub fn tool_world(&self, model: &ArmModel) -> Pose {
+        model.base.compose(self.tool())
+    }
+
+    /// Writes the world-frame Jacobian (base rotation applied to both rows) into `out`.
+    pub fn world_jacobian(&self, model: &ArmModel, out: &mut Matrix6xX<f64>) {
+        rotate_rows(&model.base.rot, &self.jacobian, out);
+    }
+
+    /// Writes the world-frame Jacobian derivative into `out`.
+    pub fn world_jacobian_dot(&self, model: &ArmModel, out: &mut Matrix6xX<f64>) {
+        rotate_rows(&model.base.rot, &self.jacobian_dot, out);
+    }
+}
+
+fn rotate_rows(r: &crate::spatial::Mat3, j: &Matrix6xX<f64>, out: &mut Matrix6xX<f64>) {
+    for c in 0..j.ncols() {
+        let lin = r * Vec3::new(j[(0, c)], j[(1, c)], j[(2, c)]);
+        let ang = r * Vec3::new(j[(3, c)], j[(4, c)], j[(5, c)]);
+        for k in 0..3 {
+            out[(k, c)] = lin[k];
+            out[(k + 3, c)] = ang[k];
+        }
+    }
+}
+
+/// Pose of DH frame i in frame i-1 for joint value `q`: `Rz(q+offset) Tz(d) Tx(a) Rx(alpha)`.
+#[inline]
+pub fn dh_pose(j: &crate::model::DhJoint, q: f64) -> Pose {
+    let (st, ct) = (q + j.offset).sin_cos();
+    let (sa, ca) = j.alpha.sin_cos();
+    Pose {
+        rot: crate::spatial::Mat3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca),
+        pos: Vec3::new(j.a * ct, j.a * st, j.d),
+    }
+}
+
+/// Fills `data.joint_pose` and `data.frame` for joint angles `q` (n).
+/// `q` is trusted to have length n; public callers use [`forward_kinematics_checked`].
+pub fn forward_kinematics(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
+    data.frame[0] = Pose::identity();
+    for (i, j) in model.joints.iter().enumerate() {
+        let p = dh_pose(j, q[i]);
+        data.joint_pose[i] = p;
+        data.frame[i + 1] = data.frame[i].compose(&p);
+    }
+}
+
+/// [`forward_kinematics`] after checking that `q` has n finite entries.
+pub fn forward_kinematics_checked(model: &ArmModel, data: &mut ArmData, q: &[f64]) -> Result<()> {
+    check_vector("q", q, model.dof())?;
+    forward_kinematics(model, data, q);
+    Ok(())
+}
+
+/// Fills `data.jacobian` (base frame) from `data.frame`; call after `forward_kinematics`.
+pub fn jacobian(model: &ArmModel, data: &mut ArmData) {
+    let n = model.dof();
+    let p_tool = data.frame[n].pos;
+    for j in 0..n {
+        let f = &data.frame[j];
+        let z = f.rot.column(2).into_owned();
+        let lin = z.cross(&(p_tool - f.pos));
+        for k in 0..3 {
+            data.jacobian[(k, j)] = lin[k];
+            data.jacobian[(k + 3, j)] = z[k];
+        }
+    }
+}
+
+/// Fills `data.frame_twist` and `data.jacobian_dot` (base frame) for joint rates `qd`;
+/// call after `forward_kinematics`.
+pub fn jacobian_dot(model: &ArmModel, data: &mut ArmData, qd: &[f64]) {
+    let n = model.dof();
+    data.frame_twist[0] = Motion::ZERO;
+    for i in 1..=n {
+        let z = data.frame[i - 1].rot.column(2).into_owned();
+        let prev = data.frame_twist[i - 1];
+        let w = prev.ang + z * qd[i - 1];
+        let v = prev.lin + w.cross(&(data.frame[i].pos - data.frame[i - 1].pos));
+        data.frame_twist[i] = Motion::new(v, w);
+    }
+    let p_tool = data.frame[n].pos;
+    let v_tool = data.frame_twist[n].lin;
+    for j in 0..n {
+        let f = &data.frame[j];
+        let z = f.rot.column(2).into_owned();
+        let tw = &data.frame_twist[j];
+        let zd = tw.ang.cross(&z);
+        let lin = zd.cross(&(p_tool - f.pos)) + z.cross(&(v_tool - tw.lin));
+        for k in 0..3 {
+            data.jacobian_dot[(k, j)] = lin[k];
+            data.jacobian_dot[(k + 3, j)] = zd[k];
+        }
+    }
+}
+
+/// Tool twist in the base frame `J qd` (after `jacobian`).
+pub fn tool_twist(data: &ArmData, qd: &[f64]) -> Motion {
+    let mut out = [0.0; 6];
+    for (c, qdc) in qd.iter().enumerate() {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o += data.jacobian[(k, c)] * qdc;
+        }
+    }
+    Motion::from_slice(&out)
+}
+
+/// Acceleration bias `Jdot qd` in the base frame (after `jacobian_dot`).
+pub fn jacobian_dot_qd(data: &ArmData, qd: &[f64]) -> Motion {
+    let mut out = [0.0; 6];
+    for (c, qdc) in qd.iter().enumerate() {
+        for (k, o) in out.iter_mut().enumerate() {
+            *o += data.jacobian_dot[(k, c)] * qdc;
+        }
+    }
+    Motion::from_slice(&out)
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+    use crate::spatial::rotation_vector;
+
+    /// Small deterministic generator for test inputs (xorshift64*).
+    pub struct Rng(pub u64);
+    impl Rng {
+        pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            let u = (self.0.wrapping_mul(0x2545F4914F6CDD1D) >> 11) as f64 / (1u64 << 53) as f64;
+            lo + (hi - lo) * u
+        }
+        pub fn vec(&mut self, n: usize, lo: f64, hi: f64) -> Vec<f64> {
+            (0..n).map(|_| self.uniform(lo, hi)).collect()
+        }
+    }
+
+    #[test]
+    fn paper_zero_configuration_puts_the_tool_below_the_shoulder_pointing_down() {
+        let m = ArmModel::paper();
+        let mut d = ArmData::new(&m);
+        forward_kinematics(&m, &mut d, &[0.0; 5]);
+        let t = d.tool();
+        assert!((t.pos - Vec3::new(0.4, 0.0, -0.023)).norm() < 1e-15);
+        assert!((t.rot.column(2) - Vec3::new(0.0, 0.0, -1.0)).norm() < 1e-15);
+    }
+
+    #[test]
+    fn jacobian_matches_central_differences_of_fk() {
+        for model in [ArmModel::paper(), ArmModel::puma560()] {
+            let n = model.dof();
+            let mut d = ArmData::new(&model);
+            let mut dp = ArmData::new(&model);
+            let mut dm = ArmData::new(&model);
+            let mut rng = Rng(7);
+            for _ in 0..20 {
+                let q = rng.vec(n, -3.0, 3.0);
+                forward_kinematics(&model, &mut d, &q);
+                jacobian(&model, &mut d);
+                let h = 1e-6;
+                for j in 0..n {
+                    let mut qp = q.clone();
+                    let mut qm = q.clone();
+                    qp[j] += h;
+                    qm[j] -= h;
+                    forward_kinematics(&model, &mut dp, &qp);
+                    forward_kinematics(&model, &mut dm, &qm);
+                    let v = (dp.tool().pos - dm.tool().pos) / (2.0 * h);
+                    // omega from the relative rotation R(q+h) R(q-h)^T.
+                    let w = rotation_vector(&(dp.tool().rot * dm.tool().rot.transpose())) / (2.0 * h);
+                    for k in 0..3 {
+                        assert!((d.jacobian[(k, j)] - v[k]).abs() < 1e-8, "lin {k},{j}");
+                        assert!((d.jacobian[(k + 3, j)] - w[k]).abs() < 1e-8, "ang {k},{j}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn jacobian_dot_matches_central_differences_of_the_jacobian() {
+        for model in [ArmModel::paper(), ArmModel::puma560()] {
+            let n = model.dof();
+            let mut d = ArmData::new(&model);
+            let mut dp = ArmData::new(&model);
+            let mut dm = ArmData::new(&model);
+            let mut rng = Rng(11);
+            for _ in 0..20 {
+                let q = rng.vec(n, -3.0, 3.0);
+                let qd = rng.vec(n, -2.0, 2.0);
+                forward_kinematics(&model, &mut d, &q);
+                jacobian(&model, &mut d);
+                jacobian_dot(&model, &mut d, &qd);
+                let h = 1e-6;
+                let qp: Vec<f64> = q.iter().zip(&qd).map(|(a, b)| a + h * b).collect();
+                let qm: Vec<f64> = q.iter().zip(&qd).map(|(a, b)| a - h * b).collect();
+                forward_kinematics(&model, &mut dp, &qp);
+                jacobian(&model, &mut dp);
+                forward_kinematics(&model, &mut dm, &qm);
+                jacobian(&model, &mut dm);
+                let jd = (&dp.jacobian - &dm.jacobian) / (2.0 * h);
+                assert!((jd - &d.jacobian_dot).abs().max() < 1e-7);
+                // The tool twist of the recursion equals J qd.
+                let tw = tool_twist(&d, &qd);
+                assert!((tw - d.frame_twist[n]).to_vector().norm() < 1e-12);
+            }
+        }
+    }
+}

@@ -1,0 +1,17 @@
+//! coopctl: two cooperating robot arms carrying one rigid payload.
+//!
+//! The tree reads like the paper: `model` (immutable arm, payload and dual-arm
+//! descriptions), `kinematics` and `ik` (one arm), `dynamics` (one arm), `payload`
+//! (the rigid plate), `closed_chain` (two arms and the plate), `object_model` (the
+//! reduced object-space model, eqs. 29-36), `plant` (the exact constrained system
+//! integrated by RK4). Python bindings live at the edge in `python/`.
+
+pub mod error;
+pub mod kinematics;
+pub mod model;
+pub mod spatial;
+
+pub use error::{Error, Result};
+
+#[cfg(feature = "python")]
+mod python;

@@ -1,0 +1,226 @@
+//! The model of one serial arm of revolute joints in standard DH form.
+
+use crate::error::{Error, Result};
+use crate::spatial::{Mat3, Pose, SpatialInertia, Vec3, GRAVITY};
+
+/// One standard DH row, `T_i = Rz(theta_i) Tz(d) Tx(a) Rx(alpha)` with
+/// `theta_i = q_i + offset`. Lengths in m, angles in rad.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DhJoint {
+    pub offset: f64,
+    pub d: f64,
+    pub a: f64,
+    pub alpha: f64,
+}
+
+/// Inertial data of link i, in DH frame i.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Link {
+    /// kg
+    pub mass: f64,
+    /// Centre of mass in frame i, m.
+    pub com: Vec3,
+    /// Symmetric inertia about the centre of mass, axes of frame i, kg m^2.
+    pub inertia: Mat3,
+}
+
+/// Joint range, rad.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointLimit {
+    pub lower: f64,
+    pub upper: f64,
+}
+
+/// What a user gives to build an arm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmSpec {
+    pub name: String,
+    pub joints: Vec<DhJoint>,
+    pub links: Vec<Link>,
+    pub limits: Option<Vec<JointLimit>>,
+    /// Pose of the arm base (DH frame 0) in the world.
+    pub base: Pose,
+}
+
+/// A validated arm. Immutable; algorithms fill an [`crate::kinematics::ArmData`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ArmModel {
+    pub name: String,
+    pub joints: Vec<DhJoint>,
+    pub links: Vec<Link>,
+    pub limits: Option<Vec<JointLimit>>,
+    pub base: Pose,
+    /// (n) spatial inertia of link i about the origin of frame i, in frame i.
+    pub inertia: Vec<SpatialInertia>,
+    /// Gravity acceleration in the base frame, m/s^2 (world -z rotated into the base).
+    pub gravity_base: Vec3,
+}
+
+impl ArmModel {
+    pub fn new(spec: ArmSpec) -> Result<ArmModel> {
+        let name = spec.name.clone();
+        let n = spec.joints.len();
+        let invalid_model = |field: &'static str, reason: String| Error::InvalidModel {
+            model: name.clone(),
+            field,
+            reason,
+        };
+        if n == 0 {
+            return Err(invalid_model("joints", "an arm needs at least one joint".into()));
+        }
+        if spec.links.len() != n {
+            return Err(invalid_model(
+                "links",
+                format!("{} links given for {} joints", spec.links.len(), n),
+            ));
+        }
+        for (i, j) in spec.joints.iter().enumerate() {
+            for (field, v) in [("offset", j.offset), ("d", j.d), ("a", j.a), ("alpha", j.alpha)] {
+                if !v.is_finite() {
+                    return Err(Error::InvalidLink {
+                        model: name.clone(),
+                        link: i + 1,
+                        field,
+                        reason: format!("must be finite, got {v}"),
+                    });
+                }
+            }
+        }
+        for (i, l) in spec.links.iter().enumerate() {
+            validate_link(&name, i + 1, l)?;
+        }
+        if let Some(lim) = &spec.limits {
+            if lim.len() != n {
+                return Err(invalid_model(
+                    "limits",
+                    format!("{} limits given for {} joints", lim.len(), n),
+                ));
+            }
+            for (i, l) in lim.iter().enumerate() {
+                if !(l.lower.is_finite() && l.upper.is_finite() && l.lower < l.upper) {
+                    return Err(Error::InvalidLink {
+                        model: name.clone(),
+                        link: i + 1,
+                        field: "limits",
+                        reason: format!(
+                            "need finite lower < upper, got [{}, {}]",
+                            l.lower, l.upper
+                        ),
+                    });
+                }
+            }
+        }
+        let b = &spec.base;
+        if b.rot.iter().chain(b.pos.iter()).any(|v| !v.is_finite()) {
+            return Err(invalid_model("base", "must be finite".into()));
+        }
+        let ortho = (b.rot.transpose() * b.rot - Mat3::identity()).abs().max();
+        if ortho > 1e-9 || b.rot.determinant() < 0.0 {
+            return Err(invalid_model(
+                "base",
+                format!("rotation is not proper (|R^T R - I| = {ortho:.3e})"),
+            ));
+        }
+        let inertia = spec
+            .links
+            .iter()
+            .map(|l| SpatialInertia::from_com(l.mass, &l.com, &l.inertia))
+            .collect();
+        let gravity_base = b.rot.transpose() * Vec3::new(0.0, 0.0, -GRAVITY);
+        Ok(ArmModel {
+            name: spec.name,
+            joints: spec.joints,
+            links: spec.links,
+            limits: spec.limits,
+            base: spec.base,
+            inertia,
+            gravity_base,
+        })
+    }
+
+    /// Number of joints.
+    #[inline]
+    pub fn dof(&self) -> usize {
+        self.joints.len()
+    }
+
+    /// The same arm with another base pose (validated like a new one).
+    pub fn with_base(&self, base: Pose) -> Result<ArmModel> {
+        ArmModel::new(ArmSpec {
+            name: self.name.clone(),
+            joints: self.joints.clone(),
+            links: self.links.clone(),
+            limits: self.limits.clone(),
+            base,
+        })
+    }
+
+    /// The same arm with other link inertial data (e.g. an uncertain controller model).
+    pub fn with_links(&self, links: Vec<Link>) -> Result<ArmModel> {
+        ArmModel::new(ArmSpec {
+            name: self.name.clone(),
+            joints: self.joints.clone(),
+            links,
+            limits: self.limits.clone(),
+            base: self.base,
+        })
+    }
+
+    /// The ten inertial parameters of every link, `(10 n)`:
+    /// per link `[m, m c (3), I about the frame origin (Ixx Ixy Ixz Iyy Iyz Izz)]`.
+    pub fn parameters(&self) -> Vec<f64> {
+        self.inertia.iter().flat_map(|i| i.to_parameters()).collect()
+    }
+
+    /// Whether `q` is inside the joint limits (always true without limits).
+    pub fn within_limits(&self, q: &[f64]) -> bool {
+        match &self.limits {
+            None => true,
+            Some(l) => q
+                .iter()
+                .zip(l)
+                .all(|(v, lim)| *v >= lim.lower - 1e-12 && *v <= lim.upper + 1e-12),
+        }
+    }
+}
+
+fn validate_link(model: &str, link: usize, l: &Link) -> Result<()> {
+    let err = |field: &'static str, reason: String| Error::InvalidLink {
+        model: model.to_string(),
+        link,
+        field,
+        reason,
+    };
+    if !l.mass.is_finite() || l.mass <= 0.0 {
+        return Err(err("mass", format!("must be positive and finite, got {}", l.mass)));
+    }
+    if l.com.iter().any(|v| !v.is_finite()) {
+        return Err(err("com", "must be finite".into()));
+    }
+    let i = &l.inertia;
+    if i.iter().any(|v| !v.is_finite()) {
+        return Err(err("inertia", "must be finite".into()));
+    }
+    let scale = i.abs().max().max(1e-300);
+    if (i - i.transpose()).abs().max() > 1e-12 * scale {
+        return Err(err("inertia", "must be symmetric".into()));
+    }
+    let eig = i.symmetric_eigenvalues();
+    let (e0, e1, e2) = (eig[0], eig[1], eig[2]);
+    if eig.min() <= 0.0 {
+        return Err(err(
+            "inertia",
+            format!("must be positive definite, principal moments {e0:.6}, {e1:.6}, {e2:.6}"),
+        ));
+    }
+    let tol = 1e-12 * scale;
+    if e0 > e1 + e2 + tol || e1 > e0 + e2 + tol || e2 > e0 + e1 + tol {
+        return Err(err(
+            "inertia",
+            format!(
+                "principal moments {e0:.6}, {e1:.6}, {e2:.6} violate the triangle inequality (no rigid body has them)"
+            ),
+        ));
+    }
+    Ok(())
+}

@@ -1,0 +1,495 @@
+//! Spatial algebra in one ordering, `[linear; angular]`, everywhere.
+//!
+//! A [`Motion`] (twist) holds the velocity of the point at the frame origin and the
+//! angular velocity; a [`Force`] (wrench) holds the force and the moment about the frame
+//! origin. Both are expressed in whatever frame the caller says; the transforms below
+//! move them between a parent frame and a child frame whose [`Pose`] in the parent is
+//! known. Rotations use `R = Rz(yaw) Ry(pitch) Rx(roll)`.
+
+use nalgebra::{Matrix3, Matrix4, Matrix6, Vector3, Vector6};
+
+pub type Vec3 = Vector3<f64>;
+pub type Mat3 = Matrix3<f64>;
+
+/// Standard gravity, m/s^2, along -z of the world (DESIGN.md §2).
+pub const GRAVITY: f64 = 9.81;
+
+/// Skew-symmetric cross-product matrix: `skew(a) b == a x b`.
+#[inline]
+pub fn skew(a: &Vec3) -> Mat3 {
+    Mat3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+}
+
+/// Rigid transform: the rotation and origin of a child frame in its parent frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    pub rot: Mat3,
+    pub pos: Vec3,
+}
+
+impl Default for Pose {
+    fn default() -> Self {
+        Self::identity()
+    }
+}
+
+impl Pose {
+    pub fn identity() -> Self {
+        Pose {
+            rot: Mat3::identity(),
+            pos: Vec3::zeros(),
+        }
+    }
+
+    pub fn new(rot: Mat3, pos: Vec3) -> Self {
+        Pose { rot, pos }
+    }
+
+    /// `self * other`: the pose of a grandchild frame in the grandparent.
+    #[inline]
+    pub fn compose(&self, other: &Pose) -> Pose {
+        Pose {
+            rot: self.rot * other.rot,
+            pos: self.pos + self.rot * other.pos,
+        }
+    }
+
+    #[inline]
+    pub fn inverse(&self) -> Pose {
+        let rt = self.rot.transpose();
+        Pose {
+            rot: rt,
+            pos: -(rt * self.pos),
+        }
+    }
+
+    #[inline]
+    pub fn transform_point(&self, p: &Vec3) -> Vec3 {
+        self.pos + self.rot * p
+    }
+
+    pub fn to_matrix(&self) -> Matrix4<f64> {
+        let mut m = Matrix4::identity();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&self.rot);
+        m.fixed_view_mut::<3, 1>(0, 3).copy_from(&self.pos);
+        m
+    }
+
+    /// Reads a homogeneous transform, checking it is one: finite, bottom row
+    /// `[0 0 0 1]`, rotation orthonormal with determinant +1 (to `tol`).
+    pub fn from_matrix(what: &'static str, m: &Matrix4<f64>, tol: f64) -> crate::Result<Pose> {
+        crate::error::check_finite(what, m.as_slice())?;
+        let bottom = [m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)] - 1.0];
+        if bottom.iter().any(|v| v.abs() > tol) {
+            return Err(crate::Error::InvalidArgument {
+                what,
+                reason: "the bottom row of a homogeneous transform must be [0, 0, 0, 1]".into(),
+            });
+        }
+        let rot: Mat3 = m.fixed_view::<3, 3>(0, 0).into_owned();
+        let ortho = (rot.transpose() * rot - Mat3::identity()).abs().max();
+        if ortho > tol || rot.determinant() < 0.0 {
+            return Err(crate::Error::InvalidArgument {
+                what,
+                reason: format!(
+                    "the rotation block is not a proper rotation (|R^T R - I| = {ortho:.3e}, det = {:.6})",
+                    rot.determinant()
+                ),
+            });
+        }
+        Ok(Pose {
+            rot,
+            pos: m.fixed_view::<3, 1>(0, 3).into_owned(),
+        })
+    }
+}
+
+/// Twist `[linear; angular]`: velocity of the frame origin and angular velocity.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Motion {
+    pub lin: Vec3,
+    pub ang: Vec3,
+}
+
+/// Wrench `[force; moment about the frame origin]`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Force {
+    pub lin: Vec3,
+    pub ang: Vec3,
+}
+
+impl Motion {
+    pub const ZERO: Motion = Motion {
+        lin: Vec3::new(0.0, 0.0, 0.0),
+        ang: Vec3::new(0.0, 0.0, 0.0),
+    };
+
+    #[inline]
+    pub fn new(lin: Vec3, ang: Vec3) -> Self {
+        Motion { lin, ang }
+    }
+
+    /// Motion cross product `self x m` (Featherstone's `crm`).
+    #[inline]
+    pub fn cross(&self, m: &Motion) -> Motion {
+        Motion {
+            lin: self.ang.cross(&m.lin) + self.lin.cross(&m.ang),
+            ang: self.ang.cross(&m.ang),
+        }
+    }
+
+    /// Force cross product `self x* f` (Featherstone's `crf`).
+    #[inline]
+    pub fn cross_force(&self, f: &Force) -> Force {
+        Force {
+            lin: self.ang.cross(&f.lin),
+            ang: self.ang.cross(&f.ang) + self.lin.cross(&f.lin),
+        }
+    }
+
+    /// Power `m . f`.
+    #[inline]
+    pub fn dot(&self, f: &Force) -> f64 {
+        self.lin.dot(&f.lin) + self.ang.dot(&f.ang)
+    }
+
+    /// This motion, given in a parent frame, expressed in the child frame at `pose`.
+    #[inline]
+    pub fn to_child(&self, pose: &Pose) -> Motion {
+        let rt = pose.rot.transpose();
+        Motion {
+            lin: rt * (self.lin + self.ang.cross(&pose.pos)),
+            ang: rt * self.ang,
+        }
+    }
+
+    /// This motion, given in the child frame at `pose`, expressed in the parent frame.
+    #[inline]
+    pub fn to_parent(&self, pose: &Pose) -> Motion {
+        let ang = pose.rot * self.ang;
+        Motion {
+            lin: pose.rot * self.lin - ang.cross(&pose.pos),
+            ang,
+        }
+    }
+
+    pub fn to_vector(&self) -> Vector6<f64> {
+        Vector6::new(
+            self.lin.x, self.lin.y, self.lin.z, self.ang.x, self.ang.y, self.ang.z,
+        )
+    }
+
+    pub fn from_slice(s: &[f64]) -> Motion {
+        Motion {
+            lin: Vec3::new(s[0], s[1], s[2]),
+            ang: Vec3::new(s[3], s[4], s[5]),
+        }
+    }
+}
+
+impl std::ops::Add for Motion {
+    type Output = Motion;
+    #[inline]
+    fn add(self, o: Motion) -> Motion {
+        Motion {
+            lin: self.lin + o.lin,
+            ang: self.ang + o.ang,
+        }
+    }
+}
+
+impl std::ops::Sub for Motion {
+    type Output = Motion;
+    #[inline]
+    fn sub(self, o: Motion) -> Motion {
+        Motion {
+            lin: self.lin - o.lin,
+            ang: self.ang - o.ang,
+        }
+    }
+}
+
+impl std::ops::Mul<f64> for Motion {
+    type Output = Motion;
+    #[inline]
+    fn mul(self, s: f64) -> Motion {
+        Motion {
+            lin: self.lin * s,
+            ang: self.ang * s,
+        }
+    }
+}
+
+impl Force {
+    pub const ZERO: Force = Force {
+        lin: Vec3::new(0.0, 0.0, 0.0),
+        ang: Vec3::new(0.0, 0.0, 0.0),
+    };
+
+    #[inline]
+    pub fn new(lin: Vec3, ang: Vec3) -> Self {
+        Force { lin, ang }
+    }
+
+    /// This wrench, given in the child frame at `pose`, expressed in the parent frame
+    /// (moment taken about the parent origin).
+    #[inline]
+    pub fn to_parent(&self, pose: &Pose) -> Force {
+        let lin = pose.rot * self.lin;
+        Force {
+            lin,
+            ang: pose.rot * self.ang + pose.pos.cross(&lin),
+        }
+    }
+
+    /// This wrench, given in a parent frame, expressed in the child frame at `pose`.
+    #[inline]
+    pub fn to_child(&self, pose: &Pose) -> Force {
+        let rt = pose.rot.transpose();
+        Force {
+            lin: rt * self.lin,
+            ang: rt * (self.ang - pose.pos.cross(&self.lin)),
+        }
+    }
+
+    pub fn to_vector(&self) -> Vector6<f64> {
+        Vector6::new(
+            self.lin.x, self.lin.y, self.lin.z, self.ang.x, self.ang.y, self.ang.z,
+        )
+    }
+
+    pub fn from_slice(s: &[f64]) -> Force {
+        Force {
+            lin: Vec3::new(s[0], s[1], s[2]),
+            ang: Vec3::new(s[3], s[4], s[5]),
+        }
+    }
+}
+
+impl std::ops::Add for Force {
+    type Output = Force;
+    #[inline]
+    fn add(self, o: Force) -> Force {
+        Force {
+            lin: self.lin + o.lin,
+            ang: self.ang + o.ang,
+        }
+    }
+}
+
+impl std::ops::Sub for Force {
+    type Output = Force;
+    #[inline]
+    fn sub(self, o: Force) -> Force {
+        Force {
+            lin: self.lin - o.lin,
+            ang: self.ang - o.ang,
+        }
+    }
+}
+
+impl std::ops::AddAssign for Force {
+    #[inline]
+    fn add_assign(&mut self, o: Force) {
+        self.lin += o.lin;
+        self.ang += o.ang;
+    }
+}
+
+impl std::ops::Mul<f64> for Force {
+    type Output = Force;
+    #[inline]
+    fn mul(self, s: f64) -> Force {
+        Force {
+            lin: self.lin * s,
+            ang: self.ang * s,
+        }
+    }
+}
+
+/// Spatial inertia of a rigid body about a frame origin, in that frame:
+/// mass `m`, first moment `h = m c` and rotational inertia `i_o` about the origin.
+/// These are the ten standard inertial parameters, DESIGN.md §3.10.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpatialInertia {
+    pub mass: f64,
+    pub h: Vec3,
+    pub i_o: Mat3,
+}
+
+impl SpatialInertia {
+    /// From mass, centre of mass `com` and inertia `i_c` about the centre of mass
+    /// (parallel-axis theorem: `I_O = I_C - m [c]x^2`).
+    pub fn from_com(mass: f64, com: &Vec3, i_c: &Mat3) -> Self {
+        let s = skew(com);
+        SpatialInertia {
+            mass,
+            h: com * mass,
+            i_o: i_c - s * s * mass,
+        }
+    }
+
+    /// `[m, mcx, mcy, mcz, Ixx, Ixy, Ixz, Iyy, Iyz, Izz]`, inertia about the origin.
+    pub fn to_parameters(&self) -> [f64; 10] {
+        let i = &self.i_o;
+        [
+            self.mass, self.h.x, self.h.y, self.h.z, i[(0, 0)], i[(0, 1)], i[(0, 2)], i[(1, 1)],
+            i[(1, 2)], i[(2, 2)],
+        ]
+    }
+
+    pub fn from_parameters(p: &[f64]) -> Self {
+        SpatialInertia {
+            mass: p[0],
+            h: Vec3::new(p[1], p[2], p[3]),
+            i_o: Mat3::new(p[4], p[5], p[6], p[5], p[7], p[8], p[6], p[8], p[9]),
+        }
+    }
+
+    /// Momentum `I v`.
+    #[inline]
+    pub fn mul(&self, v: &Motion) -> Force {
+        Force {
+            lin: v.lin * self.mass - self.h.cross(&v.ang),
+            ang: self.h.cross(&v.lin) + self.i_o * v.ang,
+        }
+    }
+
+    /// Kinetic energy `1/2 v^T I v`.
+    #[inline]
+    pub fn kinetic_energy(&self, v: &Motion) -> f64 {
+        0.5 * v.dot(&self.mul(v))
+    }
+
+    /// The 6x6 matrix in `[linear; angular]` ordering.
+    pub fn to_matrix(&self) -> Matrix6<f64> {
+        let mut m = Matrix6::zeros();
+        m.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(Mat3::identity() * self.mass));
+        let hs = skew(&self.h);
+        m.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-hs));
+        m.fixed_view_mut::<3, 3>(3, 0).copy_from(&hs);
+        m.fixed_view_mut::<3, 3>(3, 3).copy_from(&self.i_o);
+        m
+    }
+}
+
+/// The Coriolis-factorisation wrench of one body for which `Mdot - 2C` is skew
+/// (Echeandia & Wensing 2021, eq. for `B(I, v)`):
+/// `B(v) w = 1/2 [ v x* (I w) - I (v x w) + w x* (I v) ]`.
+/// With `w = v` this is `v x* I v`, the usual bias wrench.
+#[inline]
+pub fn coriolis_wrench(inertia: &SpatialInertia, v: &Motion, w: &Motion) -> Force {
+    let iw = inertia.mul(w);
+    let ivw = inertia.mul(&v.cross(w));
+    let iv = inertia.mul(v);
+    (v.cross_force(&iw) - ivw + w.cross_force(&iv)) * 0.5
+}
+
+/// Rotation `Rz(yaw) Ry(pitch) Rx(roll)`.
+pub fn rot_from_rpy(rpy: &Vec3) -> Mat3 {
+    let (sr, cr) = rpy.x.sin_cos();
+    let (sp, cp) = rpy.y.sin_cos();
+    let (sy, cy) = rpy.z.sin_cos();
+    Mat3::new(
+        cy * cp,
+        cy * sp * sr - sy * cr,
+        cy * sp * cr + sy * sr,
+        sy * cp,
+        sy * sp * sr + cy * cr,
+        sy * sp * cr - cy * sr,
+        -sp,
+        cp * sr,
+        cp * cr,
+    )
+}
+
+/// Roll, pitch, yaw of a rotation, pitch in `[-pi/2, pi/2]`.
+pub fn rpy_from_rot(r: &Mat3) -> Vec3 {
+    let pitch = (-r[(2, 0)]).clamp(-1.0, 1.0).asin();
+    let roll = r[(2, 1)].atan2(r[(2, 2)]);
+    let yaw = r[(1, 0)].atan2(r[(0, 0)]);
+    Vec3::new(roll, pitch, yaw)
+}
+
+/// `E(rpy)` with `omega = E(rpy) rpy_dot` (world-frame angular velocity), DESIGN.md §2.
+pub fn rpy_rate_matrix(rpy: &Vec3) -> Mat3 {
+    let (sp, cp) = rpy.y.sin_cos();
+    let (sy, cy) = rpy.z.sin_cos();
+    Mat3::new(cy * cp, -sy, 0.0, sy * cp, cy, 0.0, -sp, 0.0, 1.0)
+}
+
+/// `d/dt E(rpy)` along `rpy_dot`.
+pub fn rpy_rate_matrix_dot(rpy: &Vec3, rpy_dot: &Vec3) -> Mat3 {
+    let (sp, cp) = rpy.y.sin_cos();
+    let (sy, cy) = rpy.z.sin_cos();
+    let (pd, yd) = (rpy_dot.y, rpy_dot.z);
+    Mat3::new(
+        -sy * yd * cp - cy * sp * pd,
+        -cy * yd,
+        0.0,
+        cy * yd * cp - sy * sp * pd,
+        -sy * yd,
+        0.0,
+        -cp * pd,
+        0.0,
+        0.0,
+    )
+}
+
+/// Rotation vector (axis times angle) of `r`, robust near 0 and pi.
+pub fn rotation_vector(r: &Mat3) -> Vec3 {
+    let rot = nalgebra::Rotation3::from_matrix_unchecked(*r);
+    rot.scaled_axis()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rpy_round_trip_and_rate_matrix_matches_finite_differences() {
+        let rpy = Vec3::new(0.3, -0.4, 1.1);
+        let back = rpy_from_rot(&rot_from_rpy(&rpy));
+        assert!((back - rpy).norm() < 1e-14);
+        // omega from R_dot R^T, with R_dot by central differences.
+        let rd = Vec3::new(0.7, -0.2, 0.5);
+        let h = 1e-6;
+        let rdot = (rot_from_rpy(&(rpy + rd * h)) - rot_from_rpy(&(rpy - rd * h))) / (2.0 * h);
+        let w = rdot * rot_from_rpy(&rpy).transpose();
+        let omega = Vec3::new(w[(2, 1)], w[(0, 2)], w[(1, 0)]);
+        assert!((omega - rpy_rate_matrix(&rpy) * rd).norm() < 1e-9);
+        let edot = (rpy_rate_matrix(&(rpy + rd * h)) - rpy_rate_matrix(&(rpy - rd * h))) / (2.0 * h);
+        assert!((edot - rpy_rate_matrix_dot(&rpy, &rd)).norm() < 1e-9);
+    }
+
+    #[test]
+    fn transforms_preserve_power_and_invert() {
+        let pose = Pose::new(rot_from_rpy(&Vec3::new(0.2, 0.5, -0.9)), Vec3::new(0.1, -0.3, 0.7));
+        let m = Motion::new(Vec3::new(1.0, 2.0, -1.0), Vec3::new(0.3, -0.2, 0.9));
+        let f = Force::new(Vec3::new(-0.5, 0.1, 2.0), Vec3::new(0.4, 0.8, -0.6));
+        let mc = m.to_child(&pose);
+        let fc = f.to_child(&pose);
+        assert!((m.dot(&f) - mc.dot(&fc)).abs() < 1e-12);
+        assert!((mc.to_parent(&pose) - m).to_vector().norm() < 1e-12);
+        assert!((fc.to_parent(&pose) - f).to_vector().norm() < 1e-12);
+    }
+
+    #[test]
+    fn coriolis_wrench_is_skew_in_w_after_adding_the_inertia_rate() {
+        // d/dt I (world frame) = v x* I - I v x; Idot - 2B must be skew in w.
+        let inertia = SpatialInertia::from_com(
+            1.3,
+            &Vec3::new(0.1, -0.05, 0.2),
+            &Mat3::new(0.3, 0.01, 0.02, 0.01, 0.2, -0.03, 0.02, -0.03, 0.25),
+        );
+        let v = Motion::new(Vec3::new(0.4, -0.1, 0.3), Vec3::new(1.0, 0.5, -0.7));
+        let w = Motion::new(Vec3::new(-0.2, 0.6, 0.1), Vec3::new(0.3, -0.8, 0.2));
+        let idot_w = v.cross_force(&inertia.mul(&w)) - inertia.mul(&v.cross(&w));
+        let q = idot_w - coriolis_wrench(&inertia, &v, &w) * 2.0;
+        assert!(w.dot(&q).abs() < 1e-12);
+        let b = coriolis_wrench(&inertia, &v, &v);
+        let bias = v.cross_force(&inertia.mul(&v));
+        assert!((b - bias).to_vector().norm() < 1e-12);
+    }
+}
