@@ -8,6 +8,7 @@
 
 pub mod error;
 pub mod kinematics;
+pub mod linalg;
 pub mod model;
 pub mod spatial;
 

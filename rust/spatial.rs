@@ -437,10 +437,36 @@ pub fn rpy_rate_matrix_dot(rpy: &Vec3, rpy_dot: &Vec3) -> Mat3 {
     )
 }
 
-/// Rotation vector (axis times angle) of `r`, robust near 0 and pi.
+/// Rotation vector (axis times angle) of `r`, accurate for small angles (where the
+/// trace-based `acos` loses half the digits) and robust near pi.
 pub fn rotation_vector(r: &Mat3) -> Vec3 {
-    let rot = nalgebra::Rotation3::from_matrix_unchecked(*r);
-    rot.scaled_axis()
+    let w = Vec3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    ) * 0.5;
+    let s = w.norm();
+    let c = 0.5 * (r.trace() - 1.0);
+    let theta = s.atan2(c);
+    if c > -0.99 {
+        // theta / sin(theta) is smooth here; its series covers s -> 0.
+        let k = if s < 1e-8 { 1.0 + theta * theta / 6.0 } else { theta / s };
+        return w * k;
+    }
+    // Near pi: the axis from the symmetric part (R + R^T)/2 = c I + (1 - c) a a^T.
+    let b = (r + r.transpose()) * 0.5 - Mat3::identity() * c;
+    let mut k = 0;
+    for i in 1..3 {
+        if b[(i, i)] > b[(k, k)] {
+            k = i;
+        }
+    }
+    let mut axis: Vec3 = b.column(k).into_owned();
+    axis /= axis.norm();
+    if axis.dot(&w) < 0.0 {
+        axis = -axis;
+    }
+    axis * theta
 }
 
 #[cfg(test)]

@@ -1,0 +1,35 @@
+"""coopctl: two cooperating robot arms carrying one rigid payload.
+
+All physics lives in the compiled core ``coopctl._core``; this package re-exports it
+and adds scenarios, the command line and plots.
+"""
+
+from coopctl._core import (
+    DH,
+    Arm,
+    ConvergenceError,
+    CoopctlError,
+    DivergenceError,
+    InfeasibleError,
+    JointLimitError,
+    Link,
+    OrientationError,
+    SingularityError,
+    UnreachableError,
+    UnsupportedError,
+)
+
+__all__ = [
+    "DH",
+    "Arm",
+    "ConvergenceError",
+    "CoopctlError",
+    "DivergenceError",
+    "InfeasibleError",
+    "JointLimitError",
+    "Link",
+    "OrientationError",
+    "SingularityError",
+    "UnreachableError",
+    "UnsupportedError",
+]

@@ -1,0 +1,89 @@
+//! Small dense kernels that work in caller-owned storage, so that the hot loop does not
+//! allocate (nalgebra's decompositions take ownership and allocate their results).
+
+use nalgebra::{DMatrix, DVector};
+
+/// Overwrites the lower triangle of `a` (n x n, symmetric positive definite) with its
+/// Cholesky factor `L` (`a = L L^T`); the strict upper triangle is left untouched.
+/// Returns the index of the first non-positive pivot if `a` is not positive definite.
+pub fn cholesky_in_place(a: &mut DMatrix<f64>) -> Result<(), usize> {
+    let n = a.nrows();
+    for j in 0..n {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= a[(j, k)] * a[(j, k)];
+        }
+        if !(d > 0.0) || !d.is_finite() {
+            return Err(j);
+        }
+        let d = d.sqrt();
+        a[(j, j)] = d;
+        for i in (j + 1)..n {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= a[(i, k)] * a[(j, k)];
+            }
+            a[(i, j)] = s / d;
+        }
+    }
+    Ok(())
+}
+
+/// Solves `L L^T x = b` in place (`b` becomes `x`) with the factor of [`cholesky_in_place`].
+pub fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut [f64]) {
+    let n = l.nrows();
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[(i, k)] * b[k];
+        }
+        b[i] = s / l[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in (i + 1)..n {
+            s -= l[(k, i)] * b[k];
+        }
+        b[i] = s / l[(i, i)];
+    }
+}
+
+/// Solves `L L^T X = B` in place, column by column.
+pub fn cholesky_solve_matrix_in_place(l: &DMatrix<f64>, b: &mut DMatrix<f64>) {
+    for c in 0..b.ncols() {
+        let col = b.column_mut(c);
+        // Columns of a DMatrix are contiguous.
+        let s = col.data.into_slice_mut();
+        cholesky_solve_in_place(l, s);
+    }
+}
+
+/// Copies `src` into `dst` (same shape) without allocating.
+#[inline]
+pub fn copy_into(dst: &mut DMatrix<f64>, src: &DMatrix<f64>) {
+    dst.copy_from(src);
+}
+
+/// `y = A x` into preallocated `y`.
+#[inline]
+pub fn mat_vec(a: &DMatrix<f64>, x: &DVector<f64>, y: &mut DVector<f64>) {
+    a.mul_to(x, y);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_solves_a_spd_system() {
+        let b = DMatrix::from_row_slice(3, 3, &[2.0, 0.3, -0.1, 0.3, 1.5, 0.2, -0.1, 0.2, 1.0]);
+        let mut l = b.clone();
+        cholesky_in_place(&mut l).unwrap();
+        let mut x = vec![1.0, -2.0, 0.5];
+        cholesky_solve_in_place(&l, &mut x);
+        let r = &b * DVector::from_vec(x) - DVector::from_vec(vec![1.0, -2.0, 0.5]);
+        assert!(r.norm() < 1e-14);
+        let mut bad = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
+        assert_eq!(cholesky_in_place(&mut bad), Err(1));
+    }
+}

@@ -1,0 +1,266 @@
+//! `coopctl.Arm`, `coopctl.DH`, `coopctl.Link`: one serial arm and its kinematics.
+
+use std::sync::Mutex;
+
+use pyo3::prelude::*;
+
+use super::{array1, array2, pose_arg, pose_rows, vec_arg, IntoPy};
+use crate::kinematics::{self, ArmData};
+use crate::model::{ArmModel, ArmSpec, DhJoint, JointLimit, Link};
+use crate::spatial::{Mat3, Pose, Vec3};
+
+/// One standard DH row: `T = Rz(q + offset) Tz(d) Tx(a) Rx(alpha)`; m and rad.
+#[pyclass(name = "DH", module = "coopctl", frozen, get_all)]
+#[derive(Clone)]
+pub struct PyDh {
+    pub d: f64,
+    pub a: f64,
+    pub alpha: f64,
+    pub offset: f64,
+}
+
+#[pymethods]
+impl PyDh {
+    #[new]
+    #[pyo3(signature = (*, d, a, alpha, offset = 0.0))]
+    fn new(d: f64, a: f64, alpha: f64, offset: f64) -> Self {
+        PyDh { d, a, alpha, offset }
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "DH(d={}, a={}, alpha={}, offset={})",
+            self.d, self.a, self.alpha, self.offset
+        )
+    }
+}
+
+/// Inertial data of one link in its DH frame: mass (kg), centre of mass (m) and the
+/// 3x3 inertia about the centre of mass (kg m^2).
+#[pyclass(name = "Link", module = "coopctl", frozen)]
+#[derive(Clone)]
+pub struct PyLink {
+    pub link: Link,
+}
+
+#[pymethods]
+impl PyLink {
+    #[new]
+    #[pyo3(signature = (*, mass, com, inertia))]
+    fn new(mass: f64, com: &Bound<'_, PyAny>, inertia: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let c = vec_arg(com, "com", 3)?;
+        let i = super::array_arg(inertia, "inertia", &[3, 3])?;
+        Ok(PyLink {
+            link: Link {
+                mass,
+                com: Vec3::from_row_slice(&c),
+                inertia: Mat3::from_row_slice(&i),
+            },
+        })
+    }
+
+    #[getter]
+    fn mass(&self) -> f64 {
+        self.link.mass
+    }
+
+    #[getter]
+    fn com<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        array1(py, self.link.com.as_slice())
+    }
+
+    #[getter]
+    fn inertia<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        array2(py, 3, 3, self.link.inertia.transpose().as_slice().to_vec())
+    }
+}
+
+/// A validated serial arm of revolute joints with its own reusable workspace.
+#[pyclass(name = "Arm", module = "coopctl", frozen)]
+pub struct PyArm {
+    pub model: ArmModel,
+    pub data: Mutex<ArmData>,
+}
+
+impl PyArm {
+    pub fn from_model(model: ArmModel) -> PyArm {
+        let data = Mutex::new(ArmData::new(&model));
+        PyArm { model, data }
+    }
+
+    /// Runs `f` on this arm's workspace (a poisoned lock is recovered: the workspace
+    /// holds no invariant across calls).
+    pub fn with_data<R>(&self, f: impl FnOnce(&ArmModel, &mut ArmData) -> R) -> R {
+        let mut guard = match self.data.lock() {
+            Ok(g) => g,
+            Err(p) => p.into_inner(),
+        };
+        f(&self.model, &mut guard)
+    }
+
+    pub fn q_arg(&self, obj: &Bound<'_, PyAny>, what: &'static str) -> PyResult<Vec<f64>> {
+        vec_arg(obj, what, self.model.dof())
+    }
+}
+
+#[pymethods]
+impl PyArm {
+    /// Builds an arm from DH rows and links; every field is validated.
+    #[new]
+    #[pyo3(signature = (*, dh, links, base = None, limits = None, name = "arm".to_string()))]
+    fn new(
+        dh: Vec<PyRef<'_, PyDh>>,
+        links: Vec<PyRef<'_, PyLink>>,
+        base: Option<&Bound<'_, PyAny>>,
+        limits: Option<Vec<(f64, f64)>>,
+        name: String,
+    ) -> PyResult<Self> {
+        let base = match base {
+            Some(b) => pose_arg(b, "base")?,
+            None => Pose::identity(),
+        };
+        let spec = ArmSpec {
+            name,
+            joints: dh
+                .iter()
+                .map(|r| DhJoint {
+                    offset: r.offset,
+                    d: r.d,
+                    a: r.a,
+                    alpha: r.alpha,
+                })
+                .collect(),
+            links: links.iter().map(|l| l.link).collect(),
+            limits: limits.map(|l| {
+                l.into_iter()
+                    .map(|(lower, upper)| JointLimit { lower, upper })
+                    .collect()
+            }),
+            base,
+        };
+        Ok(PyArm::from_model(ArmModel::new(spec).py_err()?))
+    }
+
+    /// The paper's RRRRR arm (Tables 1 and 2, DESIGN.md §3.3), base at the world origin.
+    #[staticmethod]
+    fn paper() -> Self {
+        PyArm::from_model(ArmModel::paper())
+    }
+
+    /// A PUMA-560-like 6-DOF arm (Corke's standard-DH table), base at the world origin.
+    #[staticmethod]
+    fn puma560() -> Self {
+        PyArm::from_model(ArmModel::puma560())
+    }
+
+    /// The same arm with its base at `base` (4x4, in the world).
+    fn with_base(&self, base: &Bound<'_, PyAny>) -> PyResult<Self> {
+        let b = pose_arg(base, "base")?;
+        Ok(PyArm::from_model(self.model.with_base(b).py_err()?))
+    }
+
+    #[getter]
+    fn name(&self) -> String {
+        self.model.name.clone()
+    }
+
+    /// Number of joints.
+    #[getter]
+    fn dof(&self) -> usize {
+        self.model.dof()
+    }
+
+    /// Base pose in the world, (4, 4).
+    #[getter]
+    fn base<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {
+        array2(py, 4, 4, pose_rows(&self.model.base))
+    }
+
+    /// DH rows.
+    #[getter]
+    fn dh(&self) -> Vec<PyDh> {
+        self.model
+            .joints
+            .iter()
+            .map(|j| PyDh {
+                d: j.d,
+                a: j.a,
+                alpha: j.alpha,
+                offset: j.offset,
+            })
+            .collect()
+    }
+
+    /// Links.
+    #[getter]
+    fn links(&self) -> Vec<PyLink> {
+        self.model.links.iter().map(|l| PyLink { link: *l }).collect()
+    }
+
+    /// Joint limits as (lower, upper) pairs, or None.
+    #[getter]
+    fn limits(&self) -> Option<Vec<(f64, f64)>> {
+        self.model
+            .limits
+            .as_ref()
+            .map(|l| l.iter().map(|j| (j.lower, j.upper)).collect())
+    }
+
+    /// Tool pose (DH frame n) in the base frame, (4, 4).
+    fn fk<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        let q = self.q_arg(q, "q")?;
+        let rows = self.with_data(|m, d| {
+            kinematics::forward_kinematics(m, d, &q);
+            pose_rows(d.tool())
+        });
+        Ok(array2(py, 4, 4, rows))
+    }
+
+    /// Every DH frame 0..n in the base frame, (n+1, 4, 4).
+    fn frames<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, numpy::PyArray3<f64>>> {
+        use numpy::IntoPyArray;
+        let q = self.q_arg(q, "q")?;
+        let n = self.model.dof();
+        let rows: Vec<f64> = self.with_data(|m, d| {
+            kinematics::forward_kinematics(m, d, &q);
+            d.frame.iter().flat_map(pose_rows).collect()
+        });
+        match numpy::ndarray::Array3::from_shape_vec((n + 1, 4, 4), rows) {
+            Ok(a) => Ok(a.into_pyarray(py)),
+            Err(e) => unreachable!("frames shape: {e}"),
+        }
+    }
+
+    /// Geometric Jacobian in the base frame, (6, n), rows `[v of the tool origin; omega]`.
+    fn jacobian<'py>(&self, py: Python<'py>, q: &Bound<'py, PyAny>) -> PyResult<Bound<'py, numpy::PyArray2<f64>>> {
+        let q = self.q_arg(q, "q")?;
+        let n = self.model.dof();
+        let data = self.with_data(|m, d| {
+            kinematics::forward_kinematics(m, d, &q);
+            kinematics::jacobian(m, d);
+            d.jacobian.transpose().as_slice().to_vec()
+        });
+        Ok(array2(py, 6, n, data))
+    }
+
+    /// Acceleration bias `Jdot qd` in the base frame, (6,).
+    fn jacobian_dot_qd<'py>(
+        &self,
+        py: Python<'py>,
+        q: &Bound<'py, PyAny>,
+        qd: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let q = self.q_arg(q, "q")?;
+        let qd = self.q_arg(qd, "qd")?;
+        let v = self.with_data(|m, d| {
+            kinematics::forward_kinematics(m, d, &q);
+            kinematics::jacobian_dot(m, d, &qd);
+            kinematics::jacobian_dot_qd(d, &qd).to_vector()
+        });
+        Ok(array1(py, v.as_slice()))
+    }
+
+    fn __repr__(&self) -> String {
+        format!("Arm(name={:?}, dof={})", self.model.name, self.model.dof())
+    }
+}
