@@ -10,6 +10,9 @@ use pyo3::prelude::*;
 use crate::error::Error;
 
 mod arm;
+mod dynamics;
+mod ik;
+mod payload;
 
 pub use arm::PyArm;
 
@@ -143,5 +146,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<arm::PyDh>()?;
     m.add_class::<arm::PyLink>()?;
     m.add_class::<PyArm>()?;
+    ik::register(m)?;
+    dynamics::register(m)?;
+    payload::register(m)?;
     Ok(())
 }

@@ -1,0 +1,1 @@
+//! Closed-form and numeric inverse kinematics of one arm.

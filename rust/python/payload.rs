@@ -1,0 +1,7 @@
+//! `coopctl.Payload`: the rigid payload and its dynamics.
+
+use pyo3::prelude::*;
+
+pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+    Ok(())
+}
