@@ -1,1 +1,872 @@
-//! Rigid-body dynamics of one arm: RNEA, CRBA, the Coriolis matrix, the Slotine-Li regressor.
+//! Rigid-body dynamics of one arm: RNEA, CRBA, the Coriolis matrix, the Slotine-Li
+//! regressor, forward dynamics and the energies.
+//!
+//! Conventions (DESIGN.md §2): link i is attached to DH frame i and its spatial inertia
+//! `model.inertia[i]` is about frame i's origin, in frame i; joint i rotates about
+//! `z_{i-1}`, so its motion subspace in frame i-1 is `s = [0; e_z]`. Link quantities of
+//! `ArmData` (`v`, `v_r`, `a`, `f`, `composite`) are in the link's own frame. Gravity is
+//! `model.gravity_base` (world -z rotated into the base) and enters as the base
+//! acceleration `a_0 = [-g; 0]`.
+//!
+//! The Coriolis factorisation is the Christoffel-consistent one (Niemeyer & Slotine 1991;
+//! Echeandia & Wensing 2021): every body contributes `I a_r + B(v) v_r` with
+//! `B(v) w = 1/2 [v x* I w - I (v x w) + w x* I v]` ([`coriolis_wrench`]), so that
+//! `Mdot - 2C` is skew and `Y(q, qd, qd_r, qdd_r) rho = M qdd_r + C(q, qd) qd_r + g`
+//! (paper eq. 31's linearity in the parameters) uses the same `C` as [`coriolis_matrix`].
+//!
+//! Every kernel takes `q` (and the rates) as slices trusted to have length n and runs
+//! forward kinematics itself; the `*_checked` wrappers validate length and finiteness
+//! first. None of the kernels allocates.
+
+use crate::error::{check_vector, Error, Result};
+use crate::kinematics::{forward_kinematics, ArmData};
+use crate::linalg::{cholesky_in_place, cholesky_solve_in_place};
+use crate::model::{ArmModel, Link};
+use crate::spatial::{coriolis_wrench, skew, Force, Mat3, Motion, Pose, SpatialInertia, Vec3};
+
+/// Whether the gravity torques are part of a Slotine-Li evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Gravity {
+    /// `M qdd_r + C qd_r + g`.
+    #[default]
+    Included,
+    /// `M qdd_r + C qd_r` (e.g. the columns of `C`).
+    Excluded,
+}
+
+/// `e_z`, the joint axis in the joint's parent frame.
+const EZ: Vec3 = Vec3::new(0.0, 0.0, 1.0);
+
+/// The joint motion `s x` for a revolute joint about `z` of the parent frame.
+#[inline(always)]
+fn joint_motion(x: f64) -> Motion {
+    Motion::new(Vec3::zeros(), EZ * x)
+}
+
+/// Forward pass: `data.v`, `data.v_r`, `data.a` for rates given by index.
+/// `v_i = X_i (v_{i-1} + s qd_i)`, `v_r,i = X_i (v_r,{i-1} + s qd_r,i)`,
+/// `a_i = X_i (a_{i-1} + s qdd_r,i + v_{i-1} x s qd_r,i)` with `a_0 = [-g; 0]` or 0.
+/// `v_{i-1} x s qd_r,i` equals `v_i x s qd_r,i` since `s x s = 0`: the reference
+/// acceleration is `d/dt` of the reference velocity along the actual motion.
+#[inline(always)]
+fn motion_pass(
+    model: &ArmModel,
+    data: &mut ArmData,
+    qd: impl Fn(usize) -> f64,
+    qd_r: impl Fn(usize) -> f64,
+    qdd_r: impl Fn(usize) -> f64,
+    gravity: Gravity,
+) {
+    let mut v_prev = Motion::ZERO;
+    let mut vr_prev = Motion::ZERO;
+    let mut a_prev = match gravity {
+        Gravity::Included => Motion::new(-model.gravity_base, Vec3::zeros()),
+        Gravity::Excluded => Motion::ZERO,
+    };
+    for i in 0..model.dof() {
+        let pose = &data.joint_pose[i];
+        let s_qdr = joint_motion(qd_r(i));
+        let v = (v_prev + joint_motion(qd(i))).to_child(pose);
+        let vr = (vr_prev + s_qdr).to_child(pose);
+        let a = (a_prev + joint_motion(qdd_r(i)) + v_prev.cross(&s_qdr)).to_child(pose);
+        data.v[i] = v;
+        data.v_r[i] = vr;
+        data.a[i] = a;
+        v_prev = v;
+        vr_prev = vr;
+        a_prev = a;
+    }
+}
+
+/// Body wrenches and backward pass: `data.f` (transmitted wrench onto link i, frame i)
+/// and `data.tau`. With `SLOTINE_LI` the body wrench is `I a + B(v) v_r`, otherwise the
+/// plain Newton-Euler `I a + v x* I v` (the same value when `v_r = v`, fewer flops).
+#[inline(always)]
+fn wrench_pass<const SLOTINE_LI: bool>(model: &ArmModel, data: &mut ArmData) {
+    let n = model.dof();
+    for i in 0..n {
+        let inertia = &model.inertia[i];
+        let v = &data.v[i];
+        let bias = if SLOTINE_LI {
+            coriolis_wrench(inertia, v, &data.v_r[i])
+        } else {
+            v.cross_force(&inertia.mul(v))
+        };
+        data.f[i] = inertia.mul(&data.a[i]) + bias;
+    }
+    for i in (0..n).rev() {
+        let fp = data.f[i].to_parent(&data.joint_pose[i]);
+        data.tau[i] = fp.ang.z;
+        if i > 0 {
+            data.f[i - 1] += fp;
+        }
+    }
+}
+
+/// Recursive Newton-Euler: `data.tau = M qdd + C qd + g`. Also fills `data.joint_pose`,
+/// `data.frame`, `data.v`, `data.v_r` (= `v`), `data.a` and `data.f`.
+pub fn rnea(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64], qdd: &[f64]) {
+    forward_kinematics(model, data, q);
+    motion_pass(model, data, |i| qd[i], |i| qd[i], |i| qdd[i], Gravity::Included);
+    wrench_pass::<false>(model, data);
+}
+
+/// Slotine-Li form: `data.tau = M qdd_r + C(q, qd) qd_r [+ g]` with the
+/// Christoffel-consistent `C`. With `qd_r = qd` this is [`rnea`].
+pub fn slotine_li(
+    model: &ArmModel,
+    data: &mut ArmData,
+    q: &[f64],
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    gravity: Gravity,
+) {
+    forward_kinematics(model, data, q);
+    motion_pass(model, data, |i| qd[i], |i| qd_r[i], |i| qdd_r[i], gravity);
+    wrench_pass::<true>(model, data);
+}
+
+/// `I` of a child frame at `pose`, re-expressed about the parent origin in parent axes
+/// (`X^T I X`): `h' = R h + m p`, `I_O' = R I_O R^T - ([R h][p] + [p][R h]) - m [p]^2`.
+/// Written in `(m, h, I_O)` so that it is exact (no division by the mass).
+#[inline]
+fn inertia_to_parent(inertia: &SpatialInertia, pose: &Pose) -> SpatialInertia {
+    let rh = pose.rot * inertia.h;
+    let sp = skew(&pose.pos);
+    let srh = skew(&rh);
+    SpatialInertia {
+        mass: inertia.mass,
+        h: rh + pose.pos * inertia.mass,
+        i_o: pose.rot * inertia.i_o * pose.rot.transpose() - (srh * sp + sp * srh) - sp * sp * inertia.mass,
+    }
+}
+
+/// CRBA on an already computed `data.joint_pose`.
+fn crba_from_poses(model: &ArmModel, data: &mut ArmData) {
+    let n = model.dof();
+    data.composite.copy_from_slice(&model.inertia);
+    for i in (0..n).rev() {
+        // The subtree of link i in frame i-1, where joint i's axis is e_z.
+        let ic = inertia_to_parent(&data.composite[i], &data.joint_pose[i]);
+        if i > 0 {
+            let c = &mut data.composite[i - 1];
+            c.mass += ic.mass;
+            c.h += ic.h;
+            c.i_o += ic.i_o;
+        }
+        // Composite wrench Ic s, carried down the chain: M_ji = s_j . (its moment in frame j-1).
+        let mut f = Force::new(-ic.h.cross(&EZ), ic.i_o.column(2).into_owned());
+        data.mass_matrix[(i, i)] = f.ang.z;
+        for j in (0..i).rev() {
+            f = f.to_parent(&data.joint_pose[j]);
+            data.mass_matrix[(i, j)] = f.ang.z;
+            data.mass_matrix[(j, i)] = f.ang.z;
+        }
+    }
+}
+
+/// Composite rigid body algorithm: `data.mass_matrix` (symmetric, both triangles) and
+/// `data.composite` (composite inertia of links i..n in frame i).
+pub fn crba(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
+    forward_kinematics(model, data, q);
+    crba_from_poses(model, data);
+}
+
+/// Coriolis matrix `data.coriolis` with `Mdot - 2C` skew: column j is
+/// `slotine_li(q, qd, e_j, 0, Gravity::Excluded)`, computed from one velocity pass and,
+/// per column, only the links at and beyond joint j (links before it carry no reference
+/// motion). Uses `data.v` and `data.f` as workspace.
+pub fn coriolis_matrix(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64]) {
+    forward_kinematics(model, data, q);
+    motion_pass(model, data, |i| qd[i], |_| 0.0, |_| 0.0, Gravity::Excluded);
+    let n = model.dof();
+    for j in 0..n {
+        let s = joint_motion(1.0);
+        let v_parent = if j == 0 { Motion::ZERO } else { data.v[j - 1] };
+        let mut vr = s;
+        let mut a = v_parent.cross(&s);
+        for i in j..n {
+            let pose = &data.joint_pose[i];
+            vr = vr.to_child(pose);
+            a = a.to_child(pose);
+            let inertia = &model.inertia[i];
+            data.f[i] = inertia.mul(&a) + coriolis_wrench(inertia, &data.v[i], &vr);
+        }
+        let mut carried = Force::ZERO;
+        for i in (0..n).rev() {
+            if i >= j {
+                carried += data.f[i];
+            }
+            carried = carried.to_parent(&data.joint_pose[i]);
+            data.coriolis[(i, j)] = carried.ang.z;
+        }
+    }
+}
+
+/// Gravity torques `data.gravity = g(q)` (RNEA at rest). Also overwrites `data.tau`.
+pub fn gravity(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
+    forward_kinematics(model, data, q);
+    motion_pass(model, data, |_| 0.0, |_| 0.0, |_| 0.0, Gravity::Included);
+    wrench_pass::<false>(model, data);
+    data.gravity.copy_from(&data.tau);
+}
+
+/// Forward dynamics `data.qdd = M^-1 (tau - C qd - g)`: CRBA into `data.mass_matrix`,
+/// its Cholesky factor into `data.mass_chol`, the bias `C qd + g` into `data.tau`.
+/// `Err(Error::Singular)` if `M` is not numerically positive definite.
+pub fn forward_dynamics(
+    model: &ArmModel,
+    data: &mut ArmData,
+    q: &[f64],
+    qd: &[f64],
+    tau: &[f64],
+) -> Result<()> {
+    forward_kinematics(model, data, q);
+    crba_from_poses(model, data);
+    motion_pass(model, data, |i| qd[i], |i| qd[i], |_| 0.0, Gravity::Included);
+    wrench_pass::<false>(model, data);
+    for i in 0..model.dof() {
+        data.qdd[i] = tau[i] - data.tau[i];
+    }
+    data.mass_chol.copy_from(&data.mass_matrix);
+    if let Err(pivot) = cholesky_in_place(&mut data.mass_chol) {
+        return Err(Error::Singular {
+            during: "forward_dynamics",
+            detail: format!(
+                "{}: the joint-space inertia is not positive definite (Cholesky pivot {} of {})",
+                model.name,
+                pivot + 1,
+                model.dof()
+            ),
+        });
+    }
+    cholesky_solve_in_place(&data.mass_chol, data.qdd.as_mut_slice());
+    Ok(())
+}
+
+/// Kinetic energy `sum 1/2 v_i^T I_i v_i` (J). Fills `data.v`.
+pub fn kinetic_energy(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64]) -> f64 {
+    forward_kinematics(model, data, q);
+    let mut v = Motion::ZERO;
+    let mut t = 0.0;
+    for i in 0..model.dof() {
+        v = (v + joint_motion(qd[i])).to_child(&data.joint_pose[i]);
+        data.v[i] = v;
+        t += model.inertia[i].kinetic_energy(&v);
+    }
+    t
+}
+
+/// Potential energy `sum m_i (-g_world . p_com_i)` with `p_com_i` in the world (J); zero
+/// when every centre of mass is at the height of the world origin.
+pub fn potential_energy(model: &ArmModel, data: &mut ArmData, q: &[f64]) -> f64 {
+    forward_kinematics(model, data, q);
+    let g_world = model.base.rot * model.gravity_base;
+    let lift = -g_world.dot(&model.base.pos);
+    let mut u = 0.0;
+    for (i, inertia) in model.inertia.iter().enumerate() {
+        let fr = &data.frame[i + 1];
+        // m p_com in the base = m p_i + R_i h_i, linear in the parameters.
+        let first_moment = fr.pos * inertia.mass + fr.rot * inertia.h;
+        u -= model.gravity_base.dot(&first_moment);
+        u += inertia.mass * lift;
+    }
+    u
+}
+
+/// The 6x10 map `K(m)` with `I m = K(m) rho`, `rho = [m, h, Ixx Ixy Ixz Iyy Iyz Izz]`
+/// ([`SpatialInertia::mul`] is linear in `(m, h, I_O)`), as ten wrench columns.
+#[inline(always)]
+fn inertia_map(m: &Motion) -> [Force; 10] {
+    let (l, w) = (&m.lin, &m.ang);
+    let z = Vec3::zeros();
+    [
+        Force::new(*l, z),
+        // -h x w = w x h: the columns of [w]x (lin); h x l = -[l]x h (ang).
+        Force::new(Vec3::new(0.0, w.z, -w.y), Vec3::new(0.0, -l.z, l.y)),
+        Force::new(Vec3::new(-w.z, 0.0, w.x), Vec3::new(l.z, 0.0, -l.x)),
+        Force::new(Vec3::new(w.y, -w.x, 0.0), Vec3::new(-l.y, l.x, 0.0)),
+        Force::new(z, Vec3::new(w.x, 0.0, 0.0)),
+        Force::new(z, Vec3::new(w.y, w.x, 0.0)),
+        Force::new(z, Vec3::new(w.z, 0.0, w.x)),
+        Force::new(z, Vec3::new(0.0, w.y, 0.0)),
+        Force::new(z, Vec3::new(0.0, w.z, w.y)),
+        Force::new(z, Vec3::new(0.0, 0.0, w.z)),
+    ]
+}
+
+/// Slotine-Li regressor `data.regressor` (n x 10n) with
+/// `Y rho = M qdd_r + C(q, qd) qd_r + g`, `rho = model.parameters()`. The body wrench
+/// `I a + B(v) v_r` of link i is `Phi_i rho_i` with
+/// `Phi = K(a - 1/2 v x v_r) + 1/2 (v x* K(v_r) + v_r x* K(v))`; its columns are carried
+/// down the chain once, giving `Y_{j, i} = s_j^T X^T ... Phi_i` for `j <= i`. Also
+/// fills `data.v`, `data.v_r`, `data.a`.
+pub fn regressor(
+    model: &ArmModel,
+    data: &mut ArmData,
+    q: &[f64],
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+) {
+    forward_kinematics(model, data, q);
+    motion_pass(model, data, |i| qd[i], |i| qd_r[i], |i| qdd_r[i], Gravity::Included);
+    let n = model.dof();
+    for i in 0..n {
+        let (v, vr) = (&data.v[i], &data.v_r[i]);
+        let mut cols = inertia_map(&(data.a[i] - v.cross(vr) * 0.5));
+        let kw = inertia_map(vr);
+        let kv = inertia_map(v);
+        for k in 0..10 {
+            cols[k] += (v.cross_force(&kw[k]) + vr.cross_force(&kv[k])) * 0.5;
+        }
+        for j in (0..=i).rev() {
+            let pose = &data.joint_pose[j];
+            for (k, c) in cols.iter_mut().enumerate() {
+                *c = c.to_parent(pose);
+                data.regressor[(j, 10 * i + k)] = c.ang.z;
+            }
+        }
+        // Link i moves no joint beyond it.
+        for j in (i + 1)..n {
+            for k in 0..10 {
+                data.regressor[(j, 10 * i + k)] = 0.0;
+            }
+        }
+    }
+}
+
+fn check_rates(model: &ArmModel, named: &[(&'static str, &[f64])]) -> Result<()> {
+    for (what, v) in named {
+        check_vector(what, v, model.dof())?;
+    }
+    Ok(())
+}
+
+/// [`rnea`] after validating every argument (length n, finite).
+pub fn rnea_checked(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64], qdd: &[f64]) -> Result<()> {
+    check_rates(model, &[("q", q), ("qd", qd), ("qdd", qdd)])?;
+    rnea(model, data, q, qd, qdd);
+    Ok(())
+}
+
+/// [`slotine_li`] after validating every argument.
+pub fn slotine_li_checked(
+    model: &ArmModel,
+    data: &mut ArmData,
+    q: &[f64],
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    gravity: Gravity,
+) -> Result<()> {
+    check_rates(model, &[("q", q), ("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)])?;
+    slotine_li(model, data, q, qd, qd_r, qdd_r, gravity);
+    Ok(())
+}
+
+/// [`crba`] after validating `q`.
+pub fn crba_checked(model: &ArmModel, data: &mut ArmData, q: &[f64]) -> Result<()> {
+    check_rates(model, &[("q", q)])?;
+    crba(model, data, q);
+    Ok(())
+}
+
+/// [`coriolis_matrix`] after validating `q`, `qd`.
+pub fn coriolis_matrix_checked(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64]) -> Result<()> {
+    check_rates(model, &[("q", q), ("qd", qd)])?;
+    coriolis_matrix(model, data, q, qd);
+    Ok(())
+}
+
+/// [`gravity`] after validating `q`.
+pub fn gravity_checked(model: &ArmModel, data: &mut ArmData, q: &[f64]) -> Result<()> {
+    check_rates(model, &[("q", q)])?;
+    gravity(model, data, q);
+    Ok(())
+}
+
+/// [`forward_dynamics`] after validating `q`, `qd`, `tau`.
+pub fn forward_dynamics_checked(
+    model: &ArmModel,
+    data: &mut ArmData,
+    q: &[f64],
+    qd: &[f64],
+    tau: &[f64],
+) -> Result<()> {
+    check_rates(model, &[("q", q), ("qd", qd), ("tau", tau)])?;
+    forward_dynamics(model, data, q, qd, tau)
+}
+
+/// [`kinetic_energy`] after validating `q`, `qd`.
+pub fn kinetic_energy_checked(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64]) -> Result<f64> {
+    check_rates(model, &[("q", q), ("qd", qd)])?;
+    Ok(kinetic_energy(model, data, q, qd))
+}
+
+/// [`potential_energy`] after validating `q`.
+pub fn potential_energy_checked(model: &ArmModel, data: &mut ArmData, q: &[f64]) -> Result<f64> {
+    check_rates(model, &[("q", q)])?;
+    Ok(potential_energy(model, data, q))
+}
+
+/// [`regressor`] after validating every argument.
+pub fn regressor_checked(
+    model: &ArmModel,
+    data: &mut ArmData,
+    q: &[f64],
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+) -> Result<()> {
+    check_rates(model, &[("q", q), ("qd", qd), ("qd_r", qd_r), ("qdd_r", qdd_r)])?;
+    regressor(model, data, q, qd, qd_r, qdd_r);
+    Ok(())
+}
+
+/// Links `(mass, com, inertia about the com)` from ten parameters per link
+/// (`[m, m c, I_O]`, the order of [`ArmModel::parameters`]): `c = h / m`,
+/// `I_C = I_O + m [c]^2`. Refuses a non-positive or non-finite mass here; the inertia
+/// (positive definite, triangle inequality) is checked by [`ArmModel::with_links`].
+pub fn links_from_parameters(model: &ArmModel, rho: &[f64]) -> Result<Vec<Link>> {
+    let n = model.dof();
+    check_vector("parameters", rho, 10 * n)?;
+    let mut links = Vec::with_capacity(n);
+    for (i, p) in rho.chunks_exact(10).enumerate() {
+        let inertia = SpatialInertia::from_parameters(p);
+        let m = inertia.mass;
+        if !(m > 0.0) {
+            return Err(Error::InvalidLink {
+                model: model.name.clone(),
+                link: i + 1,
+                field: "mass",
+                reason: format!("parameter {} (mass) must be positive, got {m}", 10 * i),
+            });
+        }
+        let com = inertia.h / m;
+        let s = skew(&com);
+        let i_c: Mat3 = inertia.i_o + s * s * m;
+        links.push(Link {
+            mass: m,
+            com,
+            // Symmetric by construction up to rounding; make it exact for the validator.
+            inertia: (i_c + i_c.transpose()) * 0.5,
+        });
+    }
+    Ok(links)
+}
+
+/// The same arm whose links take the inertial parameters `rho` (10 n), validated as
+/// physically consistent (positive mass, inertia about the centre of mass positive
+/// definite and obeying the triangle inequality).
+pub fn with_parameters(model: &ArmModel, rho: &[f64]) -> Result<ArmModel> {
+    model.with_links(links_from_parameters(model, rho)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::tests::Rng;
+    use nalgebra::{DMatrix, DVector};
+    use std::f64::consts::PI;
+
+    fn robot2_base() -> Pose {
+        Pose::new(
+            Mat3::new(-1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0),
+            Vec3::new(0.5, 0.0, 0.0),
+        )
+    }
+
+    fn models() -> Vec<ArmModel> {
+        let paper = ArmModel::paper();
+        let paper2 = paper.with_base(robot2_base()).unwrap();
+        vec![paper, paper2, ArmModel::puma560()]
+    }
+
+    fn dv(s: &[f64]) -> DVector<f64> {
+        DVector::from_column_slice(s)
+    }
+
+    fn mass(model: &ArmModel, d: &mut ArmData, q: &[f64]) -> DMatrix<f64> {
+        crba(model, d, q);
+        d.mass_matrix.clone()
+    }
+
+    fn tau_rnea(model: &ArmModel, d: &mut ArmData, q: &[f64], qd: &[f64], qdd: &[f64]) -> DVector<f64> {
+        rnea(model, d, q, qd, qdd);
+        d.tau.clone()
+    }
+
+    fn scale(v: &DVector<f64>) -> f64 {
+        1.0 + v.amax()
+    }
+
+    #[test]
+    fn inertia_to_parent_is_x_transpose_i_x() {
+        let i = SpatialInertia::from_com(
+            1.7,
+            &Vec3::new(0.1, -0.2, 0.05),
+            &Mat3::new(0.3, 0.01, 0.0, 0.01, 0.25, 0.02, 0.0, 0.02, 0.2),
+        );
+        let pose = Pose::new(crate::spatial::rot_from_rpy(&Vec3::new(0.4, -1.1, 2.0)), Vec3::new(0.3, 0.1, -0.6));
+        let ip = inertia_to_parent(&i, &pose);
+        let v = Motion::new(Vec3::new(0.3, -0.7, 1.1), Vec3::new(-0.4, 0.9, 0.2));
+        let direct = ip.mul(&v);
+        let via_child = i.mul(&v.to_child(&pose)).to_parent(&pose);
+        assert!((direct - via_child).to_vector().norm() < 1e-13);
+    }
+
+    #[test]
+    fn mass_matrix_is_spd_and_matches_rnea_columns() {
+        for model in models() {
+            let n = model.dof();
+            let mut d = ArmData::new(&model);
+            let mut rng = Rng(3);
+            let zero = vec![0.0; n];
+            for _ in 0..20 {
+                let q = rng.vec(n, -PI, PI);
+                let m = mass(&model, &mut d, &q);
+                assert!((&m - m.transpose()).amax() < 1e-14 * m.amax());
+                assert!(m.clone().cholesky().is_some(), "{}: M not PD", model.name);
+                let g = tau_rnea(&model, &mut d, &q, &zero, &zero);
+                for j in 0..n {
+                    let mut e = zero.clone();
+                    e[j] = 1.0;
+                    let col = tau_rnea(&model, &mut d, &q, &zero, &e) - &g;
+                    assert!((col - m.column(j)).amax() < 1e-12 * m.amax(), "{}: column {j}", model.name);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rnea_splits_into_mass_coriolis_and_gravity() {
+        for model in models() {
+            let n = model.dof();
+            let mut d = ArmData::new(&model);
+            let mut rng = Rng(5);
+            let zero = vec![0.0; n];
+            for _ in 0..20 {
+                let q = rng.vec(n, -PI, PI);
+                let qd = rng.vec(n, -2.0, 2.0);
+                let qdd = rng.vec(n, -3.0, 3.0);
+                let tau = tau_rnea(&model, &mut d, &q, &qd, &qdd);
+                let m = mass(&model, &mut d, &q);
+                coriolis_matrix(&model, &mut d, &q, &qd);
+                let c = d.coriolis.clone();
+                gravity(&model, &mut d, &q);
+                let g = d.gravity.clone();
+                let split = &m * dv(&qdd) + &c * dv(&qd) + &g;
+                assert!((&split - &tau).amax() < 1e-12 * scale(&tau), "{}", model.name);
+                let g_rnea = tau_rnea(&model, &mut d, &q, &zero, &zero);
+                assert!((g_rnea - &g).amax() < 1e-13 * scale(&g));
+                // Slotine-Li with qd_r = qd is RNEA; with gravity excluded it drops g.
+                slotine_li(&model, &mut d, &q, &qd, &qd, &qdd, Gravity::Included);
+                assert!((&d.tau - &tau).amax() < 1e-12 * scale(&tau));
+                slotine_li(&model, &mut d, &q, &qd, &qd, &qdd, Gravity::Excluded);
+                assert!((&d.tau + &g - &tau).amax() < 1e-12 * scale(&tau));
+            }
+        }
+    }
+
+    #[test]
+    fn slotine_li_uses_the_coriolis_matrix() {
+        for model in models() {
+            let n = model.dof();
+            let mut d = ArmData::new(&model);
+            let mut rng = Rng(17);
+            for _ in 0..20 {
+                let q = rng.vec(n, -PI, PI);
+                let qd = rng.vec(n, -2.0, 2.0);
+                let qdr = rng.vec(n, -2.0, 2.0);
+                let qddr = rng.vec(n, -3.0, 3.0);
+                let m = mass(&model, &mut d, &q);
+                coriolis_matrix(&model, &mut d, &q, &qd);
+                let c = d.coriolis.clone();
+                gravity(&model, &mut d, &q);
+                let want = &m * dv(&qddr) + &c * dv(&qdr) + &d.gravity;
+                slotine_li(&model, &mut d, &q, &qd, &qdr, &qddr, Gravity::Included);
+                assert!((&d.tau - &want).amax() < 1e-12 * scale(&want));
+            }
+        }
+    }
+
+    #[test]
+    fn mdot_minus_two_c_is_skew() {
+        for model in models() {
+            let n = model.dof();
+            let mut d = ArmData::new(&model);
+            let mut rng = Rng(23);
+            let h = 1e-6;
+            for _ in 0..20 {
+                let q = rng.vec(n, -PI, PI);
+                let qd = rng.vec(n, -2.0, 2.0);
+                let qp: Vec<f64> = q.iter().zip(&qd).map(|(a, b)| a + h * b).collect();
+                let qm: Vec<f64> = q.iter().zip(&qd).map(|(a, b)| a - h * b).collect();
+                let mdot = (mass(&model, &mut d, &qp) - mass(&model, &mut d, &qm)) / (2.0 * h);
+                coriolis_matrix(&model, &mut d, &q, &qd);
+                let s = &mdot - &d.coriolis * 2.0;
+                let sym = &s + s.transpose();
+                assert!(sym.amax() < 1e-7 * (1.0 + mdot.amax()), "{}: |S + S^T| = {:e}", model.name, sym.amax());
+                // Not vacuous: C qd is the Coriolis-centrifugal torque, not zero.
+                assert!((&d.coriolis * dv(&qd)).amax() > 1e-3);
+                // Christoffel-consistent: Mdot = C + C^T.
+                assert!((&mdot - &d.coriolis - d.coriolis.transpose()).amax() < 1e-7 * (1.0 + mdot.amax()));
+            }
+        }
+    }
+
+    #[test]
+    fn euler_lagrange_from_the_energies_equals_rnea() {
+        for model in models() {
+            let n = model.dof();
+            let mut d = ArmData::new(&model);
+            let mut rng = Rng(29);
+            for _ in 0..10 {
+                let q = rng.vec(n, -PI, PI);
+                let qd = rng.vec(n, -2.0, 2.0);
+                let qdd = rng.vec(n, -3.0, 3.0);
+                let tau = tau_rnea(&model, &mut d, &q, &qd, &qdd);
+                // p = dT/dqd by central differences in qd (exact for any step: T is
+                // quadratic in qd), then dp/dt along q(t) = q + t qd + t^2/2 qdd.
+                let momentum = |q: &[f64], qd: &[f64], d: &mut ArmData| -> Vec<f64> {
+                    (0..n)
+                        .map(|j| {
+                            let (mut a, mut b) = (qd.to_vec(), qd.to_vec());
+                            a[j] += 1.0;
+                            b[j] -= 1.0;
+                            (kinetic_energy(&model, d, q, &a) - kinetic_energy(&model, d, q, &b)) / 2.0
+                        })
+                        .collect()
+                };
+                let ht = 1e-4;
+                let path = |t: f64| -> (Vec<f64>, Vec<f64>) {
+                    let qt = (0..n).map(|k| q[k] + t * qd[k] + 0.5 * t * t * qdd[k]).collect();
+                    let qdt = (0..n).map(|k| qd[k] + t * qdd[k]).collect();
+                    (qt, qdt)
+                };
+                // Fourth-order central stencil in t.
+                let mut pdot = vec![0.0; n];
+                for (t, w) in [(2.0 * ht, -1.0), (ht, 8.0), (-ht, -8.0), (-2.0 * ht, 1.0)] {
+                    let (qt, qdt) = path(t);
+                    let p = momentum(&qt, &qdt, &mut d);
+                    for k in 0..n {
+                        pdot[k] += w * p[k] / (12.0 * ht);
+                    }
+                }
+                let hq = 1e-5;
+                let mut el = vec![0.0; n];
+                for k in 0..n {
+                    let (mut a, mut b) = (q.clone(), q.clone());
+                    a[k] += hq;
+                    b[k] -= hq;
+                    let dl = (kinetic_energy(&model, &mut d, &a, &qd) - potential_energy(&model, &mut d, &a)
+                        - kinetic_energy(&model, &mut d, &b, &qd)
+                        + potential_energy(&model, &mut d, &b))
+                        / (2.0 * hq);
+                    el[k] = pdot[k] - dl;
+                }
+                let err = (dv(&el) - &tau).amax();
+                assert!(err < 1e-6 * scale(&tau), "{}: Euler-Lagrange off by {err:e}", model.name);
+            }
+        }
+    }
+
+    #[test]
+    fn potential_energy_gradient_is_the_gravity_torque() {
+        for model in models() {
+            let n = model.dof();
+            let mut d = ArmData::new(&model);
+            let mut rng = Rng(41);
+            for _ in 0..10 {
+                let q = rng.vec(n, -PI, PI);
+                gravity(&model, &mut d, &q);
+                let g = d.gravity.clone();
+                assert!(g.amax() > 0.1);
+                let h = 1e-6;
+                for k in 0..n {
+                    let (mut a, mut b) = (q.clone(), q.clone());
+                    a[k] += h;
+                    b[k] -= h;
+                    let dvdq = (potential_energy(&model, &mut d, &a) - potential_energy(&model, &mut d, &b)) / (2.0 * h);
+                    assert!((dvdq - g[k]).abs() < 1e-7 * scale(&g), "{}: joint {k}", model.name);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn potential_energy_counts_the_base_height() {
+        // Raising the base by 0.3 m raises every centre of mass by 0.3 m.
+        let m1 = ArmModel::paper();
+        let lifted = m1
+            .with_base(Pose::new(Mat3::identity(), Vec3::new(0.0, 0.0, 0.3)))
+            .unwrap();
+        let total_mass: f64 = m1.links.iter().map(|l| l.mass).sum();
+        let mut d = ArmData::new(&m1);
+        let q = [0.2, -0.5, 0.9, 0.3, -0.1];
+        let dv_ = potential_energy(&lifted, &mut d, &q) - potential_energy(&m1, &mut d, &q);
+        assert!((dv_ - total_mass * 9.81 * 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn forward_dynamics_inverts_inverse_dynamics() {
+        for model in models() {
+            let n = model.dof();
+            let mut d = ArmData::new(&model);
+            let mut rng = Rng(31);
+            for _ in 0..20 {
+                let q = rng.vec(n, -PI, PI);
+                let qd = rng.vec(n, -2.0, 2.0);
+                let qdd = rng.vec(n, -3.0, 3.0);
+                let tau: Vec<f64> = tau_rnea(&model, &mut d, &q, &qd, &qdd).iter().copied().collect();
+                forward_dynamics(&model, &mut d, &q, &qd, &tau).unwrap();
+                assert!((&d.qdd - dv(&qdd)).amax() < 1e-10, "{}", model.name);
+            }
+        }
+    }
+
+    #[test]
+    fn regressor_times_parameters_is_slotine_li_and_linear() {
+        for model in models() {
+            let n = model.dof();
+            let mut d = ArmData::new(&model);
+            let mut rng = Rng(37);
+            let rho = dv(&model.parameters());
+            for trial in 0..10 {
+                let q = rng.vec(n, -PI, PI);
+                let qd = rng.vec(n, -2.0, 2.0);
+                let qdr = rng.vec(n, -2.0, 2.0);
+                let qddr = rng.vec(n, -3.0, 3.0);
+                regressor(&model, &mut d, &q, &qd, &qdr, &qddr);
+                let y = d.regressor.clone();
+                let m = mass(&model, &mut d, &q);
+                coriolis_matrix(&model, &mut d, &q, &qd);
+                let c = d.coriolis.clone();
+                gravity(&model, &mut d, &q);
+                let want = &m * dv(&qddr) + &c * dv(&qdr) + &d.gravity;
+                assert!((&y * &rho - &want).amax() < 1e-10, "{}", model.name);
+
+                // Change one link physically (new mass, com, inertia) and compare.
+                let k = trial % n;
+                let mut links = model.links.clone();
+                links[k].mass *= 1.7;
+                links[k].com += Vec3::new(0.03, -0.02, 0.05);
+                links[k].inertia = links[k].inertia * 0.6 + Mat3::from_diagonal(&Vec3::new(0.01, 0.02, 0.015));
+                let other = model.with_links(links).unwrap();
+                let rho2 = dv(&other.parameters());
+                let delta = &rho2 - &rho;
+                assert!(delta.rows(10 * k, 10).amax() > 1e-3);
+                let mut d2 = ArmData::new(&other);
+                slotine_li(&model, &mut d, &q, &qd, &qdr, &qddr, Gravity::Included);
+                slotine_li(&other, &mut d2, &q, &qd, &qdr, &qddr, Gravity::Included);
+                let change = &d2.tau - &d.tau;
+                assert!((&y * &delta - &change).amax() < 1e-10, "{}: link {k}", model.name);
+                assert!(change.amax() > 1e-3);
+            }
+        }
+    }
+
+    fn energy(model: &ArmModel, d: &mut ArmData, q: &[f64], qd: &[f64]) -> f64 {
+        kinetic_energy(model, d, q, qd) + potential_energy(model, d, q)
+    }
+
+    /// RK4 on the free arm (zero torque); returns |E(T) - E(0)|.
+    fn rk4_energy_drift(model: &ArmModel, q0: &[f64], t_end: f64, dt: f64) -> f64 {
+        let n = model.dof();
+        let mut d = ArmData::new(model);
+        let zero = vec![0.0; n];
+        let mut acc = |q: &[f64], qd: &[f64]| -> Vec<f64> {
+            forward_dynamics(model, &mut d, q, qd, &zero).unwrap();
+            d.qdd.iter().copied().collect()
+        };
+        let mut q = q0.to_vec();
+        let mut qd = vec![0.0; n];
+        let add = |x: &[f64], k: &[f64], h: f64| -> Vec<f64> { x.iter().zip(k).map(|(a, b)| a + h * b).collect() };
+        let steps = (t_end / dt).round() as usize;
+        let mut de = ArmData::new(model);
+        let e0 = energy(model, &mut de, &q, &qd);
+        for _ in 0..steps {
+            let k1q = qd.clone();
+            let k1v = acc(&q, &qd);
+            let k2q = add(&qd, &k1v, dt / 2.0);
+            let k2v = acc(&add(&q, &k1q, dt / 2.0), &k2q);
+            let k3q = add(&qd, &k2v, dt / 2.0);
+            let k3v = acc(&add(&q, &k2q, dt / 2.0), &k3q);
+            let k4q = add(&qd, &k3v, dt);
+            let k4v = acc(&add(&q, &k3q, dt), &k4q);
+            for i in 0..n {
+                q[i] += dt / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + k4q[i]);
+                qd[i] += dt / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i]);
+            }
+        }
+        (energy(model, &mut de, &q, &qd) - e0).abs()
+    }
+
+    #[test]
+    fn free_arm_under_gravity_keeps_its_energy_to_rk4_order() {
+        for (model, dt) in [(ArmModel::paper(), 0.02), (ArmModel::puma560(), 0.01)] {
+            let q0 = [0.3, 0.8, -0.6, 0.9, 0.4, -0.5];
+            let q0 = &q0[..model.dof()];
+            let coarse = rk4_energy_drift(&model, q0, 2.0, dt);
+            let fine = rk4_energy_drift(&model, q0, 2.0, dt / 2.0);
+            assert!(fine < 1e-3 && fine > 0.0, "{}: drift {fine:e}", model.name);
+            assert!(coarse / fine > 10.0, "{}: drift ratio {} ({coarse:e} / {fine:e})", model.name, coarse / fine);
+        }
+    }
+
+    #[test]
+    fn checked_wrappers_refuse_bad_input() {
+        let model = ArmModel::paper();
+        let mut d = ArmData::new(&model);
+        let ok = [0.1; 5];
+        let mut nan = ok;
+        nan[2] = f64::NAN;
+        assert!(matches!(rnea_checked(&model, &mut d, &ok, &ok[..4], &ok), Err(Error::Shape { what: "qd", .. })));
+        assert!(matches!(rnea_checked(&model, &mut d, &ok, &ok, &nan), Err(Error::NonFinite { what: "qdd", index: 2, .. })));
+        assert!(matches!(crba_checked(&model, &mut d, &[0.0; 6]), Err(Error::Shape { what: "q", .. })));
+        assert!(matches!(forward_dynamics_checked(&model, &mut d, &ok, &ok, &nan), Err(Error::NonFinite { what: "tau", .. })));
+        assert!(matches!(regressor_checked(&model, &mut d, &ok, &ok, &nan, &ok), Err(Error::NonFinite { what: "qd_r", .. })));
+        assert!(rnea_checked(&model, &mut d, &ok, &ok, &ok).is_ok());
+    }
+
+    #[test]
+    fn parameters_round_trip_and_inconsistent_ones_are_refused() {
+        let model = ArmModel::puma560();
+        let rho = model.parameters();
+        let back = with_parameters(&model, &rho).unwrap();
+        let err = dv(&back.parameters()) - dv(&rho);
+        assert!(err.amax() < 1e-12);
+        for l in 0..model.dof() {
+            assert!((back.links[l].com - model.links[l].com).norm() < 1e-12);
+        }
+        // Negative mass.
+        let mut bad = rho.clone();
+        bad[10] = -1.0;
+        assert!(matches!(with_parameters(&model, &bad), Err(Error::InvalidLink { link: 2, field: "mass", .. })));
+        // First moment far outside the body: I_C = I_O + m [c]^2 loses positive definiteness.
+        let mut bad = rho.clone();
+        bad[11] += 10.0;
+        assert!(matches!(with_parameters(&model, &bad), Err(Error::InvalidLink { link: 2, field: "inertia", .. })));
+        // Triangle inequality: Izz larger than Ixx + Iyy about the com (com at origin on link 5).
+        let mut bad = rho.clone();
+        bad[40 + 9] = 1.0;
+        assert!(matches!(with_parameters(&model, &bad), Err(Error::InvalidLink { link: 5, field: "inertia", .. })));
+        assert!(matches!(with_parameters(&model, &rho[..10]), Err(Error::Shape { .. })));
+        let mut nan = rho.clone();
+        nan[3] = f64::NAN;
+        assert!(matches!(with_parameters(&model, &nan), Err(Error::NonFinite { .. })));
+    }
+
+    #[test]
+    fn singular_mass_matrix_is_an_error() {
+        // A massless-looking arm cannot be built, so corrupt the workspace path instead:
+        // a huge negative inertia on the first link, bypassing validation, makes M indefinite.
+        let mut model = ArmModel::paper();
+        model.inertia[0].i_o[(2, 2)] = -1e3;
+        let mut d = ArmData::new(&model);
+        let z = [0.0; 5];
+        assert!(matches!(forward_dynamics(&model, &mut d, &z, &z, &z), Err(Error::Singular { .. })));
+    }
+}

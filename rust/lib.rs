@@ -6,13 +6,16 @@
 //! reduced object-space model, eqs. 29-36), `plant` (the exact constrained system
 //! integrated by RK4). Python bindings live at the edge in `python/`.
 
+pub mod closed_chain;
 pub mod dynamics;
 pub mod error;
 pub mod ik;
 pub mod kinematics;
 pub mod linalg;
 pub mod model;
+pub mod object_model;
 pub mod payload;
+pub mod plant;
 pub mod spatial;
 
 pub use error::{Error, Result};

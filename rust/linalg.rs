@@ -70,6 +70,69 @@ pub fn mat_vec(a: &DMatrix<f64>, x: &DVector<f64>, y: &mut DVector<f64>) {
     a.mul_to(x, y);
 }
 
+/// LU factorisation with partial pivoting of the square `a`, in place (`L` unit lower
+/// below the diagonal, `U` on and above it); `perm` (n) receives the row order.
+/// Fails with the column index of a pivot below `tol * max|a|`.
+pub fn lu_in_place(a: &mut DMatrix<f64>, perm: &mut [usize], tol: f64) -> Result<(), usize> {
+    let n = a.nrows();
+    let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(f64::MIN_POSITIVE);
+    for (i, p) in perm.iter_mut().enumerate() {
+        *p = i;
+    }
+    for k in 0..n {
+        let mut piv = k;
+        let mut best = a[(k, k)].abs();
+        for i in (k + 1)..n {
+            if a[(i, k)].abs() > best {
+                best = a[(i, k)].abs();
+                piv = i;
+            }
+        }
+        if !(best > tol * scale) {
+            return Err(k);
+        }
+        if piv != k {
+            a.swap_rows(k, piv);
+            perm.swap(k, piv);
+        }
+        let d = a[(k, k)];
+        for i in (k + 1)..n {
+            let l = a[(i, k)] / d;
+            a[(i, k)] = l;
+            if l != 0.0 {
+                for j in (k + 1)..n {
+                    let u = a[(k, j)];
+                    a[(i, j)] -= l * u;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Solves `A x = b` with the factors of [`lu_in_place`]; `work` (n) is scratch, `b` becomes `x`.
+pub fn lu_solve_in_place(lu: &DMatrix<f64>, perm: &[usize], b: &mut [f64], work: &mut [f64]) {
+    let n = lu.nrows();
+    for i in 0..n {
+        work[i] = b[perm[i]];
+    }
+    for i in 0..n {
+        let mut s = work[i];
+        for k in 0..i {
+            s -= lu[(i, k)] * work[k];
+        }
+        work[i] = s;
+    }
+    for i in (0..n).rev() {
+        let mut s = work[i];
+        for k in (i + 1)..n {
+            s -= lu[(i, k)] * work[k];
+        }
+        work[i] = s / lu[(i, i)];
+    }
+    b[..n].copy_from_slice(&work[..n]);
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -85,5 +148,20 @@ mod tests {
         assert!(r.norm() < 1e-14);
         let mut bad = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
         assert_eq!(cholesky_in_place(&mut bad), Err(1));
+    }
+
+    #[test]
+    fn lu_solves_a_general_system_and_detects_singularity() {
+        let a = DMatrix::from_row_slice(3, 3, &[0.0, 2.0, 1.0, 1.0, -1.0, 0.5, 3.0, 0.2, -2.0]);
+        let mut lu = a.clone();
+        let mut perm = [0usize; 3];
+        lu_in_place(&mut lu, &mut perm, 1e-14).unwrap();
+        let mut x = [1.0, 2.0, 3.0];
+        let mut w = [0.0; 3];
+        lu_solve_in_place(&lu, &perm, &mut x, &mut w);
+        let r = &a * DVector::from_row_slice(&x) - DVector::from_row_slice(&[1.0, 2.0, 3.0]);
+        assert!(r.norm() < 1e-14);
+        let mut sing = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 4.0]);
+        assert!(lu_in_place(&mut sing, &mut [0, 0], 1e-12).is_err());
     }
 }

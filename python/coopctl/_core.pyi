@@ -1,12 +1,33 @@
-"""Typed stubs of the compiled core ``coopctl._core`` (checked by mypy.stubtest)."""
+"""Typed stubs of the compiled core ``coopctl._core`` (checked by mypy.stubtest).
 
-from typing import Sequence
+Every section that adds a public name to the module also appends it to ``__all__``
+(``__all__ += ["Name"]``): pyo3 lists each added class in the runtime ``__all__`` and
+stubtest compares the two. pyo3 classes cannot be subclassed, hence ``@final``.
+"""
+
+from typing import Sequence, final
 
 import numpy as np
 import numpy.typing as npt
+from numpy.typing import ArrayLike
 
-ArrayLike = npt.ArrayLike
+# Stub-only alias (allowlisted for stubtest in scripts/stubtest-allowlist.txt).
 F64Array = npt.NDArray[np.float64]
+
+__all__ = [
+    "CoopctlError",
+    "UnreachableError",
+    "OrientationError",
+    "JointLimitError",
+    "ConvergenceError",
+    "SingularityError",
+    "InfeasibleError",
+    "UnsupportedError",
+    "DivergenceError",
+    "DH",
+    "Link",
+    "Arm",
+]
 
 class CoopctlError(Exception): ...
 class UnreachableError(CoopctlError): ...
@@ -18,6 +39,7 @@ class InfeasibleError(CoopctlError): ...
 class UnsupportedError(CoopctlError): ...
 class DivergenceError(CoopctlError): ...
 
+@final
 class DH:
     d: float
     a: float
@@ -25,6 +47,7 @@ class DH:
     offset: float
     def __new__(cls, *, d: float, a: float, alpha: float, offset: float = 0.0) -> DH: ...
 
+@final
 class Link:
     def __new__(cls, *, mass: float, com: ArrayLike, inertia: ArrayLike) -> Link: ...
     @property
@@ -34,6 +57,7 @@ class Link:
     @property
     def inertia(self) -> F64Array: ...
 
+@final
 class Arm:
     def __new__(
         cls,
@@ -42,7 +66,7 @@ class Arm:
         links: Sequence[Link],
         base: ArrayLike | None = None,
         limits: Sequence[tuple[float, float]] | None = None,
-        name: str = "arm",
+        name: str = ...,  # "arm"
     ) -> Arm: ...
     @staticmethod
     def paper() -> Arm: ...

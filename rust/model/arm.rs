@@ -155,6 +155,25 @@ impl ArmModel {
         })
     }
 
+    /// The same arm under gravity `g` m/s^2 along world -z (0 switches gravity off).
+    pub fn with_gravity(&self, g: f64) -> Result<ArmModel> {
+        if !g.is_finite() {
+            return Err(Error::InvalidModel {
+                model: self.name.clone(),
+                field: "gravity",
+                reason: format!("must be finite, got {g}"),
+            });
+        }
+        let mut m = self.clone();
+        m.gravity_base = self.base.rot.transpose() * Vec3::new(0.0, 0.0, -g);
+        Ok(m)
+    }
+
+    /// Gravity acceleration magnitude along world -z, m/s^2.
+    pub fn gravity(&self) -> f64 {
+        -(self.base.rot * self.gravity_base).z
+    }
+
     /// The same arm with other link inertial data (e.g. an uncertain controller model).
     pub fn with_links(&self, links: Vec<Link>) -> Result<ArmModel> {
         ArmModel::new(ArmSpec {

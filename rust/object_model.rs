@@ -1,0 +1,218 @@
+//! The object-space model of the cooperative system (paper eqs. 29-36), made exact on
+//! the free object coordinates `xi` (DESIGN.md §3.1, §3.5).
+//!
+//! With `Gamma` the velocity map `[q1_dot; q2_dot; x0_dot] = Gamma xi_dot` of
+//! `closed_chain::tangent_map`, and the block-diagonal full model
+//! `M = diag(M1, M2, H_o)`, `C = diag(C1, C2, B_o)`, `G = [G1; G2; g_o]`:
+//!
+//! `M_bar = Gamma^T M Gamma`, `C_bar = Gamma^T C Gamma + Gamma^T M Gamma_dot`,
+//! `G_bar = Gamma^T G`, `B = Gamma_q^T` (k x N), so that
+//! `M_bar xi_ddot + C_bar xi_dot + G_bar = B tau` (eq. 33). Where the paper writes
+//! `R_0i^T J_Ai^{-T}` (eq. 35) this has the rows of `Gamma_q`, which exist for 6x5
+//! Jacobians. `M_bar_dot - 2 C_bar` is skew because each block's `Mdot - 2C` is.
+
+use nalgebra::{DMatrix, DVector, Vector6};
+
+use crate::closed_chain::{self, DualArmData, DualArmModel};
+use crate::dynamics;
+use crate::error::{check_vector, Error, Result};
+use crate::linalg;
+use crate::payload;
+
+/// Workspace of the object-space model. Every field is written by [`object_model`].
+#[derive(Debug, Clone)]
+pub struct ObjectModelData {
+    /// The closed chain's own workspace (pose, joints, `Gamma`, `Gamma_dot`).
+    pub chain: DualArmData,
+    /// (N) `[q1_dot; q2_dot; x0_dot] = Gamma xi_dot`.
+    pub velocity: DVector<f64>,
+    /// (N x N), (N x N), (N): the full block-diagonal model.
+    pub m_full: DMatrix<f64>,
+    pub c_full: DMatrix<f64>,
+    pub g_full: DVector<f64>,
+    /// (k x k) `M_bar`, eq. (29).
+    pub m_bar: DMatrix<f64>,
+    /// (k x k) `C_bar`, eq. (30) with the `d/dt Gamma` term.
+    pub c_bar: DMatrix<f64>,
+    /// (k) `G_bar`, eq. (31).
+    pub g_bar: DVector<f64>,
+    /// (k x n1+n2) input map `B` (the paper's `W`, eqs. 34-35).
+    pub b: DMatrix<f64>,
+    // scratch
+    tmp: DMatrix<f64>,
+    bbt: DMatrix<f64>,
+    kvec: DVector<f64>,
+    zeros: DVector<f64>,
+}
+
+impl ObjectModelData {
+    pub fn new(model: &DualArmModel) -> ObjectModelData {
+        let nq = model.joint_count();
+        let nn = nq + 6;
+        let k = model.free.free.len();
+        ObjectModelData {
+            chain: DualArmData::new(model),
+            velocity: DVector::zeros(nn),
+            m_full: DMatrix::zeros(nn, nn),
+            c_full: DMatrix::zeros(nn, nn),
+            g_full: DVector::zeros(nn),
+            m_bar: DMatrix::zeros(k, k),
+            c_bar: DMatrix::zeros(k, k),
+            g_bar: DVector::zeros(k),
+            b: DMatrix::zeros(k, nq),
+            tmp: DMatrix::zeros(nn, k),
+            bbt: DMatrix::zeros(k, k),
+            kvec: DVector::zeros(k),
+            zeros: DVector::zeros(nq),
+        }
+    }
+}
+
+/// Evaluates the object-space model at free coordinates `xi` and rates `xi_dot` (k):
+/// completes the pose on the manifold (from the previous solution in `data`), then fills
+/// `m_bar`, `c_bar`, `g_bar`, `b`. On error `data.chain` keeps the last good pose.
+pub fn object_model(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f64], xi_dot: &[f64]) -> Result<()> {
+    let k = model.free.free.len();
+    check_vector("xi", xi, k)?;
+    check_vector("xi_dot", xi_dot, k)?;
+    closed_chain::complete(model, &mut data.chain, xi)?;
+    closed_chain::system_jacobian(model, &mut data.chain);
+    closed_chain::tangent_map(model, &mut data.chain)?;
+    let nq = model.joint_count();
+    let nn = nq + 6;
+    for r in 0..nn {
+        let mut v = 0.0;
+        for j in 0..k {
+            v += data.chain.gamma[(r, j)] * xi_dot[j];
+        }
+        data.velocity[r] = v;
+    }
+    let x0_dot = Vector6::from_fn(|r, _| data.velocity[nq + r]);
+    closed_chain::system_jacobian_dot(model, &mut data.chain, &data.velocity.as_slice()[..nq], &x0_dot);
+    closed_chain::tangent_map_dot(model, &mut data.chain);
+
+    data.m_full.fill(0.0);
+    data.c_full.fill(0.0);
+    let n1 = model.arms[0].dof();
+    let offsets = [0, n1];
+    for i in 0..2 {
+        let arm = &model.arms[i];
+        let ni = arm.dof();
+        let off = offsets[i];
+        let ad = &mut data.chain.arm[i];
+        let qi = data.chain.q[i].as_slice();
+        let qdi = &data.velocity.as_slice()[off..off + ni];
+        dynamics::crba(arm, ad, qi);
+        dynamics::coriolis_matrix(arm, ad, qi, qdi);
+        dynamics::gravity(arm, ad, qi);
+        for r in 0..ni {
+            for c in 0..ni {
+                data.m_full[(off + r, off + c)] = ad.mass_matrix[(r, c)];
+                data.c_full[(off + r, off + c)] = ad.coriolis[(r, c)];
+            }
+            data.g_full[off + r] = ad.gravity[r];
+        }
+    }
+    let x0 = data.chain.x0;
+    let h = payload::mass_matrix(&model.payload, &x0);
+    let bo = payload::coriolis_matrix(&model.payload, &x0, &x0_dot);
+    // payload::gravity is for standard gravity; it is linear in g.
+    let go = payload::gravity(&model.payload, &x0) * (model.gravity / crate::spatial::GRAVITY);
+    for r in 0..6 {
+        for c in 0..6 {
+            data.m_full[(nq + r, nq + c)] = h[(r, c)];
+            data.c_full[(nq + r, nq + c)] = bo[(r, c)];
+        }
+        data.g_full[nq + r] = go[r];
+    }
+    let gamma = &data.chain.gamma;
+    // M_bar = Gamma^T (M Gamma)
+    data.m_full.mul_to(gamma, &mut data.tmp);
+    gamma.tr_mul_to(&data.tmp, &mut data.m_bar);
+    // C_bar = Gamma^T (C Gamma) + Gamma^T (M Gamma_dot)
+    data.c_full.mul_to(gamma, &mut data.tmp);
+    gamma.tr_mul_to(&data.tmp, &mut data.c_bar);
+    data.m_full.mul_to(&data.chain.gamma_dot, &mut data.tmp);
+    gamma.tr_mul_to(&data.tmp, &mut data.bbt);
+    data.c_bar += &data.bbt;
+    gamma.tr_mul_to(&data.g_full, &mut data.g_bar);
+    for r in 0..k {
+        for c in 0..nq {
+            data.b[(r, c)] = gamma[(c, r)];
+        }
+    }
+    let _ = &data.zeros;
+    Ok(())
+}
+
+/// Torque distribution, eq. (36) read as DESIGN.md §3.5: the joint torques (n1 + n2) of
+/// least weighted norm `tau^T W tau` that produce the generalised object force
+/// `tau_bar` (k), `tau = W^-1 B^T (B W^-1 B^T)^-1 tau_bar`. `weights` is the diagonal
+/// of W (all ones: the minimum-norm right inverse `B^+`). Writes `out`; no allocation.
+pub fn distribute(data: &mut ObjectModelData, tau_bar: &[f64], weights: Option<&[f64]>, out: &mut [f64]) -> Result<()> {
+    let (k, nq) = data.b.shape();
+    check_vector("tau_bar", tau_bar, k)?;
+    if out.len() != nq {
+        return Err(Error::Shape {
+            what: "torques",
+            expected: format!("length {nq}"),
+            got: format!("length {}", out.len()),
+        });
+    }
+    if let Some(w) = weights {
+        check_vector("weights", w, nq)?;
+        if let Some(i) = w.iter().position(|v| !(*v > 0.0)) {
+            return Err(Error::InvalidArgument {
+                what: "weights",
+                reason: format!("must be positive, weights[{i}] = {}", w[i]),
+            });
+        }
+    }
+    let winv = |c: usize| weights.map_or(1.0, |w| 1.0 / w[c]);
+    for r in 0..k {
+        for s in 0..k {
+            let mut v = 0.0;
+            for c in 0..nq {
+                v += data.b[(r, c)] * winv(c) * data.b[(s, c)];
+            }
+            data.bbt[(r, s)] = v;
+        }
+    }
+    linalg::cholesky_in_place(&mut data.bbt).map_err(|_| Error::Singular {
+        during: "torque distribution",
+        detail: "the input map B has lost rank (the arms cannot move the object in some direction)".into(),
+    })?;
+    data.kvec.as_mut_slice().copy_from_slice(tau_bar);
+    linalg::cholesky_solve_in_place(&data.bbt, data.kvec.as_mut_slice());
+    for (c, o) in out.iter_mut().enumerate() {
+        let mut v = 0.0;
+        for r in 0..k {
+            v += data.b[(r, c)] * data.kvec[r];
+        }
+        *o = winv(c) * v;
+    }
+    Ok(())
+}
+
+/// Orthonormal basis (n1+n2 x n1+n2-k) of the null space of `B`: torque directions that
+/// move nothing and only squeeze the plate (DESIGN.md §3.11). Allocates.
+pub fn squeeze_directions(data: &ObjectModelData) -> DMatrix<f64> {
+    let b = &data.b;
+    let nq = b.ncols();
+    let btb = b.transpose() * b;
+    let eig = btb.symmetric_eigen();
+    let max = eig.eigenvalues.max().max(f64::MIN_POSITIVE);
+    let idx: Vec<usize> = (0..nq).filter(|&i| eig.eigenvalues[i] < 1e-12 * max).collect();
+    DMatrix::from_fn(nq, idx.len(), |r, c| eig.eigenvectors[(r, idx[c])])
+}
+
+/// `xi_ddot` the model predicts for joint torques `tau` after [`object_model`]:
+/// `M_bar^-1 (B tau - C_bar xi_dot - G_bar)`. Allocates (analysis helper).
+pub fn predicted_acceleration(data: &ObjectModelData, xi_dot: &[f64], tau: &[f64]) -> Result<DVector<f64>> {
+    let rhs = &data.b * DVector::from_column_slice(tau) - &data.c_bar * DVector::from_column_slice(xi_dot) - &data.g_bar;
+    let ch = data.m_bar.clone().cholesky().ok_or_else(|| Error::Singular {
+        during: "object model",
+        detail: "M_bar is not positive definite".into(),
+    })?;
+    Ok(ch.solve(&rhs))
+}
