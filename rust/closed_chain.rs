@@ -147,6 +147,9 @@ pub struct DualArmData {
     pub newton_perm: Vec<usize>,
     pub newton_rhs: DVector<f64>,
     pub newton_work: DVector<f64>,
+    /// Last good pose and joints, restored when `complete` fails.
+    backup_x0: Vector6<f64>,
+    backup_q: [DVector<f64>; 2],
 }
 
 impl DualArmData {
@@ -178,6 +181,8 @@ impl DualArmData {
             newton_perm: vec![0; 12],
             newton_rhs: DVector::zeros(12),
             newton_work: DVector::zeros(12),
+            backup_x0: model.reference_pose,
+            backup_q: [DVector::zeros(n1), DVector::zeros(n2)],
         }
     }
 }
@@ -425,15 +430,20 @@ pub fn feasible_object_velocities(data: &DualArmData) -> Result<DMatrix<f64>> {
 pub fn complete(model: &DualArmModel, data: &mut DualArmData, xi: &[f64]) -> Result<()> {
     let k = model.free.free.len();
     check_vector("xi", xi, k)?;
-    let (x0_prev, q_prev) = (data.x0, [data.q[0].clone_owned(), data.q[1].clone_owned()]);
+    data.backup_x0 = data.x0;
+    for i in 0..2 {
+        data.backup_q[i].copy_from(&data.q[i]);
+    }
     for (j, &i) in model.free.free.iter().enumerate() {
         data.x0[i] = xi[j];
     }
     let result = newton_on_manifold(model, data);
     if result.is_err() {
-        data.x0 = x0_prev;
-        data.q[0].copy_from(&q_prev[0]);
-        data.q[1].copy_from(&q_prev[1]);
+        data.x0 = data.backup_x0;
+        for i in 0..2 {
+            let (q, b) = (&mut data.q[i], &data.backup_q[i]);
+            q.copy_from(b);
+        }
     }
     result
 }

@@ -772,7 +772,8 @@ mod tests {
         kinetic_energy(model, d, q, qd) + potential_energy(model, d, q)
     }
 
-    /// RK4 on the free arm (zero torque); returns |E(T) - E(0)|.
+    /// RK4 on the free arm (zero torque); returns the largest |E(t) - E(0)| over the run
+    /// (the final value alone can pass through zero).
     fn rk4_energy_drift(model: &ArmModel, q0: &[f64], t_end: f64, dt: f64) -> f64 {
         let n = model.dof();
         let mut d = ArmData::new(model);
@@ -787,6 +788,7 @@ mod tests {
         let steps = (t_end / dt).round() as usize;
         let mut de = ArmData::new(model);
         let e0 = energy(model, &mut de, &q, &qd);
+        let mut worst: f64 = 0.0;
         for _ in 0..steps {
             let k1q = qd.clone();
             let k1v = acc(&q, &qd);
@@ -800,8 +802,9 @@ mod tests {
                 q[i] += dt / 6.0 * (k1q[i] + 2.0 * k2q[i] + 2.0 * k3q[i] + k4q[i]);
                 qd[i] += dt / 6.0 * (k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i]);
             }
+            worst = worst.max((energy(model, &mut de, &q, &qd) - e0).abs());
         }
-        (energy(model, &mut de, &q, &qd) - e0).abs()
+        worst
     }
 
     #[test]
@@ -811,6 +814,7 @@ mod tests {
             let q0 = &q0[..model.dof()];
             let coarse = rk4_energy_drift(&model, q0, 2.0, dt);
             let fine = rk4_energy_drift(&model, q0, 2.0, dt / 2.0);
+            eprintln!("{}: dt {dt}: drift {coarse:e}, dt/2: {fine:e}", model.name);
             assert!(fine < 1e-3 && fine > 0.0, "{}: drift {fine:e}", model.name);
             assert!(coarse / fine > 10.0, "{}: drift ratio {} ({coarse:e} / {fine:e})", model.name, coarse / fine);
         }
@@ -861,10 +865,10 @@ mod tests {
 
     #[test]
     fn singular_mass_matrix_is_an_error() {
-        // A massless-looking arm cannot be built, so corrupt the workspace path instead:
-        // a huge negative inertia on the first link, bypassing validation, makes M indefinite.
+        // Validation refuses such a model, so bypass it: a negative moment of the last link
+        // about its own joint axis (z_4 = z_5) makes M_55 negative.
         let mut model = ArmModel::paper();
-        model.inertia[0].i_o[(2, 2)] = -1e3;
+        model.inertia[4].i_o[(2, 2)] = -1e3;
         let mut d = ArmData::new(&model);
         let z = [0.0; 5];
         assert!(matches!(forward_dynamics(&model, &mut d, &z, &z, &z), Err(Error::Singular { .. })));

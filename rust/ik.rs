@@ -84,10 +84,12 @@ pub struct NumericIkOptions {
     /// norms are at most this. Default 1e-12: a few hundred times the rounding of forward
     /// kinematics of a 1 m arm.
     pub tolerance: f64,
-    /// m^2. The damping `lambda^2` added to the diagonal of `J_w J_w^T`. Default 1e-6
-    /// (`lambda` = 1 mm): small against `sigma^2` of a regular arm Jacobian (~1e-2 m^2), so
-    /// each step removes all but ~1e-4 of the error, large enough to bound the step near
-    /// singularities and to make the 6x6 system of a 5-DOF arm solvable.
+    /// m^2. The initial damping `lambda^2` added to the diagonal of `J_w J_w^T`
+    /// (Levenberg-Marquardt: divided by 10 after a step that lowers the error, multiplied
+    /// by 10 and the step retried after one that does not). Default 1e-6 (`lambda` = 1 mm):
+    /// small against `sigma^2` of a regular arm Jacobian (~1e-2 m^2), so a first step
+    /// removes all but ~1e-4 of the error, large enough to bound the step near
+    /// singularities. 0 is allowed only for arms whose `J J^T` is invertible (n >= 6).
     pub damping: f64,
     /// m/rad. The length one radian of orientation error counts as in the weighted
     /// least-squares step. Default 1.0 m/rad, about the reach of the arms here.
@@ -109,6 +111,16 @@ impl Default for NumericIkOptions {
 /// meaningful when the seed is far or a singular value is tiny (one step of 0.5 rad
 /// already moves a 1 m arm by up to 0.5 m).
 const MAX_STEP: f64 = 0.5;
+
+/// The damping falls tenfold after each successful step down to `damping * DAMPING_FLOOR`:
+/// near a singular configuration a fixed `lambda^2` of 1e-6 m^2 would let the error along
+/// a singular value of ~1e-3 m shrink by only half per step; 1e-6 of it still keeps the
+/// 6x6 system of a 5-DOF arm positive definite.
+const DAMPING_FLOOR: f64 = 1e-6;
+
+/// m^2. Damping beyond which a step is so short that, if it still does not lower the
+/// error, the error is at a (local) minimum: stop instead of burning iterations.
+const STALL_DAMPING: f64 = 1e6;
 
 /// Tolerance of the DH structure check (m and rad): values are typed in, not computed.
 const STRUCTURE_TOL: f64 = 1e-12;
@@ -427,8 +439,8 @@ pub fn nearest_solution(solutions: &[Vec<f64>], reference: &[f64]) -> Option<usi
     best.map(|(i, _)| i)
 }
 
-/// Numeric inverse kinematics of any DH arm: damped least squares (Levenberg-Marquardt
-/// steps `dq = J_w^T (J_w J_w^T + lambda^2 I)^-1 e_w`) on the 6-D pose error
+/// Numeric inverse kinematics of any DH arm: damped least squares (steps
+/// `dq = J_w^T (J_w J_w^T + lambda^2 I)^-1 e_w`, `lambda` adapted as Levenberg-Marquardt does) on the 6-D pose error
 /// `[p_target - p; rotation_vector(R_target R^T)]`, world-aligned in the base frame like
 /// the Jacobian rows `[v; omega]`, with the orientation rows weighted by
 /// `orientation_weight`. Starts from `seed`; the result is not wrapped, so it stays on
@@ -436,6 +448,8 @@ pub fn nearest_solution(solutions: &[Vec<f64>], reference: &[f64]) -> Option<usi
 /// allocation is the returned vector.
 ///
 /// Converged when `|p error| <= tolerance` (m) and `|rotation error| <= tolerance` (rad).
+/// `max_iterations` counts trial steps (each one forward kinematics; accepted ones also
+/// a Jacobian).
 /// A pose the arm cannot take (e.g. a 5-DOF arm and an out-of-plane orientation), a
 /// seed in the basin of a singularity or too few iterations give
 /// [`Error::NoConvergence`] with the residual (the larger of the two norms).
@@ -476,27 +490,18 @@ pub fn numeric(
     }
 
     let w = opts.orientation_weight;
+    let floor = opts.damping * DAMPING_FLOOR;
+    let mut lambda2 = opts.damping;
     let mut q = seed.to_vec();
-    let mut residual = f64::INFINITY;
-    for iteration in 0..=opts.max_iterations {
-        forward_kinematics(model, data, &q);
-        let tool = *data.tool();
-        let e_p = target.pos - tool.pos;
-        let e_r = rotation_vector(&(target.rot * tool.rot.transpose()));
-        residual = e_p.norm().max(e_r.norm());
-        if !residual.is_finite() {
-            break;
-        }
-        if residual <= opts.tolerance {
-            return Ok(q);
-        }
-        if iteration == opts.max_iterations {
-            break;
-        }
+    let mut trial = seed.to_vec();
+    forward_kinematics(model, data, &q);
+    let (mut e, mut residual) = pose_error(target, data.tool(), w);
+    let mut iterations = 0;
+    while residual.is_finite() && residual > opts.tolerance && iterations < opts.max_iterations {
+        // data holds the kinematics of q here.
         jacobian(model, data);
-        let e = Vector6::new(e_p.x, e_p.y, e_p.z, w * e_r.x, w * e_r.y, w * e_r.z);
         let row_w = |k: usize| if k < 3 { 1.0 } else { w };
-        let mut a = Matrix6::<f64>::zeros();
+        let mut jjt = Matrix6::<f64>::zeros();
         for r in 0..6 {
             for c in 0..=r {
                 let mut s = 0.0;
@@ -504,44 +509,81 @@ pub fn numeric(
                     s += data.jacobian[(r, j)] * data.jacobian[(c, j)];
                 }
                 s *= row_w(r) * row_w(c);
-                a[(r, c)] = s;
-                a[(c, r)] = s;
+                jjt[(r, c)] = s;
+                jjt[(c, r)] = s;
             }
-            a[(r, r)] += opts.damping;
         }
-        let y = match a.cholesky() {
-            Some(ch) => ch.solve(&e),
-            None => {
+        // Marquardt: retry with more damping until a step lowers the weighted error.
+        let mut accepted = false;
+        while !accepted && iterations < opts.max_iterations && lambda2 <= STALL_DAMPING {
+            iterations += 1;
+            let mut a = jjt;
+            for k in 0..6 {
+                a[(k, k)] += lambda2;
+            }
+            let Some(ch) = a.cholesky() else {
                 return Err(Error::Singular {
                     during: "numeric IK",
                     detail: format!(
                         "{}: J J^T + damping I is not positive definite at q = {q:?} (damping = {:e}; a rank-deficient Jacobian needs damping > 0)",
                         model.name, opts.damping
                     ),
-                })
+                });
+            };
+            let y = ch.solve(&e);
+            // dq = J_w^T y, scaled down as a whole if any joint would move more than MAX_STEP.
+            let mut largest: f64 = 0.0;
+            for j in 0..n {
+                let mut s = 0.0;
+                for k in 0..6 {
+                    s += data.jacobian[(k, j)] * row_w(k) * y[k];
+                }
+                data.scratch[j] = s;
+                largest = largest.max(s.abs());
             }
-        };
-        // dq = J_w^T y, scaled down as a whole if any joint would move more than MAX_STEP.
-        let mut largest: f64 = 0.0;
-        for j in 0..n {
-            let mut s = 0.0;
-            for k in 0..6 {
-                s += data.jacobian[(k, j)] * row_w(k) * y[k];
+            let scale = if largest > MAX_STEP { MAX_STEP / largest } else { 1.0 };
+            for (j, t) in trial.iter_mut().enumerate() {
+                *t = q[j] + scale * data.scratch[j];
             }
-            data.scratch[j] = s;
-            largest = largest.max(s.abs());
+            forward_kinematics(model, data, &trial);
+            let (e_t, residual_t) = pose_error(target, data.tool(), w);
+            if e_t.norm_squared() < e.norm_squared() {
+                q.copy_from_slice(&trial);
+                e = e_t;
+                residual = residual_t;
+                lambda2 = (lambda2 * 0.1).max(floor);
+                accepted = true;
+            } else {
+                lambda2 *= 10.0;
+            }
         }
-        let scale = if largest > MAX_STEP { MAX_STEP / largest } else { 1.0 };
-        for (j, qj) in q.iter_mut().enumerate() {
-            *qj += scale * data.scratch[j];
+        if !accepted {
+            // Out of iterations, or no step lowers the error: a (local) minimum.
+            break;
         }
+    }
+    if residual <= opts.tolerance {
+        return Ok(q);
     }
     Err(Error::NoConvergence {
         solver: "numeric IK",
-        iterations: opts.max_iterations,
+        iterations,
         residual,
         tolerance: opts.tolerance,
     })
+}
+
+/// The weighted 6-D error `[p_t - p; w rotation_vector(R_t R^T)]` and the convergence
+/// residual `max(|p error| (m), |rotation error| (rad))`.
+#[inline]
+fn pose_error(target: &Pose, tool: &Pose, w: f64) -> (Vector6<f64>, f64) {
+    let e_p = target.pos - tool.pos;
+    let e_r = rotation_vector(&(target.rot * tool.rot.transpose()));
+    let residual = e_p.norm().max(e_r.norm());
+    (
+        Vector6::new(e_p.x, e_p.y, e_p.z, w * e_r.x, w * e_r.y, w * e_r.z),
+        residual,
+    )
 }
 
 #[cfg(test)]
@@ -648,7 +690,7 @@ mod tests {
     fn wrist_centre_on_the_base_axis_is_solved_from_the_tool_position() {
         let model = ArmModel::paper();
         // Wrist centre exactly above the base, approach axis tilted: theta1 comes from p.
-        for tilt in [0.3, 1.0, -2.0] {
+        for tilt in [0.3f64, 1.0, -2.0] {
             let a = Vec3::new(tilt.sin(), 0.0, -tilt.cos());
             let x = Vec3::new(0.0, 1.0, 0.0).cross(&a);
             let rot = Mat3::from_columns(&[x, a.cross(&x), a]);
@@ -673,17 +715,25 @@ mod tests {
 
     #[test]
     fn elbow_straight_and_folded_poses_have_two_solutions() {
-        let model = ArmModel::paper();
-        for q3 in [0.0, PI] {
+        // (model, q3 with theta3 = 0 or pi, whether the original q must come back: with
+        // a2 = a3 the folded paper arm puts the wrist centre on the shoulder, theta2 free).
+        for (model, q3, unique) in [
+            (ArmModel::paper(), 0.0, true),
+            (ArmModel::paper(), PI, false),
+            (odd_arm(), -1.1, true),
+            (odd_arm(), PI - 1.1, true),
+        ] {
             let q = [0.4, -0.6, q3, 0.9, -1.3];
             let target = fk(&model, &q);
             let sols = closed_form(&model, &target, &IkOptions::default()).unwrap();
-            assert_eq!(sols.solutions.len(), 2, "q3 = {q3}");
+            assert_eq!(sols.solutions.len(), 2, "{} q3 = {q3}", model.name);
             for s in &sols.solutions {
                 let (ep, er) = pose_err(&fk(&model, s), &target);
                 assert!(ep < 1e-12 && er < 1e-12);
             }
-            assert!(sols.solutions.iter().any(|s| same_angles(s, &q, 1e-9)));
+            if unique {
+                assert!(sols.solutions.iter().any(|s| same_angles(s, &q, 1e-9)), "{} q3 = {q3}", model.name);
+            }
         }
     }
 
@@ -694,7 +744,7 @@ mod tests {
         let rot = Mat3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0);
         let (c, s) = (0.7f64.cos(), 0.7f64.sin());
         let p_w = Vec3::new(0.5 * c, 0.5 * s, 0.125);
-        let target = Pose::new(rot, p_w - rot.column(2) * 0.148);
+        let target = Pose::new(rot, p_w + rot.column(2) * 0.148);
         match closed_form(&model, &target, &IkOptions::default()) {
             Err(Error::Unreachable { distance, max_reach, excess, .. }) => {
                 assert!((distance - 0.5).abs() < 1e-12);
@@ -706,7 +756,7 @@ mod tests {
         // The odd arm has an inner boundary |0.35 - 0.22| = 0.13 m.
         let odd = odd_arm();
         let p_w = Vec3::new(0.05, 0.0, 0.3);
-        let target = Pose::new(rot, p_w - rot.column(2) * 0.09);
+        let target = Pose::new(rot, p_w + rot.column(2) * 0.09);
         match closed_form(&odd, &target, &IkOptions::default()) {
             Err(Error::Unreachable { min_reach, excess, .. }) => {
                 assert!((min_reach - 0.13).abs() < 1e-15);
@@ -876,7 +926,10 @@ mod tests {
         let r = nalgebra::Rotation3::from_axis_angle(&axis, 0.2);
         let target = Pose::new(r.matrix() * reachable.rot, reachable.pos);
         match numeric(&model, &mut data, &target, &q, &NumericIkOptions::default()) {
-            Err(Error::NoConvergence { iterations: 200, residual, .. }) => assert!(residual > 1e-3),
+            Err(Error::NoConvergence { iterations, residual, .. }) => {
+                assert!(iterations <= 200);
+                assert!(residual > 1e-3);
+            }
             other => panic!("expected NoConvergence, got {other:?}"),
         }
         // Bad options and inputs are errors, not loops or NaNs.

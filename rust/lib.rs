@@ -6,6 +6,8 @@
 //! reduced object-space model, eqs. 29-36), `plant` (the exact constrained system
 //! integrated by RK4). Python bindings live at the edge in `python/`.
 
+#[cfg(test)]
+pub(crate) mod alloc_counter;
 pub mod closed_chain;
 pub mod dynamics;
 pub mod error;

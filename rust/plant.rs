@@ -693,3 +693,229 @@ fn solve_phi_phit(data: &PlantData, rhs: &Vector6<f64>) -> Result<Vector6<f64>> 
     })?;
     Ok(ch.solve(rhs))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::closed_chain::{PAPER_INITIAL_POSE};
+    use crate::object_model::{self, ObjectModelData};
+
+    const V0: [f64; 6] = [0.05, 0.0, -0.04, 0.3, -0.2, 0.0];
+
+    fn paper(gravity: f64) -> DualArmModel {
+        DualArmModel::paper().unwrap().with_gravity(gravity).unwrap()
+    }
+
+    /// Max relative drift of `energy` over a passive run of `t_end` s at `dt`, and the
+    /// largest constraint violation seen.
+    fn passive_run(gravity: f64, dt: f64, t_end: f64, kinetic_only: bool) -> (f64, f64) {
+        let mut p = Plant::new(paper(gravity), &PAPER_INITIAL_POSE, &V0, None).unwrap();
+        let tau = vec![0.0; p.joint_count()];
+        let e = |p: &mut Plant| {
+            let (k, u) = p.energy();
+            if kinetic_only { k } else { k + u }
+        };
+        let e0 = e(&mut p);
+        let scale = p.energy().0;
+        let mut drift: f64 = 0.0;
+        let mut viol: f64 = 0.0;
+        let steps = (t_end / dt).round() as usize;
+        for _ in 0..steps {
+            p.step(&tau, dt).unwrap();
+            drift = drift.max((e(&mut p) - e0).abs() / scale);
+            let (a, b) = p.constraint_violation();
+            viol = viol.max(a);
+            let _ = b;
+        }
+        (drift, viol)
+    }
+
+    #[test]
+    fn passive_run_without_gravity_keeps_kinetic_energy_to_rk4_order() {
+        let (d1, v1) = passive_run(0.0, 1e-3, 10.0, true);
+        assert!(d1 < 1e-8, "relative kinetic-energy drift {d1:.3e}");
+        assert!(v1 < 1e-9, "constraint violation {v1:.3e}");
+        let (d4, _) = passive_run(0.0, 8e-3, 2.0, true);
+        let (d8, _) = passive_run(0.0, 16e-3, 2.0, true);
+        assert!(d8 / d4 > 10.0, "halving dt cut the drift by {:.2} only ({d8:.3e} -> {d4:.3e})", d8 / d4);
+    }
+
+    #[test]
+    fn passive_run_with_gravity_keeps_total_energy_to_rk4_order() {
+        let (d1, v1) = passive_run(9.81, 1e-3, 10.0, false);
+        assert!(d1 < 1e-8, "relative total-energy drift {d1:.3e}");
+        assert!(v1 < 1e-9, "constraint violation {v1:.3e}");
+        let (d4, _) = passive_run(9.81, 8e-3, 2.0, false);
+        let (d8, _) = passive_run(9.81, 16e-3, 2.0, false);
+        assert!(d8 / d4 > 10.0, "halving dt cut the drift by {:.2} only ({d8:.3e} -> {d4:.3e})", d8 / d4);
+    }
+
+    fn state_with_torques() -> (Plant, Vec<f64>) {
+        let mut p = Plant::new(paper(9.81), &PAPER_INITIAL_POSE, &V0, None).unwrap();
+        let tau: Vec<f64> = (0..p.joint_count()).map(|i| 0.3 * ((i as f64) * 1.7).sin() + 0.2).collect();
+        // Move away from the initial state so nothing is special.
+        for _ in 0..50 {
+            p.step(&tau, 1e-3).unwrap();
+        }
+        (p, tau)
+    }
+
+    #[test]
+    fn grasp_wrenches_satisfy_each_arm_and_the_plate_equations() {
+        let (mut p, tau) = state_with_torques();
+        p.evaluate(&tau).unwrap();
+        let f = grasp_wrenches(&p.model, &p.data);
+        let n1 = p.model.arms[0].dof();
+        let qdd = p.data.qdd.clone();
+        for i in 0..2 {
+            let arm = p.model.arms[i].clone();
+            let off = if i == 0 { 0 } else { n1 };
+            let ni = arm.dof();
+            let q = &p.state.q.as_slice()[off..off + ni];
+            let qd = &p.state.qd.as_slice()[off..off + ni];
+            let mut ad = ArmData::new(&arm);
+            dynamics::rnea(&arm, &mut ad, q, qd, &qdd.as_slice()[off..off + ni]);
+            // eq. (13): M qdd + C qd + G = tau + J^T F (J and F both in the world frame).
+            let fw = f[i].to_vector();
+            for r in 0..ni {
+                let mut jtf = 0.0;
+                for k in 0..6 {
+                    jtf += p.data.jw[i][(k, r)] * fw[k];
+                }
+                let res = ad.tau[r] - tau[off + r] - jtf;
+                assert!(res.abs() < 1e-9, "arm {} joint {}: residual {res:.3e}", i + 1, r + 1);
+            }
+        }
+        // The plate: generalised force of the arms' wrenches equals the payload's own
+        // inverse dynamics in x0 coordinates (an independent formulation).
+        let (x0, xd) = object_coordinates(&p.data).unwrap();
+        let xdd = object_acceleration(&p.data).unwrap();
+        let id = crate::payload::inverse_dynamics(&p.model.payload, &x0, &xd, &xdd);
+        let o = p.data.object.pos;
+        let mut w = Force::ZERO;
+        for i in 0..2 {
+            let d = p.data.tool[i].pos - o;
+            w = w - Force::new(f[i].lin, f[i].ang + d.cross(&f[i].lin));
+        }
+        let e = rpy_rate_matrix(&Vec3::new(x0[3], x0[4], x0[5]));
+        let qn = e.transpose() * w.ang;
+        let gen = Vector6::new(w.lin.x, w.lin.y, w.lin.z, qn.x, qn.y, qn.z);
+        assert!((gen - id).norm() < 1e-9, "plate residual {:.3e}", (gen - id).norm());
+    }
+
+    #[test]
+    fn plant_acceleration_equals_the_object_model_prediction() {
+        let (mut p, tau) = state_with_torques();
+        p.evaluate(&tau).unwrap();
+        let (x0, xd) = object_coordinates(&p.data).unwrap();
+        let xdd = object_acceleration(&p.data).unwrap();
+        let m = p.model.clone();
+        let mut od = ObjectModelData::new(&m);
+        let free = m.free.free.clone();
+        let xi: Vec<f64> = free.iter().map(|&i| x0[i]).collect();
+        let xid: Vec<f64> = free.iter().map(|&i| xd[i]).collect();
+        // Start the completion from the plant's joints so the branch is the same.
+        od.chain.q[0].copy_from_slice(&p.state.q.as_slice()[..5]);
+        od.chain.q[1].copy_from_slice(&p.state.q.as_slice()[5..]);
+        od.chain.x0 = x0;
+        object_model::object_model(&m, &mut od, &xi, &xid).unwrap();
+        let pred = object_model::predicted_acceleration(&od, &xid, &tau).unwrap();
+        for (j, &i) in free.iter().enumerate() {
+            assert!((pred[j] - xdd[i]).abs() < 1e-8 * (1.0 + xdd[i].abs()), "{}: model {} plant {}", crate::closed_chain::COORDINATE_NAMES[i], pred[j], xdd[i]);
+        }
+        for &i in &m.free.dependent {
+            assert!(xdd[i].abs() < 1e-9, "dependent coordinate {i} accelerates: {}", xdd[i]);
+        }
+        // Null-space torques change the squeeze, not the motion.
+        let nullb = object_model::squeeze_directions(&od);
+        assert_eq!(nullb.ncols(), 6);
+        let base = p.grasp_wrenches().unwrap();
+        let (sq0, _) = internal_wrench(&p.data, &base);
+        let tau2: Vec<f64> = (0..10).map(|r| tau[r] + 2.0 * nullb[(r, 0)] - 1.5 * nullb[(r, 3)]).collect();
+        p.evaluate(&tau2).unwrap();
+        let xdd2 = object_acceleration(&p.data).unwrap();
+        assert!((xdd2 - xdd).norm() < 1e-9, "null-space torques moved the plate: {:.3e}", (xdd2 - xdd).norm());
+        let f2 = grasp_wrenches(&p.model, &p.data);
+        let dw = (f2[0].to_vector() - base[0].to_vector()).norm();
+        assert!(dw > 1e-3, "null-space torques did not change the grasp wrench");
+        let (sq2, _) = internal_wrench(&p.data, &f2);
+        let _ = (sq0, sq2);
+    }
+
+    #[test]
+    fn a_plant_step_and_an_object_model_evaluation_do_not_allocate() {
+        let (mut p, tau) = state_with_torques();
+        p.step(&tau, 1e-3).unwrap();
+        let before = crate::alloc_counter::allocations();
+        for _ in 0..100 {
+            p.step(&tau, 1e-3).unwrap();
+        }
+        let steps = crate::alloc_counter::allocations() - before;
+        assert_eq!(steps, 0, "100 plant steps allocated {steps} times");
+        let m = p.model.clone();
+        let mut od = ObjectModelData::new(&m);
+        let xi = [0.13, 0.16, 0.22, 0.05];
+        let xid = [0.04, -0.07, 0.25, -0.15];
+        let mut t = vec![0.0; 10];
+        object_model::object_model(&m, &mut od, &xi, &xid).unwrap();
+        let before = crate::alloc_counter::allocations();
+        object_model::object_model(&m, &mut od, &xi, &xid).unwrap();
+        object_model::distribute(&mut od, &[1.0, 0.0, 0.0, 0.0], None, &mut t).unwrap();
+        let n = crate::alloc_counter::allocations() - before;
+        assert_eq!(n, 0, "an object-model evaluation allocated {n} times");
+    }
+
+    #[test]
+    fn bad_input_is_refused_and_leaves_the_plant_untouched() {
+        let mut p = Plant::new(paper(9.81), &PAPER_INITIAL_POSE, &V0, None).unwrap();
+        let before = p.state.clone();
+        let mut tau = vec![0.0; 10];
+        tau[3] = f64::NAN;
+        assert!(matches!(p.step(&tau, 1e-3), Err(Error::NonFinite { .. })));
+        assert!(matches!(p.step(&[0.0; 9], 1e-3), Err(Error::Shape { .. })));
+        assert!(matches!(p.step(&[0.0; 10], -1e-3), Err(Error::InvalidArgument { .. })));
+        assert_eq!(p.state, before);
+        let mut bad = PAPER_INITIAL_POSE;
+        bad[5] = 0.1; // yaw is not feasible
+        assert!(Plant::new(paper(9.81), &bad, &V0, None).is_err());
+        let mut vbad = V0;
+        vbad[1] = 0.01; // y velocity is not feasible
+        let e = Plant::new(paper(9.81), &PAPER_INITIAL_POSE, &vbad, None).unwrap_err();
+        assert!(matches!(e, Error::Infeasible { .. }), "{e}");
+        let far = [1.5, 0.0, 0.2, 0.0, 0.0, 0.0];
+        assert!(matches!(Plant::new(paper(9.81), &far, &V0, None), Err(Error::Unreachable { .. })));
+    }
+
+    #[test]
+    fn object_model_is_symmetric_positive_definite_with_skew_mdot_minus_2c() {
+        let m = paper(9.81);
+        let mut od = ObjectModelData::new(&m);
+        let xi = [0.13, 0.16, 0.22, 0.05];
+        let xid = [0.04, -0.07, 0.25, -0.15];
+        object_model::object_model(&m, &mut od, &xi, &xid).unwrap();
+        let mb = od.m_bar.clone();
+        assert!((&mb - mb.transpose()).abs().max() < 1e-12);
+        assert!(mb.clone().cholesky().is_some());
+        let h = 1e-6;
+        let mut mp = od.clone();
+        let mut mm = od.clone();
+        let xp: Vec<f64> = xi.iter().zip(&xid).map(|(a, b)| a + h * b).collect();
+        let xm: Vec<f64> = xi.iter().zip(&xid).map(|(a, b)| a - h * b).collect();
+        object_model::object_model(&m, &mut mp, &xp, &xid).unwrap();
+        object_model::object_model(&m, &mut mm, &xm, &xid).unwrap();
+        let mdot = (&mp.m_bar - &mm.m_bar) / (2.0 * h);
+        let s = &mdot - &od.c_bar * 2.0;
+        let skew_err = (&s + s.transpose()).abs().max();
+        assert!(skew_err < 1e-6 * (1.0 + mdot.abs().max()), "Mdot - 2C not skew: {skew_err:.3e}");
+        // The right inverse reproduces the demanded generalised force, weighted or not.
+        let tb = [1.0, -2.0, 0.3, 0.1];
+        let mut t = vec![0.0; 10];
+        for w in [None, Some(&[1.0, 2.0, 3.0, 1.0, 0.5, 1.0, 2.0, 3.0, 1.0, 0.5][..])] {
+            object_model::distribute(&mut od, &tb, w, &mut t).unwrap();
+            let back = &od.b * DVector::from_column_slice(&t);
+            for j in 0..4 {
+                assert!((back[j] - tb[j]).abs() < 1e-10);
+            }
+        }
+    }
+}
