@@ -226,8 +226,8 @@ pub fn forward_dynamics(
     crba_from_poses(model, data);
     motion_pass(model, data, |i| qd[i], |i| qd[i], |_| 0.0, Gravity::Included);
     wrench_pass::<false>(model, data);
-    for i in 0..model.dof() {
-        data.qdd[i] = tau[i] - data.tau[i];
+    for ((out, t), bias) in data.qdd.iter_mut().zip(tau).zip(data.tau.iter()) {
+        *out = t - bias;
     }
     data.mass_chol.copy_from(&data.mass_matrix);
     if let Err(pivot) = cholesky_in_place(&mut data.mass_chol) {
@@ -250,10 +250,10 @@ pub fn kinetic_energy(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64
     forward_kinematics(model, data, q);
     let mut v = Motion::ZERO;
     let mut t = 0.0;
-    for i in 0..model.dof() {
+    for (i, inertia) in model.inertia.iter().enumerate() {
         v = (v + joint_motion(qd[i])).to_child(&data.joint_pose[i]);
         data.v[i] = v;
-        t += model.inertia[i].kinetic_energy(&v);
+        t += inertia.kinetic_energy(&v);
     }
     t
 }
@@ -436,7 +436,8 @@ pub fn links_from_parameters(model: &ArmModel, rho: &[f64]) -> Result<Vec<Link>>
     for (i, p) in rho.chunks_exact(10).enumerate() {
         let inertia = SpatialInertia::from_parameters(p);
         let m = inertia.mass;
-        if !(m > 0.0) {
+        // NaN was refused above; only the sign is left to check.
+        if m <= 0.0 {
             return Err(Error::InvalidLink {
                 model: model.name.clone(),
                 link: i + 1,

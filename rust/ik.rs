@@ -350,12 +350,14 @@ pub fn closed_form(model: &ArmModel, target: &Pose, opts: &IkOptions) -> Result<
     if r < min_reach - BOUNDARY_TOL {
         return Err(unreachable(min_reach - r));
     }
-    // The elbow angle magnitude; the boundary snaps to straight (0) or folded (pi).
+    // The elbow angle magnitude; on the boundary the arm is straight or folded.
     let boundary = r >= max_reach - BOUNDARY_TOL || r <= min_reach + BOUNDARY_TOL;
+    // The outer boundary is cos(theta3) = sign(a2 a3), the inner one the opposite (with
+    // a3 < 0, theta3 = 0 folds the arm).
     let th3_mag = if r >= max_reach - BOUNDARY_TOL {
-        0.0
+        (g.a2 * g.a3).signum().acos()
     } else if r <= min_reach + BOUNDARY_TOL {
-        PI
+        (-(g.a2 * g.a3).signum()).acos()
     } else {
         ((r * r - g.a2 * g.a2 - g.a3 * g.a3) / (2.0 * g.a2 * g.a3))
             .clamp(-1.0, 1.0)
@@ -729,7 +731,7 @@ mod tests {
             assert_eq!(sols.solutions.len(), 2, "{} q3 = {q3}", model.name);
             for s in &sols.solutions {
                 let (ep, er) = pose_err(&fk(&model, s), &target);
-                assert!(ep < 1e-12 && er < 1e-12);
+                assert!(ep < 1e-12 && er < 1e-12, "{} q3 = {q3}: {ep:e} {er:e} {s:?}", model.name);
             }
             if unique {
                 assert!(sols.solutions.iter().any(|s| same_angles(s, &q, 1e-9)), "{} q3 = {q3}", model.name);

@@ -163,6 +163,16 @@ impl Payload {
     }
 }
 
+/// `J_b = blockdiag(R^T, R^T E)`: `x0_dot` to the body twist of the object-frame origin.
+#[inline]
+fn body_jacobian(rot: &Mat3, e: &Mat3) -> Matrix6<f64> {
+    let rt = rot.transpose();
+    let mut j = Matrix6::zeros();
+    j.fixed_view_mut::<3, 3>(0, 0).copy_from(&rt);
+    j.fixed_view_mut::<3, 3>(3, 3).copy_from(&(rt * e));
+    j
+}
+
 /// Rotation, `E`, body Jacobian and its rate at `(x0, x0_dot)`; one evaluation of the
 /// trigonometry shared by every function.
 struct Kin {
@@ -253,26 +263,36 @@ fn body_wrench(i_b: &SpatialInertia, v: &Motion, v_r: &Motion, a_r: &Motion) -> 
 
 /// `H_o(x0)`, eq. (23): symmetric, positive definite away from `pitch = +-pi/2`.
 pub fn mass_matrix(p: &Payload, x0: &Vector6<f64>) -> Matrix6<f64> {
-    let k = Kin::new(x0, &Vector6::zeros());
-    let mut h = Matrix6::zeros();
-    for j in 0..6 {
-        let f = p.spatial.mul(&k.jac(&Vector6::ith(j, 1.0)));
-        h.set_column(j, &k.jac_t(&f));
-    }
-    h
+    let j = body_jacobian(&rot_from_rpy(&ang(x0)), &rpy_rate_matrix(&ang(x0)));
+    j.transpose() * p.spatial.to_matrix() * j
 }
 
 /// `B_o(x0, x0_dot)` of eq. (22), the factorisation for which `Hdot_o - 2 B_o` is skew
 /// (Niemeyer & Slotine 1991); `B_o x0_dot` is the Coriolis and centrifugal force.
+/// In matrix form `B_o = J_b^T (I_b Jdot_b + 1/2 (crf(V) I_b + I_b crm(V) + X(I_b V)) J_b)`,
+/// the same map as the vector form of [`slotine_li`] (`X(f) w = w x* f`).
 pub fn coriolis_matrix(p: &Payload, x0: &Vector6<f64>, x0_dot: &Vector6<f64>) -> Matrix6<f64> {
     let k = Kin::new(x0, x0_dot);
-    let zero = Vector6::zeros();
-    let mut b = Matrix6::zeros();
-    for j in 0..6 {
-        let (v_r, a_r) = k.reference(&Vector6::ith(j, 1.0), &zero, false);
-        b.set_column(j, &k.jac_t(&body_wrench(&p.spatial, &k.v, &v_r, &a_r)));
-    }
-    b
+    let j = body_jacobian(&k.rot, &k.e);
+    let mut j_dot = Matrix6::zeros();
+    j_dot.fixed_view_mut::<3, 3>(0, 0).copy_from(&k.rot_t_dot);
+    j_dot.fixed_view_mut::<3, 3>(3, 3).copy_from(&k.rte_dot);
+    let i_b = p.spatial.to_matrix();
+    let (sw, sv) = (skew(&k.v.ang), skew(&k.v.lin));
+    // crm(V): motion cross product V x; crf(V) = -crm(V)^T.
+    let mut crm = Matrix6::zeros();
+    crm.fixed_view_mut::<3, 3>(0, 0).copy_from(&sw);
+    crm.fixed_view_mut::<3, 3>(0, 3).copy_from(&sv);
+    crm.fixed_view_mut::<3, 3>(3, 3).copy_from(&sw);
+    let crf = -crm.transpose();
+    let iv = p.spatial.mul(&k.v);
+    let (sfl, sfa) = (skew(&iv.lin), skew(&iv.ang));
+    let mut x = Matrix6::zeros();
+    x.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-sfl));
+    x.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-sfl));
+    x.fixed_view_mut::<3, 3>(3, 3).copy_from(&(-sfa));
+    let mid = i_b * j_dot + (crf * i_b + i_b * crm + x) * j * 0.5;
+    j.transpose() * mid
 }
 
 /// `g_o(x0)`: the generalised gravity force (eq. 25 for `com = 0`; with an offset centre of

@@ -90,6 +90,19 @@ class Arm:
     def jacobian(self, q: ArrayLike) -> F64Array: ...
     def jacobian_dot_qd(self, q: ArrayLike, qd: ArrayLike) -> F64Array: ...
     # --- ik (rust/python/ik.rs) ---
+    def ik(
+        self, T: ArrayLike, *, nearest: bool = False, orientation_tolerance: float = 1e-9
+    ) -> F64Array | tuple[F64Array, F64Array]: ...
+    def ik_numeric(
+        self,
+        T: ArrayLike,
+        seed: ArrayLike,
+        *,
+        max_iterations: int = 200,
+        tolerance: float = 1e-12,
+        damping: float = 1e-6,
+        orientation_weight: float = 1.0,
+    ) -> F64Array: ...
     # --- end ik ---
     # --- dynamics (rust/python/dynamics.rs) ---
     def inverse_dynamics(self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike) -> F64Array: ...
@@ -108,6 +121,9 @@ class Arm:
     # --- end dynamics ---
 
 # --- payload (rust/python/payload.rs) ---
+__all__ += ["Payload"]
+
+@final
 class Payload:
     def __new__(cls, *, mass: float, com: ArrayLike, inertia: ArrayLike) -> Payload: ...
     @staticmethod

@@ -1,7 +1,84 @@
-//! Inverse kinematics methods of `coopctl.Arm` (filled by the IK work).
+//! Inverse kinematics methods of `coopctl.Arm`: the closed form of the paper's RRRRR
+//! structure and damped least squares for any DH arm.
 
 use pyo3::prelude::*;
+use pyo3::types::PyTuple;
+
+use super::{array1, array2, pose_arg, pose_rows, IntoPy, PyArm};
+use crate::ik::{self, IkOptions, NumericIkOptions};
 
 pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
+}
+
+#[pymethods]
+impl PyArm {
+    /// All closed-form inverse-kinematics solutions, (k, n), for the 4x4 tool pose `T`
+    /// in the arm's BASE frame, in the order front/elbow up, front/elbow down,
+    /// back/elbow up, back/elbow down (front, back when the elbow is straight or folded).
+    ///
+    /// With `nearest=True` an orientation the 5-DOF arm cannot take is replaced by the
+    /// nearest attainable one (same position, approach axis projected into the arm's
+    /// vertical plane) and the result is `(solutions, attained_pose)`.
+    /// `orientation_tolerance` (rad) is how far the approach axis may leave that plane.
+    ///
+    /// Raises UnsupportedError (not the paper's DH structure: use `ik_numeric`),
+    /// OrientationError, UnreachableError, SingularityError, JointLimitError, and
+    /// ValueError for a malformed `T`.
+    #[allow(non_snake_case)]
+    #[pyo3(signature = (T, *, nearest = false, orientation_tolerance = 1e-9))]
+    fn ik<'py>(
+        &self,
+        py: Python<'py>,
+        T: &Bound<'py, PyAny>,
+        nearest: bool,
+        orientation_tolerance: f64,
+    ) -> PyResult<Bound<'py, PyAny>> {
+        let target = pose_arg(T, "T")?;
+        let opts = IkOptions {
+            nearest,
+            orientation_tolerance,
+        };
+        let sols = ik::closed_form(&self.model, &target, &opts).py_err()?;
+        let n = self.model.dof();
+        let k = sols.solutions.len();
+        let flat: Vec<f64> = sols.solutions.into_iter().flatten().collect();
+        let solutions = array2(py, k, n, flat).into_any();
+        if !nearest {
+            return Ok(solutions);
+        }
+        let attained = array2(py, 4, 4, pose_rows(&sols.attained)).into_any();
+        Ok(PyTuple::new(py, [solutions, attained])?.into_any())
+    }
+
+    /// Numeric inverse kinematics from `seed` (n,) for the 4x4 tool pose `T` in the BASE
+    /// frame: damped least squares (Levenberg-Marquardt) on `[p error; rotation vector]`.
+    /// `tolerance` in m and rad, `damping` the initial lambda^2 in m^2,
+    /// `orientation_weight` in m/rad. Raises ConvergenceError when the residual stays
+    /// above `tolerance` (e.g. an orientation a 5-DOF arm cannot take).
+    #[allow(non_snake_case)]
+    #[pyo3(signature = (T, seed, *, max_iterations = 200, tolerance = 1e-12, damping = 1e-6, orientation_weight = 1.0))]
+    fn ik_numeric<'py>(
+        &self,
+        py: Python<'py>,
+        T: &Bound<'py, PyAny>,
+        seed: &Bound<'py, PyAny>,
+        max_iterations: usize,
+        tolerance: f64,
+        damping: f64,
+        orientation_weight: f64,
+    ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
+        let target = pose_arg(T, "T")?;
+        let seed = self.q_arg(seed, "seed")?;
+        let opts = NumericIkOptions {
+            max_iterations,
+            tolerance,
+            damping,
+            orientation_weight,
+        };
+        let q = self
+            .with_data(|m, d| ik::numeric(m, d, &target, &seed, &opts))
+            .py_err()?;
+        Ok(array1(py, &q))
+    }
 }

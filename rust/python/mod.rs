@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 use crate::error::Error;
 
 mod arm;
+mod dual;
 mod dynamics;
 mod ik;
 mod payload;
@@ -149,5 +150,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     ik::register(m)?;
     dynamics::register(m)?;
     payload::register(m)?;
+    dual::register(m)?;
     Ok(())
 }

@@ -1,0 +1,447 @@
+//! `coopctl.DualArm`, `coopctl.ObjectModel` and `coopctl.Plant`: the closed chain.
+
+use std::sync::Mutex;
+
+use nalgebra::{DVector, Vector6};
+use pyo3::prelude::*;
+
+use super::arm::PyArm;
+use super::payload::PyPayload;
+use super::{array1, array2, pose_arg, pose_rows, vec_arg, IntoPy};
+use crate::closed_chain::{self, DualArmData, DualArmModel, DualArmSpec};
+use crate::object_model::{self, ObjectModelData};
+use crate::plant::{self, Plant};
+
+type Arr1<'py> = Bound<'py, numpy::PyArray1<f64>>;
+type Arr2<'py> = Bound<'py, numpy::PyArray2<f64>>;
+
+fn col_major_to_rows(m: &nalgebra::DMatrix<f64>) -> Vec<f64> {
+    m.transpose().as_slice().to_vec()
+}
+
+/// Two arms rigidly holding one payload. Immutable; validated at construction.
+#[pyclass(name = "DualArm", module = "coopctl", frozen)]
+pub struct PyDualArm {
+    pub model: DualArmModel,
+}
+
+#[pymethods]
+impl PyDualArm {
+    /// Builds a dual-arm system. `grasps` are the tool frames (4x4) in the object frame,
+    /// `home` the joint vectors an IK branch is chosen near, `reference_pose` a feasible
+    /// object pose at which the free coordinates are computed.
+    #[new]
+    #[pyo3(signature = (*, arms, payload, grasps, home, reference_pose))]
+    fn new(
+        arms: (PyRef<'_, PyArm>, PyRef<'_, PyArm>),
+        payload: PyRef<'_, PyPayload>,
+        grasps: (Bound<'_, PyAny>, Bound<'_, PyAny>),
+        home: (Bound<'_, PyAny>, Bound<'_, PyAny>),
+        reference_pose: &Bound<'_, PyAny>,
+    ) -> PyResult<Self> {
+        let a1 = arms.0.model.clone();
+        let a2 = arms.1.model.clone();
+        let h1 = vec_arg(&home.0, "home[0]", a1.dof())?;
+        let h2 = vec_arg(&home.1, "home[1]", a2.dof())?;
+        let g1 = pose_arg(&grasps.0, "grasps[0]")?;
+        let g2 = pose_arg(&grasps.1, "grasps[1]")?;
+        let x0 = vec_arg(reference_pose, "reference_pose", 6)?;
+        let spec = DualArmSpec {
+            arms: [a1, a2],
+            payload: payload.model.clone(),
+            grasps: [g1, g2],
+            home: [h1, h2],
+            reference_pose: [x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]],
+        };
+        Ok(PyDualArm {
+            model: DualArmModel::new(spec).py_err()?,
+        })
+    }
+
+    /// The paper's set-up (section 5; DESIGN.md §3.2 for the grasps).
+    #[staticmethod]
+    fn paper() -> PyResult<Self> {
+        Ok(PyDualArm {
+            model: DualArmModel::paper().py_err()?,
+        })
+    }
+
+    /// The same system under gravity `g` m/s^2 along world -z (0 switches it off).
+    fn with_gravity(&self, g: f64) -> PyResult<Self> {
+        Ok(PyDualArm {
+            model: self.model.with_gravity(g).py_err()?,
+        })
+    }
+
+    #[getter]
+    fn gravity(&self) -> f64 {
+        self.model.gravity
+    }
+
+    /// The two arms.
+    #[getter]
+    fn arms(&self) -> (PyArm, PyArm) {
+        (
+            PyArm::from_model(self.model.arms[0].clone()),
+            PyArm::from_model(self.model.arms[1].clone()),
+        )
+    }
+
+    #[getter]
+    fn payload(&self) -> PyPayload {
+        PyPayload {
+            model: self.model.payload.clone(),
+        }
+    }
+
+    /// Tool frames in the object frame, two (4, 4).
+    #[getter]
+    fn grasps<'py>(&self, py: Python<'py>) -> (Arr2<'py>, Arr2<'py>) {
+        (
+            array2(py, 4, 4, pose_rows(&self.model.grasps[0])),
+            array2(py, 4, 4, pose_rows(&self.model.grasps[1])),
+        )
+    }
+
+    /// Names of the free object coordinates (computed), e.g. ['x', 'z', 'roll', 'pitch'].
+    #[getter]
+    fn free_coordinates(&self) -> Vec<&'static str> {
+        self.model.free.names()
+    }
+
+    /// Indices into x0 of the free coordinates.
+    #[getter]
+    fn free_indices(&self) -> Vec<usize> {
+        self.model.free.free.clone()
+    }
+
+    /// Feasible reference pose the free coordinates were computed at, (6,).
+    #[getter]
+    fn reference_pose<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        array1(py, self.model.reference_pose.as_slice())
+    }
+
+    /// Both arms' joints for object pose `x0` (6,): the IK branch nearest `seeds`
+    /// (q1, q2) or the model's home. Raises if an arm cannot take the pose.
+    #[pyo3(signature = (x0, seeds = None))]
+    fn joints<'py>(
+        &self,
+        py: Python<'py>,
+        x0: &Bound<'py, PyAny>,
+        seeds: Option<(Bound<'py, PyAny>, Bound<'py, PyAny>)>,
+    ) -> PyResult<(Arr1<'py>, Arr1<'py>)> {
+        let x = Vector6::from_row_slice(&vec_arg(x0, "x0", 6)?);
+        let s = match seeds {
+            Some((s1, s2)) => Some((
+                vec_arg(&s1, "seeds[0]", self.model.arms[0].dof())?,
+                vec_arg(&s2, "seeds[1]", self.model.arms[1].dof())?,
+            )),
+            None => None,
+        };
+        let j = match &s {
+            Some((a, b)) => self.model.joints(&x, Some([a.as_slice(), b.as_slice()])),
+            None => self.model.joints(&x, None),
+        }
+        .py_err()?;
+        Ok((array1(py, &j[0]), array1(py, &j[1])))
+    }
+
+    /// The system Jacobian J(x) of eq. (11), (12, n1 + n2 + 6), at joints q1, q2 and
+    /// object pose x0 (columns: q1, q2, x0_dot).
+    fn system_jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        q1: &Bound<'py, PyAny>,
+        q2: &Bound<'py, PyAny>,
+        x0: &Bound<'py, PyAny>,
+    ) -> PyResult<Arr2<'py>> {
+        let d = self.chain_at(q1, q2, x0)?;
+        let j = &d.system_jacobian;
+        Ok(array2(py, j.nrows(), j.ncols(), col_major_to_rows(j)))
+    }
+
+    /// Orthonormal basis (6, k) of the feasible object velocities at (q1, q2, x0),
+    /// computed from the null space of the system Jacobian.
+    fn feasible_velocities<'py>(
+        &self,
+        py: Python<'py>,
+        q1: &Bound<'py, PyAny>,
+        q2: &Bound<'py, PyAny>,
+        x0: &Bound<'py, PyAny>,
+    ) -> PyResult<Arr2<'py>> {
+        let d = self.chain_at(q1, q2, x0)?;
+        let b = closed_chain::feasible_object_velocities(&d).py_err()?;
+        Ok(array2(py, b.nrows(), b.ncols(), col_major_to_rows(&b)))
+    }
+
+    /// The object-space model (eqs. 29-33 on the free coordinates) at `xi`, `xi_dot` (k).
+    /// `seeds` (q1, q2) picks the branch the pose is completed on.
+    #[pyo3(signature = (xi, xi_dot, seeds = None))]
+    fn object_model(
+        &self,
+        xi: &Bound<'_, PyAny>,
+        xi_dot: &Bound<'_, PyAny>,
+        seeds: Option<(Bound<'_, PyAny>, Bound<'_, PyAny>)>,
+    ) -> PyResult<PyObjectModel> {
+        let k = self.model.free.free.len();
+        let xi = vec_arg(xi, "xi", k)?;
+        let xid = vec_arg(xi_dot, "xi_dot", k)?;
+        let mut data = ObjectModelData::new(&self.model);
+        if let Some((s1, s2)) = seeds {
+            let a = vec_arg(&s1, "seeds[0]", self.model.arms[0].dof())?;
+            let b = vec_arg(&s2, "seeds[1]", self.model.arms[1].dof())?;
+            data.chain.q[0].copy_from_slice(&a);
+            data.chain.q[1].copy_from_slice(&b);
+        }
+        object_model::object_model(&self.model, &mut data, &xi, &xid).py_err()?;
+        Ok(PyObjectModel {
+            data: Mutex::new(data),
+            xi_dot: xid,
+        })
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "DualArm(arms=({}, {}), free_coordinates={:?})",
+            self.model.arms[0].name,
+            self.model.arms[1].name,
+            self.model.free.names()
+        )
+    }
+}
+
+impl PyDualArm {
+    fn chain_at(&self, q1: &Bound<'_, PyAny>, q2: &Bound<'_, PyAny>, x0: &Bound<'_, PyAny>) -> PyResult<DualArmData> {
+        let q1 = vec_arg(q1, "q1", self.model.arms[0].dof())?;
+        let q2 = vec_arg(q2, "q2", self.model.arms[1].dof())?;
+        let x0 = vec_arg(x0, "x0", 6)?;
+        let mut d = DualArmData::new(&self.model);
+        d.q = [DVector::from_vec(q1), DVector::from_vec(q2)];
+        d.x0 = Vector6::from_row_slice(&x0);
+        closed_chain::system_jacobian(&self.model, &mut d);
+        Ok(d)
+    }
+}
+
+/// A snapshot of the object-space model at one state.
+#[pyclass(name = "ObjectModel", module = "coopctl", frozen)]
+pub struct PyObjectModel {
+    data: Mutex<ObjectModelData>,
+    xi_dot: Vec<f64>,
+}
+
+impl PyObjectModel {
+    fn with<R>(&self, f: impl FnOnce(&mut ObjectModelData) -> R) -> R {
+        let mut g = match self.data.lock() {
+            Ok(g) => g,
+            Err(p) => p.into_inner(),
+        };
+        f(&mut g)
+    }
+}
+
+#[pymethods]
+impl PyObjectModel {
+    /// M_bar (k, k), eq. (29).
+    #[getter]
+    fn m_bar<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        self.with(|d| array2(py, d.m_bar.nrows(), d.m_bar.ncols(), col_major_to_rows(&d.m_bar)))
+    }
+    /// C_bar (k, k), eq. (30) with the d/dt Gamma term.
+    #[getter]
+    fn c_bar<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        self.with(|d| array2(py, d.c_bar.nrows(), d.c_bar.ncols(), col_major_to_rows(&d.c_bar)))
+    }
+    /// G_bar (k,), eq. (31).
+    #[getter]
+    fn g_bar<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        self.with(|d| array1(py, d.g_bar.as_slice()))
+    }
+    /// Input map B (k, n1 + n2) from the joint torques to the generalised object force.
+    #[getter]
+    fn b<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        self.with(|d| array2(py, d.b.nrows(), d.b.ncols(), col_major_to_rows(&d.b)))
+    }
+    /// Completed object pose x0 (6,).
+    #[getter]
+    fn x0<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        self.with(|d| array1(py, d.chain.x0.as_slice()))
+    }
+    /// Joints of both arms on the completed pose.
+    #[getter]
+    fn joints<'py>(&self, py: Python<'py>) -> (Arr1<'py>, Arr1<'py>) {
+        self.with(|d| (array1(py, d.chain.q[0].as_slice()), array1(py, d.chain.q[1].as_slice())))
+    }
+    /// [q1_dot; q2_dot; x0_dot] = Gamma xi_dot.
+    #[getter]
+    fn velocity<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        self.with(|d| array1(py, d.velocity.as_slice()))
+    }
+    /// Gamma (n1 + n2 + 6, k).
+    #[getter]
+    fn gamma<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        self.with(|d| array2(py, d.chain.gamma.nrows(), d.chain.gamma.ncols(), col_major_to_rows(&d.chain.gamma)))
+    }
+    /// Joint torques (n1 + n2,) of least (weighted) norm producing `tau_bar` (k,), eq. (36).
+    #[pyo3(signature = (tau_bar, weights = None))]
+    fn distribute<'py>(&self, py: Python<'py>, tau_bar: &Bound<'py, PyAny>, weights: Option<Bound<'py, PyAny>>) -> PyResult<Arr1<'py>> {
+        let (k, nq) = self.with(|d| d.b.shape());
+        let tb = vec_arg(tau_bar, "tau_bar", k)?;
+        let w = match weights {
+            Some(w) => Some(vec_arg(&w, "weights", nq)?),
+            None => None,
+        };
+        let mut out = vec![0.0; nq];
+        self.with(|d| object_model::distribute(d, &tb, w.as_deref(), &mut out)).py_err()?;
+        Ok(array1(py, &out))
+    }
+    /// Orthonormal basis (n1 + n2, n1 + n2 - k) of torques that only squeeze the plate.
+    fn squeeze_directions<'py>(&self, py: Python<'py>) -> Arr2<'py> {
+        self.with(|d| {
+            let s = object_model::squeeze_directions(d);
+            array2(py, s.nrows(), s.ncols(), col_major_to_rows(&s))
+        })
+    }
+    /// xi_ddot the model predicts under joint torques `tau` (n1 + n2,).
+    fn predicted_acceleration<'py>(&self, py: Python<'py>, tau: &Bound<'py, PyAny>) -> PyResult<Arr1<'py>> {
+        let nq = self.with(|d| d.b.ncols());
+        let t = vec_arg(tau, "tau", nq)?;
+        let a = self.with(|d| object_model::predicted_acceleration(d, &self.xi_dot, &t)).py_err()?;
+        Ok(array1(py, a.as_slice()))
+    }
+}
+
+/// The exact plant: both arms and the plate, RK4 with projection onto the grasps.
+#[pyclass(name = "Plant", module = "coopctl")]
+pub struct PyPlant {
+    plant: Plant,
+}
+
+#[pymethods]
+impl PyPlant {
+    /// A plant at object pose `pose` (6,) moving with `velocity` (6,) (feasible
+    /// directions only); joints on the branch nearest `seeds` or the home.
+    #[new]
+    #[pyo3(signature = (system, pose, velocity = None, seeds = None))]
+    fn new(
+        system: PyRef<'_, PyDualArm>,
+        pose: &Bound<'_, PyAny>,
+        velocity: Option<Bound<'_, PyAny>>,
+        seeds: Option<(Bound<'_, PyAny>, Bound<'_, PyAny>)>,
+    ) -> PyResult<Self> {
+        let m = system.model.clone();
+        let x0 = vec_arg(pose, "pose", 6)?;
+        let v = match velocity {
+            Some(v) => vec_arg(&v, "velocity", 6)?,
+            None => vec![0.0; 6],
+        };
+        let s = match seeds {
+            Some((a, b)) => Some((vec_arg(&a, "seeds[0]", m.arms[0].dof())?, vec_arg(&b, "seeds[1]", m.arms[1].dof())?)),
+            None => None,
+        };
+        let plant = match &s {
+            Some((a, b)) => Plant::new(m, &x0, &v, Some([a.as_slice(), b.as_slice()])),
+            None => Plant::new(m, &x0, &v, None),
+        }
+        .py_err()?;
+        Ok(PyPlant { plant })
+    }
+
+    /// One RK4 step of `dt` s under joint torques tau1, tau2 (held constant). On error
+    /// (NaN torques, a singularity) the state is unchanged.
+    fn step(&mut self, tau1: &Bound<'_, PyAny>, tau2: &Bound<'_, PyAny>, dt: f64) -> PyResult<()> {
+        let tau = self.tau_arg(tau1, tau2)?;
+        self.plant.step(&tau, dt).py_err()
+    }
+
+    /// `steps` RK4 steps under constant torques, without the GIL.
+    fn run(&mut self, py: Python<'_>, tau1: &Bound<'_, PyAny>, tau2: &Bound<'_, PyAny>, dt: f64, steps: usize) -> PyResult<()> {
+        let tau = self.tau_arg(tau1, tau2)?;
+        let plant = &mut self.plant;
+        let chunk = 10_000;
+        let mut done = 0;
+        while done < steps {
+            let todo = chunk.min(steps - done);
+            py.detach(|| -> crate::Result<()> {
+                for _ in 0..todo {
+                    plant.step(&tau, dt)?;
+                }
+                Ok(())
+            })
+            .py_err()?;
+            done += todo;
+            py.check_signals()?;
+        }
+        Ok(())
+    }
+
+    /// Time, s.
+    #[getter]
+    fn t(&self) -> f64 {
+        self.plant.state.t
+    }
+
+    /// The state: dict with t, q1, q2, qd1, qd2, x0, x0_dot.
+    #[getter]
+    fn state<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let n1 = self.plant.model.arms[0].dof();
+        let (x0, xd) = self.plant.object_state().py_err()?;
+        let d = pyo3::types::PyDict::new(py);
+        let s = &self.plant.state;
+        d.set_item("t", s.t)?;
+        d.set_item("q1", array1(py, &s.q.as_slice()[..n1]))?;
+        d.set_item("q2", array1(py, &s.q.as_slice()[n1..]))?;
+        d.set_item("qd1", array1(py, &s.qd.as_slice()[..n1]))?;
+        d.set_item("qd2", array1(py, &s.qd.as_slice()[n1..]))?;
+        d.set_item("x0", array1(py, x0.as_slice()))?;
+        d.set_item("x0_dot", array1(py, xd.as_slice()))?;
+        Ok(d)
+    }
+
+    /// (kinetic, potential) energy, J.
+    fn energy(&mut self) -> (f64, f64) {
+        self.plant.energy()
+    }
+
+    /// (grasp pose error, grasp velocity error): max of m and rad, and of m/s and rad/s.
+    fn constraint_violation(&mut self) -> (f64, f64) {
+        self.plant.constraint_violation()
+    }
+
+    /// (F1, F2): the wrench [force; moment] (6,) the payload exerts on each tool, world
+    /// frame, moment about the tool origin, under the last applied torques.
+    fn grasp_wrenches<'py>(&mut self, py: Python<'py>) -> PyResult<(Arr1<'py>, Arr1<'py>)> {
+        let f = self.plant.grasp_wrenches().py_err()?;
+        Ok((array1(py, f[0].to_vector().as_slice()), array1(py, f[1].to_vector().as_slice())))
+    }
+
+    /// (squeeze force N, internal part of [F1; F2] (12,)) under the last applied torques.
+    fn internal_wrench<'py>(&mut self, py: Python<'py>) -> PyResult<(f64, Arr1<'py>)> {
+        let f = self.plant.grasp_wrenches().py_err()?;
+        let (s, w) = plant::internal_wrench(&self.plant.data, &f);
+        Ok((s, array1(py, &w)))
+    }
+
+    /// Object acceleration x0_ddot (6,) at the current state under tau1, tau2.
+    fn object_acceleration<'py>(&mut self, py: Python<'py>, tau1: &Bound<'py, PyAny>, tau2: &Bound<'py, PyAny>) -> PyResult<Arr1<'py>> {
+        let tau = self.tau_arg(tau1, tau2)?;
+        self.plant.evaluate(&tau).py_err()?;
+        let a = plant::object_acceleration(&self.plant.data).py_err()?;
+        Ok(array1(py, a.as_slice()))
+    }
+}
+
+impl PyPlant {
+    fn tau_arg(&self, tau1: &Bound<'_, PyAny>, tau2: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
+        let mut t = vec_arg(tau1, "tau1", self.plant.model.arms[0].dof())?;
+        t.extend(vec_arg(tau2, "tau2", self.plant.model.arms[1].dof())?);
+        Ok(t)
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyDualArm>()?;
+    m.add_class::<PyObjectModel>()?;
+    m.add_class::<PyPlant>()?;
+    Ok(())
+}

@@ -1,0 +1,134 @@
+"""The cooperative system from Python: closed-chain kinematics, the plant and the
+object-space model, each checked against an independent truth."""
+
+import numpy as np
+import pytest
+
+import coopctl
+
+X_INITIAL = np.array([0.12, 0.0, 0.2, 0.15, 0.0, 0.0])
+X_FINAL = np.array([0.15, 0.0, 0.1, 0.3, 0.1, 0.0])
+V0 = np.array([0.05, 0.0, -0.04, 0.3, -0.2, 0.0])
+
+
+def rpy_matrix(r, p, y):
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    return rz @ ry @ rx
+
+
+def object_pose(x0):
+    t = np.eye(4)
+    t[:3, :3] = rpy_matrix(*x0[3:])
+    t[:3, 3] = x0[:3]
+    return t
+
+
+@pytest.fixture(scope="module")
+def system():
+    return coopctl.DualArm.paper()
+
+
+def test_paper_free_coordinates_are_computed_as_x_z_roll_pitch(system):
+    assert system.free_coordinates == ["x", "z", "roll", "pitch"]
+    q1, q2 = system.joints(X_INITIAL)
+    basis = system.feasible_velocities(q1, q2, X_INITIAL)
+    assert basis.shape == (6, 4)
+    # y and yaw rates are not feasible; x, z, roll, pitch are (the projector is I there).
+    proj = basis @ basis.T
+    np.testing.assert_allclose(np.diag(proj), [1, 0, 1, 1, 1, 0], atol=1e-9)
+
+
+def test_both_arms_reach_every_pose_of_the_plate_path_with_the_default_grasp(system):
+    a1, a2 = system.arms
+    g1, g2 = system.grasps
+    seeds = system.joints(X_INITIAL)
+    for s in np.linspace(0.0, 1.0, 101):
+        x0 = X_INITIAL + s * (X_FINAL - X_INITIAL)
+        q1, q2 = system.joints(x0, seeds=seeds)
+        t_obj = object_pose(x0)
+        np.testing.assert_allclose(a1.base @ a1.fk(q1), t_obj @ g1, atol=1e-12)
+        np.testing.assert_allclose(a2.base @ a2.fk(q2), t_obj @ g2, atol=1e-12)
+        seeds = (q1, q2)
+
+
+def test_the_system_jacobian_annihilates_every_feasible_motion(system):
+    q1, q2 = system.joints(X_INITIAL)
+    j = system.system_jacobian(q1, q2, X_INITIAL)
+    assert j.shape == (12, 16)
+    om = system.object_model([0.12, 0.2, 0.15, 0.0], [0.1, -0.2, 0.3, 0.4])
+    np.testing.assert_allclose(j @ om.velocity, 0.0, atol=1e-12)
+
+
+def test_passive_plant_conserves_energy_and_holds_the_grasps(system):
+    plant = coopctl.Plant(system, X_INITIAL, V0)
+    e0 = sum(plant.energy())
+    zero = np.zeros(5)
+    plant.run(zero, zero, 1e-3, 2000)
+    assert plant.t == pytest.approx(2.0)
+    e1 = sum(plant.energy())
+    assert abs(e1 - e0) < 1e-8 * plant.energy()[0]
+    pos, vel = plant.constraint_violation()
+    assert pos < 1e-9 and vel < 1e-9
+    s = plant.state
+    assert abs(s["x0"][1]) < 1e-9 and abs(s["x0"][5]) < 1e-9
+
+
+def test_plant_acceleration_matches_the_object_model(system):
+    plant = coopctl.Plant(system, X_INITIAL, V0)
+    tau1 = np.array([0.1, -0.3, 0.2, 0.05, 0.01])
+    tau2 = np.array([-0.2, 0.4, -0.1, 0.02, -0.03])
+    acc = plant.object_acceleration(tau1, tau2)
+    s = plant.state
+    idx = system.free_indices
+    om = system.object_model(s["x0"][idx], s["x0_dot"][idx], seeds=(s["q1"], s["q2"]))
+    pred = om.predicted_acceleration(np.concatenate([tau1, tau2]))
+    np.testing.assert_allclose(pred, acc[idx], rtol=1e-8, atol=1e-9)
+    # M_bar xi_dd + C_bar xi_d + G_bar = B tau, written out.
+    lhs = om.m_bar @ acc[idx] + om.c_bar @ s["x0_dot"][idx] + om.g_bar
+    np.testing.assert_allclose(lhs, om.b @ np.concatenate([tau1, tau2]), rtol=1e-8, atol=1e-9)
+
+
+def test_distribution_reproduces_the_generalised_force_and_null_torques_only_squeeze(system):
+    plant = coopctl.Plant(system, X_INITIAL)
+    s = plant.state
+    idx = system.free_indices
+    om = system.object_model(s["x0"][idx], s["x0_dot"][idx], seeds=(s["q1"], s["q2"]))
+    tau_bar = np.array([1.0, -0.5, 0.2, 0.3])
+    tau = om.distribute(tau_bar)
+    np.testing.assert_allclose(om.b @ tau, tau_bar, atol=1e-10)
+    # Minimum norm: tau is orthogonal to the null space of B.
+    null = om.squeeze_directions()
+    assert null.shape == (10, 6)
+    np.testing.assert_allclose(null.T @ tau, 0.0, atol=1e-10)
+    acc0 = plant.object_acceleration(tau[:5], tau[5:])
+    plant.grasp_wrenches()
+    squeeze_tau = tau + 3.0 * null[:, 0]
+    acc1 = plant.object_acceleration(squeeze_tau[:5], squeeze_tau[5:])
+    np.testing.assert_allclose(acc1, acc0, atol=1e-9)
+
+
+def test_bad_input_raises_the_right_exception_and_leaves_the_plant_untouched(system):
+    plant = coopctl.Plant(system, X_INITIAL, V0)
+    before = plant.state
+    with pytest.raises(ValueError, match="tau1"):
+        plant.step([0.0, np.nan, 0, 0, 0], np.zeros(5), 1e-3)
+    with pytest.raises(ValueError, match="tau2"):
+        plant.step(np.zeros(5), np.zeros(4), 1e-3)
+    with pytest.raises(ValueError, match="dt"):
+        plant.step(np.zeros(5), np.zeros(5), 0.0)
+    after = plant.state
+    for k in before:
+        np.testing.assert_array_equal(before[k], after[k])
+    bad = X_INITIAL.copy()
+    bad[1] = 0.02
+    with pytest.raises(coopctl.CoopctlError, match="robot1"):
+        system.joints(bad)
+    with pytest.raises(coopctl.InfeasibleError, match="velocity"):
+        coopctl.Plant(system, X_INITIAL, [0, 0.1, 0, 0, 0, 0])
+    with pytest.raises(coopctl.UnreachableError):
+        coopctl.Plant(system, [1.0, 0, 0.2, 0, 0, 0])
+    with pytest.raises(ValueError, match="pose"):
+        coopctl.Plant(system, [0.1, 0.2])
