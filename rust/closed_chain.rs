@@ -613,7 +613,7 @@ impl DualArmModel {
     /// grasps at (-+0.08, 0, 0) of the plate with each approach axis (DH z_5) along the
     /// plate's x axis pointing at its centre, and each tool x axis along the plate's z
     /// axis (the paper leaves the rotation about the approach axis open; with this choice
-    /// robot 1's joint 5 equals the plate roll on the default branch). The reference pose
+    /// robot 1's joint 5 equals the plate roll, robot 2's its negative, on the default branches). The reference pose
     /// is the paper's initial pose `[0.12, 0, 0.2, 0.15, 0, 0]`.
     pub fn paper() -> Result<DualArmModel> {
         use crate::model::presets::paper_arm_spec;
@@ -636,7 +636,7 @@ impl DualArmModel {
             arms: [arm1, arm2],
             payload: Payload::paper(),
             grasps: [g1, g2],
-            home: [PAPER_HOME.to_vec(), PAPER_HOME.to_vec()],
+            home: [PAPER_HOME_1.to_vec(), PAPER_HOME_2.to_vec()],
             reference_pose: PAPER_INITIAL_POSE,
         })
     }
@@ -646,9 +646,12 @@ impl DualArmModel {
 pub const PAPER_INITIAL_POSE: [f64; 6] = [0.12, 0.0, 0.2, 0.15, 0.0, 0.0];
 /// The paper's final object pose, section 5.
 pub const PAPER_FINAL_POSE: [f64; 6] = [0.15, 0.0, 0.1, 0.3, 0.1, 0.0];
-/// Branch reference of both paper arms: base not flipped, elbow up (shoulder raised,
-/// elbow bent down), wrist level.
-pub const PAPER_HOME: [f64; 5] = [0.0, -1.0, 1.5, 0.0, 0.0];
+/// Branch reference of robot 1 in the paper set-up: base not flipped (joint 1 = 0, so
+/// joint 5 = +roll), elbow up (above the shoulder-wrist line). Robot 1's wrist centre
+/// lies behind its own base axis (DESIGN.md §3.2), hence the folded-back shoulder.
+pub const PAPER_HOME_1: [f64; 5] = [0.0, -1.3, -2.5, 2.2, 0.0];
+/// Branch reference of robot 2: base not flipped, elbow up (joint 5 = -roll).
+pub const PAPER_HOME_2: [f64; 5] = [0.0, -1.6, 2.3, -2.2, 0.0];
 
 #[cfg(test)]
 mod tests {

@@ -11,8 +11,11 @@
 //! The Coriolis factorisation is the Christoffel-consistent one (Niemeyer & Slotine 1991;
 //! Echeandia & Wensing 2021): every body contributes `I a_r + B(v) v_r` with
 //! `B(v) w = 1/2 [v x* I w - I (v x w) + w x* I v]` ([`coriolis_wrench`]), so that
-//! `Mdot - 2C` is skew and `Y(q, qd, qd_r, qdd_r) rho = M qdd_r + C(q, qd) qd_r + g`
-//! (paper eq. 31's linearity in the parameters) uses the same `C` as [`coriolis_matrix`].
+//! `Mdot - 2C` is skew (what the paper's eq. 37 needs of `C_i`) and
+//! `Y(q, qd, qd_r, qdd_r) rho = M qdd_r + C(q, qd) qd_r + g` (the linearity behind eq. 39)
+//! uses the same `C` as [`coriolis_matrix`]. The arm model is the paper's eq. (13),
+//! `M_i qdd_i + C_i qd_i + G_i = tau_i + J^T F_i`, without the grasp wrench here;
+//! [`forward_dynamics`] is eq. (14).
 //!
 //! Every kernel takes `q` (and the rates) as slices trusted to have length n and runs
 //! forward kinematics itself; the `*_checked` wrappers validate length and finiteness

@@ -39,7 +39,7 @@ pub struct ArmData {
     pub a: Vec<Motion>,
     /// (n) wrench transmitted across joint i onto link i, in frame i.
     pub f: Vec<Force>,
-    /// (n) joint torques of dynamics::rnea / dynamics::regressor_torques.
+    /// (n) joint torques of dynamics::rnea / dynamics::slotine_li.
     pub tau: DVector<f64>,
     /// (n x n) joint-space inertia of dynamics::crba.
     pub mass_matrix: DMatrix<f64>,

@@ -261,10 +261,22 @@ fn body_wrench(i_b: &SpatialInertia, v: &Motion, v_r: &Motion, a_r: &Motion) -> 
     i_b.mul(a_r) + coriolis_wrench(i_b, v, v_r)
 }
 
-/// `H_o(x0)`, eq. (23): symmetric, positive definite away from `pitch = +-pi/2`.
+/// `H_o(x0) = T^T M_w T`, eq. (23), with `T = blockdiag(I, E)` and the world-frame spatial
+/// inertia about the object-frame origin `M_w = [m I, -m [Rc]x; m [Rc]x, R I_O R^T]` (eq. 24
+/// when `c = 0`); equal to `J_b^T I_b J_b`. Symmetric, positive definite away from
+/// `pitch = +-pi/2`.
 pub fn mass_matrix(p: &Payload, x0: &Vector6<f64>) -> Matrix6<f64> {
-    let j = body_jacobian(&rot_from_rpy(&ang(x0)), &rpy_rate_matrix(&ang(x0)));
-    j.transpose() * p.spatial.to_matrix() * j
+    let rot = rot_from_rpy(&ang(x0));
+    let e = rpy_rate_matrix(&ang(x0));
+    let h12 = -(skew(&(rot * p.spatial.h)) * e);
+    let h22 = e.transpose() * (rot * p.spatial.i_o * rot.transpose()) * e;
+    let mut h = Matrix6::zeros();
+    h.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Mat3::identity() * p.mass));
+    h.fixed_view_mut::<3, 3>(0, 3).copy_from(&h12);
+    h.fixed_view_mut::<3, 3>(3, 0).copy_from(&h12.transpose());
+    // Symmetrised so that H is symmetric to the last bit (Cholesky callers rely on it).
+    h.fixed_view_mut::<3, 3>(3, 3).copy_from(&((h22 + h22.transpose()) * 0.5));
+    h
 }
 
 /// `B_o(x0, x0_dot)` of eq. (22), the factorisation for which `Hdot_o - 2 B_o` is skew
