@@ -26,8 +26,8 @@
 //!   base axis toward the wrist centre (toward the tool when the wrist centre is on the
 //!   axis); **back**: `theta1 + pi`, the arm reaches over its own base axis.
 //! - **elbow up**: seen with the front direction pointing right and the base `z` up,
-//!   the elbow lies to the left of the directed line from the shoulder (origin of frame
-//!   1) to the wrist centre, i.e. above it when the wrist centre is in front of the
+//!   the elbow lies to the left of the directed line from the shoulder (the origin of
+//!   frame 1) to the wrist centre, i.e. above it when the wrist centre is in front of the
 //!   shoulder. For the paper arm (`a2, a3 > 0`) that is `q3 > 0` for front solutions and
 //!   `q3 < 0` for back ones.
 //!
@@ -918,7 +918,7 @@ mod tests {
             // lands there now and then.
             forward_kinematics(&model, &mut data, &q);
             jacobian(&model, &mut data);
-            if data.jacobian.singular_values().min() < 1e-3 {
+            if data.jacobian.singular_values().min() < 1e-4 {
                 continue;
             }
             solved += 1;

@@ -148,7 +148,7 @@ def test_numeric_ik_converges_for_the_puma(puma_arm: coopctl.Arm, rng: np.random
     while solved < 50:
         q = rng.uniform(-math.pi, math.pi, 6)
         # Near-singular targets (a stretched elbow) converge only linearly: not this test.
-        if np.linalg.svd(puma_arm.jacobian(q), compute_uv=False).min() < 1e-3:
+        if np.linalg.svd(puma_arm.jacobian(q), compute_uv=False).min() < 1e-4:
             continue
         solved += 1
         target = ref_fk(puma_arm, q)

@@ -182,3 +182,19 @@ def test_arrays_of_any_real_dtype_are_accepted(paper_arm: coopctl.Arm) -> None:
     expected = paper_arm.fk(np.array(q, dtype=float))
     for value in (q, tuple(q), np.array(q, dtype=np.int32), np.array(q, dtype=np.float32)):
         np.testing.assert_allclose(paper_arm.fk(value), expected, atol=1e-15)
+
+
+def test_readme_python_examples_run() -> None:
+    # The README's quickstart is documentation a user copies: it must keep working.
+    from pathlib import Path
+
+    readme = Path(__file__).resolve().parents[1] / "README.md"
+    text = readme.read_text()
+    blocks = [b.split("```", 1)[0] for b in text.split("```python\n")[1:]]
+    assert blocks, "README.md has no python example"
+    for block in blocks:
+        namespace: dict[str, object] = {}
+        exec(compile(block, str(readme), "exec"), namespace)  # noqa: S102
+    arm = namespace["arm"]
+    assert isinstance(arm, coopctl.Arm)
+    np.testing.assert_allclose(namespace["F"][-1], namespace["T"], atol=0)  # type: ignore[index]

@@ -56,7 +56,8 @@ impl PyArm {
     /// `tolerance` in m and rad, `damping` the initial lambda^2 in m^2,
     /// `orientation_weight` in m/rad. Raises ConvergenceError when the residual stays
     /// above `tolerance` (e.g. an orientation a 5-DOF arm cannot take).
-    #[allow(non_snake_case)]
+    // The keyword options mirror NumericIkOptions field by field.
+    #[allow(non_snake_case, clippy::too_many_arguments)]
     #[pyo3(signature = (T, seed, *, max_iterations = 200, tolerance = 1e-12, damping = 1e-6, orientation_weight = 1.0))]
     fn ik_numeric<'py>(
         &self,
