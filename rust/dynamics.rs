@@ -470,6 +470,30 @@ pub fn with_parameters(model: &ArmModel, rho: &[f64]) -> Result<ArmModel> {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn no_dynamics_kernel_allocates() {
+        let model = ArmModel::paper();
+        let mut d = ArmData::new(&model);
+        let q = [0.1, -0.7, 1.2, -0.4, 0.3];
+        let qd = [0.5, -0.2, 0.3, 0.1, -0.6];
+        let qdd = [0.2, 0.1, -0.3, 0.4, 0.05];
+        let tau = [0.3, -0.1, 0.2, 0.0, 0.1];
+        // Warm up once so that nothing lazily initialised is counted.
+        rnea(&model, &mut d, &q, &qd, &qdd);
+        let before = crate::alloc_counter::allocations();
+        rnea(&model, &mut d, &q, &qd, &qdd);
+        slotine_li(&model, &mut d, &q, &qd, &qdd, &qd, Gravity::Included);
+        crba(&model, &mut d, &q);
+        coriolis_matrix(&model, &mut d, &q, &qd);
+        gravity(&model, &mut d, &q);
+        let _ = forward_dynamics(&model, &mut d, &q, &qd, &tau);
+        let _ = kinetic_energy(&model, &mut d, &q, &qd);
+        let _ = potential_energy(&model, &mut d, &q);
+        regressor(&model, &mut d, &q, &qd, &qdd, &qd);
+        let n = crate::alloc_counter::allocations() - before;
+        assert_eq!(n, 0, "the dynamics kernels allocated {n} times");
+    }
     use super::*;
     use crate::kinematics::tests::Rng;
     use nalgebra::{DMatrix, DVector};
