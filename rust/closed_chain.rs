@@ -439,16 +439,24 @@ pub fn complete(model: &DualArmModel, data: &mut DualArmData, xi: &[f64]) -> Res
     }
     let result = newton_on_manifold(model, data);
     if result.is_err() {
-        data.x0 = data.backup_x0;
-        for i in 0..2 {
-            let (q, b) = (&mut data.q[i], &data.backup_q[i]);
-            q.copy_from(b);
-        }
+        restore(data);
     }
     result
 }
 
+/// Puts back the pose and joints from before the last [`complete`] (for callers whose
+/// later stages fail, so that nothing is left half-updated).
+pub fn restore(data: &mut DualArmData) {
+    data.x0 = data.backup_x0;
+    for i in 0..2 {
+        let (q, b) = (&mut data.q[i], &data.backup_q[i]);
+        q.copy_from(b);
+    }
+}
+
 const NEWTON_TOL: f64 = 1e-13;
+/// Relative LU pivot below which the tangent map is reported singular.
+const TANGENT_PIVOT_TOLERANCE: f64 = 1e-6;
 const NEWTON_ITERATIONS: usize = 30;
 
 fn grasp_residual(model: &DualArmModel, data: &DualArmData, out: &mut DVector<f64>) -> f64 {
@@ -595,7 +603,9 @@ fn factor_square(model: &DualArmModel, data: &mut DualArmData) -> Result<()> {
         }
         data.square[(12 + j, nq + fi)] = 1.0;
     }
-    linalg::lu_in_place(&mut data.square, &mut data.perm, 1e-12).map_err(|_| Error::Singular {
+    // A pivot below 1e-6 of the largest entry means an arm within about 1e-6 rad of a
+    // singularity: Gamma (and M_bar) would be dominated by round-off, so say so.
+    linalg::lu_in_place(&mut data.square, &mut data.perm, TANGENT_PIVOT_TOLERANCE).map_err(|_| Error::Singular {
         during: "tangent map",
         detail: "the closed chain is at a singular configuration (the free coordinates do not parametrise it here)".into(),
     })

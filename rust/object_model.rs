@@ -70,14 +70,17 @@ impl ObjectModelData {
 
 /// Evaluates the object-space model at free coordinates `xi` and rates `xi_dot` (k):
 /// completes the pose on the manifold (from the previous solution in `data`), then fills
-/// `m_bar`, `c_bar`, `g_bar`, `b`. On error `data.chain` keeps the last good pose.
+/// `m_bar`, `c_bar`, `g_bar`, `b`. On error `data.chain` keeps the pose it had before.
 pub fn object_model(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f64], xi_dot: &[f64]) -> Result<()> {
     let k = model.free.free.len();
     check_vector("xi", xi, k)?;
     check_vector("xi_dot", xi_dot, k)?;
     closed_chain::complete(model, &mut data.chain, xi)?;
     closed_chain::system_jacobian(model, &mut data.chain);
-    closed_chain::tangent_map(model, &mut data.chain)?;
+    if let Err(e) = closed_chain::tangent_map(model, &mut data.chain) {
+        closed_chain::restore(&mut data.chain);
+        return Err(e);
+    }
     let nq = model.joint_count();
     let nn = nq + 6;
     for r in 0..nn {

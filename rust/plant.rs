@@ -413,6 +413,17 @@ impl Plant {
             ad.world_jacobian(arm, &mut jw);
             let r = po.rot * model.grasps[i].pos;
             let twist = crate::closed_chain::rate_map(&x0v, &r) * xdv;
+            let sv = jw.singular_values();
+            let (smin, smax) = (sv.min(), sv.max());
+            if !(smin > 1e-8 * smax) {
+                return Err(Error::Singular {
+                    during: "plant initial state",
+                    detail: format!(
+                        "{} is at a singular configuration (Jacobian singular values {smin:.3e} of {smax:.3e}); the closed chain cannot be driven from there",
+                        arm.name
+                    ),
+                });
+            }
             let jtj = jw.transpose() * &jw;
             let jt_t = jw.transpose() * twist;
             let sol = jtj.cholesky().ok_or_else(|| Error::Singular {
@@ -882,6 +893,15 @@ mod tests {
         vbad[1] = 0.01; // y velocity is not feasible
         let e = Plant::new(paper(9.81), &PAPER_INITIAL_POSE, &vbad, None).unwrap_err();
         assert!(matches!(e, Error::Infeasible { .. }), "{e}");
+        // Robot 2 at full stretch: its wrist centre is exactly a2 + a3 from its shoulder.
+        let stretched = [-0.128, 0.0, 0.125, 0.0, 0.0, 0.0];
+        let e = Plant::new(paper(9.81), &stretched, &[0.0; 6], None).unwrap_err();
+        assert!(matches!(e, Error::Singular { .. }) && e.to_string().contains("robot2"), "{e}");
+        let mut od = ObjectModelData::new(&paper(9.81));
+        let before = od.chain.x0;
+        let e = object_model::object_model(&paper(9.81), &mut od, &[-0.128, 0.125, 0.0, 0.0], &[0.0; 4]).unwrap_err();
+        assert!(matches!(e, Error::Singular { .. } | Error::NoConvergence { .. }), "{e}");
+        assert_eq!(od.chain.x0, before, "a failed completion must leave the last good pose");
         let far = [1.5, 0.0, 0.2, 0.0, 0.0, 0.0];
         assert!(matches!(Plant::new(paper(9.81), &far, &V0, None), Err(Error::Unreachable { .. })));
     }
