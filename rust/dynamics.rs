@@ -114,6 +114,18 @@ pub fn rnea(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64], qdd: &[
     wrench_pass::<false>(model, data);
 }
 
+/// [`rnea`] on the poses `data.joint_pose` that a forward-kinematics pass at the same `q`
+/// already wrote (the closed-chain plant runs kinematics once per evaluation).
+pub fn rnea_after_kinematics(model: &ArmModel, data: &mut ArmData, qd: &[f64], qdd: &[f64]) {
+    motion_pass(model, data, |i| qd[i], |i| qd[i], |i| qdd[i], Gravity::Included);
+    wrench_pass::<false>(model, data);
+}
+
+/// [`crba`] on the poses `data.joint_pose` of an earlier forward-kinematics pass.
+pub fn crba_after_kinematics(model: &ArmModel, data: &mut ArmData) {
+    crba_from_poses(model, data);
+}
+
 /// Slotine-Li form: `data.tau = M qdd_r + C(q, qd) qd_r [+ g]` with the
 /// Christoffel-consistent `C`. With `qd_r = qd` this is [`rnea`].
 pub fn slotine_li(

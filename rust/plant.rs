@@ -233,8 +233,10 @@ pub fn evaluate(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64
     for (i, (qi, qdi)) in [(q1, qd1), (q2, qd2)].into_iter().enumerate() {
         let arm = &model.arms[i];
         let ad = &mut data.arm[i];
-        dynamics::crba(arm, ad, qi);
-        dynamics::rnea(arm, ad, qi, qdi, &zeros.as_slice()[..arm.dof()]);
+        // kinematics_at ran forward kinematics at qi just above.
+        let _ = qi;
+        dynamics::crba_after_kinematics(arm, ad);
+        dynamics::rnea_after_kinematics(arm, ad, qdi, &zeros.as_slice()[..arm.dof()]);
         data.m[i].copy_from(&ad.mass_matrix);
         data.h[i].copy_from(&ad.tau);
     }
