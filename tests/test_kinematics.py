@@ -192,9 +192,13 @@ def test_readme_python_examples_run() -> None:
     text = readme.read_text()
     blocks = [b.split("```", 1)[0] for b in text.split("```python\n")[1:]]
     assert blocks, "README.md has no python example"
+    namespaces: list[dict[str, object]] = []
     for block in blocks:
         namespace: dict[str, object] = {}
         exec(compile(block, str(readme), "exec"), namespace)  # noqa: S102
+        namespaces.append(namespace)
+    # The first block is the kinematics quickstart.
+    namespace = namespaces[0]
     arm = namespace["arm"]
     assert isinstance(arm, coopctl.Arm)
     np.testing.assert_allclose(namespace["F"][-1], namespace["T"], atol=0)  # type: ignore[index]
