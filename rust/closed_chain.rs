@@ -349,16 +349,21 @@ pub fn system_jacobian(model: &DualArmModel, data: &mut DualArmData) {
         ad.world_jacobian(arm, &mut data.world_jacobian[i]);
         let r = po.rot * model.grasps[i].pos;
         data.rate_map[i] = rate_map(&data.x0, &r);
-        for r6 in 0..6 {
-            for c in 0..data.system_jacobian.ncols() {
-                data.system_jacobian[(6 * i + r6, c)] = 0.0;
-            }
-            for c in 0..arm.dof() {
-                data.system_jacobian[(6 * i + r6, offsets[i] + c)] = data.world_jacobian[i][(r6, c)];
-            }
-            for c in 0..6 {
-                data.system_jacobian[(6 * i + r6, nq + c)] = -data.rate_map[i][(r6, c)];
-            }
+        fill_block_rows(&mut data.system_jacobian, i, offsets[i], nq, &data.world_jacobian[i], &data.rate_map[i]);
+    }
+}
+
+/// Rows `6i..6i+6` of eq. (11)'s layout: `[.. J_i at column offset .. | -R_0i]`.
+fn fill_block_rows(out: &mut DMatrix<f64>, i: usize, offset: usize, nq: usize, j: &Matrix6xX<f64>, r0: &Matrix6<f64>) {
+    for r6 in 0..6 {
+        for c in 0..out.ncols() {
+            out[(6 * i + r6, c)] = 0.0;
+        }
+        for c in 0..j.ncols() {
+            out[(6 * i + r6, offset + c)] = j[(r6, c)];
+        }
+        for c in 0..6 {
+            out[(6 * i + r6, nq + c)] = -r0[(r6, c)];
         }
     }
 }
@@ -378,17 +383,7 @@ pub fn system_jacobian_dot(model: &DualArmModel, data: &mut DualArmData, qd: &[f
         ad.world_jacobian_dot(arm, &mut data.world_jacobian_dot[i]);
         let r = po.rot * model.grasps[i].pos;
         data.rate_map_dot[i] = rate_map_dot(&data.x0, x0_dot, &r);
-        for r6 in 0..6 {
-            for c in 0..data.system_jacobian_dot.ncols() {
-                data.system_jacobian_dot[(6 * i + r6, c)] = 0.0;
-            }
-            for c in 0..arm.dof() {
-                data.system_jacobian_dot[(6 * i + r6, offsets[i] + c)] = data.world_jacobian_dot[i][(r6, c)];
-            }
-            for c in 0..6 {
-                data.system_jacobian_dot[(6 * i + r6, nq + c)] = -data.rate_map_dot[i][(r6, c)];
-            }
-        }
+        fill_block_rows(&mut data.system_jacobian_dot, i, offsets[i], nq, &data.world_jacobian_dot[i], &data.rate_map_dot[i]);
     }
 }
 
@@ -541,19 +536,14 @@ fn newton_on_manifold(model: &DualArmModel, data: &mut DualArmData) -> Result<()
 pub fn tangent_map(model: &DualArmModel, data: &mut DualArmData) -> Result<()> {
     factor_square(model, data)?;
     let nn = data.square.nrows();
-    let nq = model.joint_count();
-    for (j, &fi) in model.free.free.iter().enumerate() {
-        for r in 0..nn {
-            data.rhs[r] = 0.0;
-        }
+    for j in 0..model.free.free.len() {
+        data.rhs.fill(0.0);
         data.rhs[12 + j] = 1.0;
-        let _ = fi;
         linalg::lu_solve_in_place(&data.square, &data.perm, data.rhs.as_mut_slice(), data.work.as_mut_slice());
         for r in 0..nn {
             data.gamma[(r, j)] = data.rhs[r];
         }
     }
-    let _ = nq;
     Ok(())
 }
 
@@ -682,7 +672,6 @@ mod tests {
     fn paper_arms_reach_the_whole_plate_path_and_hold_the_grasps_exactly() {
         let m = DualArmModel::paper().unwrap();
         let mut prev = m.reference_joints.clone();
-        let mut d = DualArmData::new(&m);
         for k in 0..=200 {
             let x0 = lerp(&PAPER_INITIAL_POSE, &PAPER_FINAL_POSE, k as f64 / 200.0);
             let j = m.joints(&x0, Some([&prev[0], &prev[1]])).unwrap();
@@ -702,7 +691,6 @@ mod tests {
             assert!(ik::wrap(j[1][0] - m.reference_joints[1][0]).abs() < 1e-12);
             prev = j;
         }
-        let _ = &mut d;
     }
 
     #[test]

@@ -42,7 +42,6 @@ pub struct ObjectModelData {
     tmp: DMatrix<f64>,
     bbt: DMatrix<f64>,
     kvec: DVector<f64>,
-    zeros: DVector<f64>,
 }
 
 impl ObjectModelData {
@@ -63,7 +62,6 @@ impl ObjectModelData {
             tmp: DMatrix::zeros(nn, k),
             bbt: DMatrix::zeros(k, k),
             kvec: DVector::zeros(k),
-            zeros: DVector::zeros(nq),
         }
     }
 }
@@ -144,7 +142,6 @@ pub fn object_model(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f64]
             data.b[(r, c)] = gamma[(c, r)];
         }
     }
-    let _ = &data.zeros;
     Ok(())
 }
 

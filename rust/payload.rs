@@ -66,37 +66,7 @@ impl Payload {
     /// mass, a non-finite `com`, and an inertia that is not finite, symmetric, positive
     /// definite, or whose principal moments break the triangle inequality.
     pub fn new(mass: f64, com: Vec3, inertia: Mat3) -> Result<Payload> {
-        if !mass.is_finite() || mass <= 0.0 {
-            return Err(invalid("mass", format!("must be positive and finite, got {mass}")));
-        }
-        if com.iter().any(|v| !v.is_finite()) {
-            return Err(invalid("com", "must be finite".into()));
-        }
-        let i = &inertia;
-        if i.iter().any(|v| !v.is_finite()) {
-            return Err(invalid("inertia", "must be finite".into()));
-        }
-        let scale = i.abs().max().max(1e-300);
-        if (i - i.transpose()).abs().max() > 1e-12 * scale {
-            return Err(invalid("inertia", "must be symmetric".into()));
-        }
-        let eig = i.symmetric_eigenvalues();
-        let (e0, e1, e2) = (eig[0], eig[1], eig[2]);
-        if eig.min() <= 0.0 {
-            return Err(invalid(
-                "inertia",
-                format!("must be positive definite, principal moments {e0:.6e}, {e1:.6e}, {e2:.6e}"),
-            ));
-        }
-        let tol = 1e-12 * scale;
-        if e0 > e1 + e2 + tol || e1 > e0 + e2 + tol || e2 > e0 + e1 + tol {
-            return Err(invalid(
-                "inertia",
-                format!(
-                    "principal moments {e0:.6e}, {e1:.6e}, {e2:.6e} violate the triangle inequality (no rigid body has them)"
-                ),
-            ));
-        }
+        crate::model::arm::check_rigid_body(mass, &com, &inertia).map_err(|(field, reason)| invalid(field, reason))?;
         Ok(Self::unchecked(mass, com, inertia))
     }
 

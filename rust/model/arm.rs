@@ -204,40 +204,47 @@ impl ArmModel {
 }
 
 fn validate_link(model: &str, link: usize, l: &Link) -> Result<()> {
-    let err = |field: &'static str, reason: String| Error::InvalidLink {
+    check_rigid_body(l.mass, &l.com, &l.inertia).map_err(|(field, reason)| Error::InvalidLink {
         model: model.to_string(),
         link,
         field,
         reason,
-    };
-    if !l.mass.is_finite() || l.mass <= 0.0 {
-        return Err(err("mass", format!("must be positive and finite, got {}", l.mass)));
+    })
+}
+
+/// The physical-consistency checks of one rigid body shared by arm links and payloads:
+/// positive finite mass, finite centre of mass, an inertia about the centre of mass that
+/// is finite, symmetric, positive definite and satisfies the triangle inequality.
+/// On failure: the field name (`mass`, `com`, `inertia`) and the reason.
+pub fn check_rigid_body(mass: f64, com: &Vec3, inertia: &Mat3) -> std::result::Result<(), (&'static str, String)> {
+    if !mass.is_finite() || mass <= 0.0 {
+        return Err(("mass", format!("must be positive and finite, got {mass}")));
     }
-    if l.com.iter().any(|v| !v.is_finite()) {
-        return Err(err("com", "must be finite".into()));
+    if com.iter().any(|v| !v.is_finite()) {
+        return Err(("com", "must be finite".into()));
     }
-    let i = &l.inertia;
+    let i = inertia;
     if i.iter().any(|v| !v.is_finite()) {
-        return Err(err("inertia", "must be finite".into()));
+        return Err(("inertia", "must be finite".into()));
     }
     let scale = i.abs().max().max(1e-300);
     if (i - i.transpose()).abs().max() > 1e-12 * scale {
-        return Err(err("inertia", "must be symmetric".into()));
+        return Err(("inertia", "must be symmetric".into()));
     }
     let eig = i.symmetric_eigenvalues();
     let (e0, e1, e2) = (eig[0], eig[1], eig[2]);
     if eig.min() <= 0.0 {
-        return Err(err(
+        return Err((
             "inertia",
-            format!("must be positive definite, principal moments {e0:.6}, {e1:.6}, {e2:.6}"),
+            format!("must be positive definite, principal moments {e0:.6e}, {e1:.6e}, {e2:.6e}"),
         ));
     }
     let tol = 1e-12 * scale;
     if e0 > e1 + e2 + tol || e1 > e0 + e2 + tol || e2 > e0 + e1 + tol {
-        return Err(err(
+        return Err((
             "inertia",
             format!(
-                "principal moments {e0:.6}, {e1:.6}, {e2:.6} violate the triangle inequality (no rigid body has them)"
+                "principal moments {e0:.6e}, {e1:.6e}, {e2:.6e} violate the triangle inequality (no rigid body has them)"
             ),
         ));
     }
