@@ -1,6 +1,6 @@
 //! The closed chain of the paper set-up: `cargo bench --bench closed_chain`.
 
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use std::hint::black_box;
 
 use coopctl::closed_chain::{DualArmModel, PAPER_INITIAL_POSE};
@@ -20,12 +20,20 @@ fn bench_closed_chain(c: &mut Criterion) {
             black_box(p.data.qdd[0])
         })
     });
-    let mut stepper = Plant::new(model.clone(), &PAPER_INITIAL_POSE, &v0, None).expect("plant");
+    // Each batch restarts from the initial state: unactuated, the chain falls under
+    // gravity and would reach a singular configuration in a long measurement.
+    let start = Plant::new(model.clone(), &PAPER_INITIAL_POSE, &v0, None).expect("plant");
     let zero = [0.0; 10];
-    c.bench_function("plant RK4 step with projection (paper pair)", |b| {
-        b.iter(|| {
-            stepper.step(black_box(&zero), 1e-3).expect("step");
-        })
+    c.bench_function("100 plant RK4 steps with projection (paper pair, 1 ms)", |b| {
+        b.iter_batched_ref(
+            || start.clone(),
+            |stepper| {
+                for _ in 0..100 {
+                    stepper.step(black_box(&zero), 1e-3).expect("step");
+                }
+            },
+            BatchSize::SmallInput,
+        )
     });
     let mut od = ObjectModelData::new(&model);
     let xi = [0.13, 0.16, 0.22, 0.05];

@@ -121,8 +121,13 @@ fn rotate_rows(r: &crate::spatial::Mat3, j: &Matrix6xX<f64>, out: &mut Matrix6xX
 /// Pose of DH frame i in frame i-1 for joint value `q`: `Rz(q+offset) Tz(d) Tx(a) Rx(alpha)`.
 #[inline]
 pub fn dh_pose(j: &crate::model::DhJoint, q: f64) -> Pose {
+    dh_pose_with(j, j.alpha.sin_cos(), q)
+}
+
+/// [`dh_pose`] with `(sin alpha, cos alpha)` given (cached in the model).
+#[inline]
+fn dh_pose_with(j: &crate::model::DhJoint, (sa, ca): (f64, f64), q: f64) -> Pose {
     let (st, ct) = (q + j.offset).sin_cos();
-    let (sa, ca) = j.alpha.sin_cos();
     Pose {
         rot: crate::spatial::Mat3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca),
         pos: Vec3::new(j.a * ct, j.a * st, j.d),
@@ -134,7 +139,7 @@ pub fn dh_pose(j: &crate::model::DhJoint, q: f64) -> Pose {
 pub fn forward_kinematics(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
     data.frame[0] = Pose::identity();
     for (i, j) in model.joints.iter().enumerate() {
-        let p = dh_pose(j, q[i]);
+        let p = dh_pose_with(j, model.alpha_sin_cos[i], q[i]);
         data.joint_pose[i] = p;
         data.frame[i + 1] = data.frame[i].compose(&p);
     }
@@ -187,6 +192,27 @@ pub fn jacobian_dot(model: &ArmModel, data: &mut ArmData, qd: &[f64]) {
             data.jacobian_dot[(k + 3, j)] = zd[k];
         }
     }
+}
+
+/// Acceleration bias `Jdot qd` of the tool (base frame), by an O(n) recursion over the
+/// frames instead of the full `jacobian_dot` matrix: with `qdd = 0`,
+/// `alpha_i = alpha_{i-1} + omega_{i-1} x z_{i-1} qd_i` and
+/// `a_i = a_{i-1} + alpha_i x r_i + omega_i x (omega_i x r_i)`, `r_i = p_i - p_{i-1}`.
+/// Call after `forward_kinematics`; writes `data.frame_twist`.
+pub fn bias_acceleration(model: &ArmModel, data: &mut ArmData, qd: &[f64]) -> Motion {
+    let n = model.dof();
+    data.frame_twist[0] = Motion::ZERO;
+    let mut acc = Motion::ZERO;
+    for i in 1..=n {
+        let z = data.frame[i - 1].rot.column(2).into_owned();
+        let prev = data.frame_twist[i - 1];
+        let w = prev.ang + z * qd[i - 1];
+        let r = data.frame[i].pos - data.frame[i - 1].pos;
+        let alpha = acc.ang + prev.ang.cross(&(z * qd[i - 1]));
+        acc = Motion::new(acc.lin + alpha.cross(&r) + w.cross(&w.cross(&r)), alpha);
+        data.frame_twist[i] = Motion::new(prev.lin + w.cross(&r), w);
+    }
+    acc
 }
 
 /// Tool twist in the base frame `J qd` (after `jacobian`).
@@ -296,6 +322,11 @@ pub(crate) mod tests {
                 jacobian(&model, &mut dm);
                 let jd = (&dp.jacobian - &dm.jacobian) / (2.0 * h);
                 assert!((jd - &d.jacobian_dot).abs().max() < 1e-7);
+                // The O(n) bias recursion equals Jdot qd.
+                let mut dq = d.clone();
+                let b2 = bias_acceleration(&model, &mut dq, &qd);
+                let jdqd = jacobian_dot_qd(&d, &qd);
+                assert!((b2 - jdqd).to_vector().norm() < 1e-12, "bias recursion differs from Jdot qd");
                 // The tool twist of the recursion equals J qd.
                 let tw = tool_twist(&d, &qd);
                 assert!((tw - d.frame_twist[n]).to_vector().norm() < 1e-12);

@@ -29,23 +29,38 @@ pub fn cholesky_in_place(a: &mut DMatrix<f64>) -> Result<(), usize> {
     Ok(())
 }
 
+/// Solves `L y = b` in place (`b` becomes `y`), `L` the factor of [`cholesky_in_place`].
+/// Column-oriented: it walks columns of `L`, contiguous in nalgebra's storage.
+pub fn forward_substitute(l: &DMatrix<f64>, b: &mut [f64]) {
+    let n = l.nrows();
+    let ls = l.as_slice();
+    let b = &mut b[..n];
+    for k in 0..n {
+        let col = &ls[k * n..(k + 1) * n];
+        let yk = b[k] / col[k];
+        b[k] = yk;
+        for (bi, lik) in b[k + 1..].iter_mut().zip(&col[k + 1..]) {
+            *bi -= lik * yk;
+        }
+    }
+}
+
+/// Solves `L^T x = y` in place (`y` becomes `x`): row i of `L^T` is column i of `L`.
+pub fn back_substitute(l: &DMatrix<f64>, y: &mut [f64]) {
+    let n = l.nrows();
+    let ls = l.as_slice();
+    let y = &mut y[..n];
+    for i in (0..n).rev() {
+        let col = &ls[i * n..(i + 1) * n];
+        let dot: f64 = y[i + 1..].iter().zip(&col[i + 1..]).map(|(x, l)| x * l).sum();
+        y[i] = (y[i] - dot) / col[i];
+    }
+}
+
 /// Solves `L L^T x = b` in place (`b` becomes `x`) with the factor of [`cholesky_in_place`].
 pub fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut [f64]) {
-    let n = l.nrows();
-    for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[(i, k)] * b[k];
-        }
-        b[i] = s / l[(i, i)];
-    }
-    for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in (i + 1)..n {
-            s -= l[(k, i)] * b[k];
-        }
-        b[i] = s / l[(i, i)];
-    }
+    forward_substitute(l, b);
+    back_substitute(l, b);
 }
 
 /// Solves `L L^T X = B` in place, column by column.

@@ -56,8 +56,6 @@ pub struct PlantData {
     pub arm: [ArmData; 2],
     /// (6 x n_i) world Jacobian of tool i.
     pub jw: [Matrix6xX<f64>; 2],
-    /// (6 x n_i) scratch for the world Jacobian derivative.
-    pub jw_dot: [Matrix6xX<f64>; 2],
     /// World `Jdot qd` of tool i.
     pub jw_dot_qd: [Motion; 2],
     /// Pose of each tool in the world.
@@ -82,7 +80,7 @@ pub struct PlantData {
     pub phi: DMatrix<f64>,
     /// `gamma = Phi qdd` right-hand side.
     pub gamma: Vector6<f64>,
-    /// (N x 6) `M^-1 Phi^T`.
+    /// (N x 6) `Z = L^-1 Phi^T` with `M = L L^T` block by block (`Phi M^-1 Phi^T = Z^T Z`).
     pub y: DMatrix<f64>,
     /// (N) joint accelerations.
     pub qdd: DVector<f64>,
@@ -102,7 +100,6 @@ impl PlantData {
         PlantData {
             arm: [ArmData::new(a1), ArmData::new(a2)],
             jw: [Matrix6xX::zeros(n1), Matrix6xX::zeros(n2)],
-            jw_dot: [Matrix6xX::zeros(n1), Matrix6xX::zeros(n2)],
             jw_dot_qd: [Motion::ZERO; 2],
             tool: [Pose::identity(); 2],
             object: Pose::identity(),
@@ -143,6 +140,12 @@ fn shift(m: &Motion, d: &Vec3) -> Motion {
 /// Kinematics of the closed chain at `(q, qd)`: tools, object pose and twist, `jo`,
 /// the bias accelerations and `phi`, `gamma`. Writes those fields of `data`.
 pub fn kinematics_at(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64]) {
+    chain_kinematics(model, data, q, qd, true);
+}
+
+/// [`kinematics_at`]; without `with_bias` the acceleration terms (`object_bias`,
+/// `jw_dot_qd`, `gamma`) are left stale: the projection needs only poses and `phi`.
+fn chain_kinematics(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64], with_bias: bool) {
     let n1 = model.arms[0].dof();
     let (q1, q2) = q.split_at(n1);
     let (qd1, qd2) = qd.split_at(n1);
@@ -151,10 +154,12 @@ pub fn kinematics_at(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: 
         let ad = &mut data.arm[i];
         kinematics::forward_kinematics(arm, ad, qi);
         kinematics::jacobian(arm, ad);
-        kinematics::jacobian_dot(arm, ad, qdi);
         ad.world_jacobian(arm, &mut data.jw[i]);
-        ad.world_jacobian_dot(arm, &mut data.jw_dot[i]);
-        data.jw_dot_qd[i] = motion_of(&data.jw_dot[i], qdi);
+        if with_bias {
+            let b = kinematics::bias_acceleration(arm, ad, qdi);
+            let r = &arm.base.rot;
+            data.jw_dot_qd[i] = Motion::new(r * b.lin, r * b.ang);
+        }
         data.tool[i] = ad.tool_world(arm);
     }
     let g1inv = model.grasps[0].inverse();
@@ -261,46 +266,45 @@ pub fn evaluate(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64
         }
         data.h[0][c] += col.dot(&wb);
     }
-    // Unconstrained accelerations and M^-1 Phi^T, block by block.
+    // KKT by the Cholesky factors M_i = L_i L_i^T, block by block:
+    // u = L^-1 (tau - h), Z = L^-1 Phi^T, S = Z^T Z = Phi M^-1 Phi^T,
+    // lambda = S^-1 (gamma - Z^T u), qdd = L^-T (u + Z lambda).
     let offsets = [0, n1];
     for i in 0..2 {
         let ni = model.arms[i].dof();
+        let off = offsets[i];
         linalg::cholesky_in_place(&mut data.m[i]).map_err(|j| Error::Singular {
             during: "plant dynamics",
             detail: format!("the mass matrix of {} is not positive definite (pivot {})", model.arms[i].name, j + 1),
         })?;
         for r in 0..ni {
-            data.tmp[i][r] = tau[offsets[i] + r] - data.h[i][r];
+            data.tmp[i][r] = tau[off + r] - data.h[i][r];
         }
-        linalg::cholesky_solve_in_place(&data.m[i], data.tmp[i].as_mut_slice());
-        for r in 0..ni {
-            data.qdd[offsets[i] + r] = data.tmp[i][r];
-        }
+        linalg::forward_substitute(&data.m[i], data.tmp[i].as_mut_slice());
+        data.qdd.as_mut_slice()[off..off + ni].copy_from_slice(&data.tmp[i].as_slice()[..ni]);
         for k in 0..6 {
             for r in 0..ni {
-                data.tmp[i][r] = data.phi[(k, offsets[i] + r)];
+                data.tmp[i][r] = data.phi[(k, off + r)];
             }
-            linalg::cholesky_solve_in_place(&data.m[i], data.tmp[i].as_mut_slice());
+            linalg::forward_substitute(&data.m[i], data.tmp[i].as_mut_slice());
             for r in 0..ni {
-                data.y[(offsets[i] + r, k)] = data.tmp[i][r];
+                data.y[(off + r, k)] = data.tmp[i][r];
             }
         }
     }
     let mut s = Matrix6::zeros();
     let mut rhs = data.gamma;
+    let z = data.y.as_slice();
+    let u = data.qdd.as_slice();
     for a in 0..6 {
-        for b in 0..6 {
-            let mut v = 0.0;
-            for c in 0..n {
-                v += data.phi[(a, c)] * data.y[(c, b)];
-            }
+        let za = &z[a * n..(a + 1) * n];
+        for b in a..6 {
+            let zb = &z[b * n..(b + 1) * n];
+            let v: f64 = za.iter().zip(zb).map(|(x, y)| x * y).sum();
             s[(a, b)] = v;
+            s[(b, a)] = v;
         }
-        let mut v = 0.0;
-        for c in 0..n {
-            v += data.phi[(a, c)] * data.qdd[c];
-        }
-        rhs[a] -= v;
+        rhs[a] -= za.iter().zip(u).map(|(x, y)| x * y).sum::<f64>();
     }
     let chol = s.cholesky().ok_or_else(|| Error::Singular {
         during: "plant dynamics",
@@ -313,6 +317,11 @@ pub fn evaluate(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64
             v += data.y[(c, k)] * data.lambda[k];
         }
         data.qdd[c] += v;
+    }
+    for i in 0..2 {
+        let ni = model.arms[i].dof();
+        let off = offsets[i];
+        linalg::back_substitute(&data.m[i], &mut data.qdd.as_mut_slice()[off..off + ni]);
     }
     let a1 = motion_of(&data.jo, &data.qdd.as_slice()[..n1]);
     data.object_acc = a1 + data.object_bias;
@@ -647,7 +656,7 @@ fn project(
     scratch.fill(0.0);
     let mut err = f64::INFINITY;
     for _ in 0..=options.projection_iterations {
-        kinematics_at(model, data, q.as_slice(), scratch.as_slice());
+        chain_kinematics(model, data, q.as_slice(), scratch.as_slice(), false);
         let e = grasp_error(model, data);
         err = e.norm();
         if !err.is_finite() {

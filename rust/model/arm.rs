@@ -54,6 +54,8 @@ pub struct ArmModel {
     pub inertia: Vec<SpatialInertia>,
     /// Gravity acceleration in the base frame, m/s^2 (world -z rotated into the base).
     pub gravity_base: Vec3,
+    /// (n) `(sin alpha_i, cos alpha_i)`, constant, so forward kinematics does not redo them.
+    pub alpha_sin_cos: Vec<(f64, f64)>,
 }
 
 impl ArmModel {
@@ -127,6 +129,7 @@ impl ArmModel {
             .map(|l| SpatialInertia::from_com(l.mass, &l.com, &l.inertia))
             .collect();
         let gravity_base = b.rot.transpose() * Vec3::new(0.0, 0.0, -GRAVITY);
+        let alpha_sin_cos = spec.joints.iter().map(|j| j.alpha.sin_cos()).collect();
         Ok(ArmModel {
             name: spec.name,
             joints: spec.joints,
@@ -135,6 +138,7 @@ impl ArmModel {
             base: spec.base,
             inertia,
             gravity_base,
+            alpha_sin_cos,
         })
     }
 
