@@ -38,6 +38,14 @@ pub struct ObjectModelData {
     pub g_bar: DVector<f64>,
     /// (k x n1+n2) input map `B` (the paper's `W`, eqs. 34-35).
     pub b: DMatrix<f64>,
+
+    // ---- computed by object_model::regressor ----
+    /// (k x P), P = 10 n1 + 10 n2 + 10: `Y_bar` of eqs. (39)-(40) in Slotine-Li form,
+    /// `Y_bar rho_bar = M_bar zeta_dot + C_bar zeta + G_bar`, `rho_bar` = [arm 1; arm 2; payload].
+    pub y_bar: DMatrix<f64>,
+    /// (N) reference rates `Gamma zeta` and accelerations `Gamma zeta_dot + Gamma_dot zeta`.
+    pub reference_velocity: DVector<f64>,
+    pub reference_acceleration: DVector<f64>,
     // scratch
     tmp: DMatrix<f64>,
     bbt: DMatrix<f64>,
@@ -59,6 +67,9 @@ impl ObjectModelData {
             c_bar: DMatrix::zeros(k, k),
             g_bar: DVector::zeros(k),
             b: DMatrix::zeros(k, nq),
+            y_bar: DMatrix::zeros(k, 10 * nq + 10),
+            reference_velocity: DVector::zeros(nn),
+            reference_acceleration: DVector::zeros(nn),
             tmp: DMatrix::zeros(nn, k),
             bbt: DMatrix::zeros(k, k),
             kvec: DVector::zeros(k),
@@ -140,6 +151,91 @@ pub fn object_model(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f64]
     for r in 0..k {
         for c in 0..nq {
             data.b[(r, c)] = gamma[(c, r)];
+        }
+    }
+    Ok(())
+}
+
+/// Ten inertial parameters of every body of the system, `(10 n1 + 10 n2 + 10)`:
+/// arm 1's links, arm 2's links, the payload (each `[m, m c, I about the frame origin]`).
+pub fn system_parameters(model: &DualArmModel) -> Vec<f64> {
+    let mut p = model.arms[0].parameters();
+    p.extend(model.arms[1].parameters());
+    p.extend(payload::parameters(&model.payload));
+    p
+}
+
+/// The object-space regressor (eqs. 39-40, Slotine-Li form, DESIGN.md §3.10):
+/// `data.y_bar = Gamma^T diag(Y1, Y2, Y_o)` with the reference rates
+/// `Gamma zeta` and accelerations `Gamma zeta_dot + Gamma_dot zeta` fed to each body's
+/// regressor, so that `Y_bar rho_bar = M_bar zeta_dot + C_bar zeta + G_bar`. Call after
+/// [`object_model`] at the current state; `zeta`, `zeta_dot` (k) are the reference
+/// object rates of the adaptive controller (eq. 44). No allocation.
+pub fn regressor(model: &DualArmModel, data: &mut ObjectModelData, zeta: &[f64], zeta_dot: &[f64]) -> Result<()> {
+    let k = model.free.free.len();
+    check_vector("zeta", zeta, k)?;
+    check_vector("zeta_dot", zeta_dot, k)?;
+    let nq = model.joint_count();
+    let nn = nq + 6;
+    let gamma = &data.chain.gamma;
+    let gamma_dot = &data.chain.gamma_dot;
+    for r in 0..nn {
+        let (mut v, mut a) = (0.0, 0.0);
+        for j in 0..k {
+            v += gamma[(r, j)] * zeta[j];
+            a += gamma[(r, j)] * zeta_dot[j] + gamma_dot[(r, j)] * zeta[j];
+        }
+        data.reference_velocity[r] = v;
+        data.reference_acceleration[r] = a;
+    }
+    data.y_bar.fill(0.0);
+    let n1 = model.arms[0].dof();
+    let offsets = [0, n1];
+    for i in 0..2 {
+        let arm = &model.arms[i];
+        let ni = arm.dof();
+        let off = offsets[i];
+        let ad = &mut data.chain.arm[i];
+        let vel = data.velocity.as_slice();
+        let vr = data.reference_velocity.as_slice();
+        let ar = data.reference_acceleration.as_slice();
+        dynamics::regressor(
+            arm,
+            ad,
+            data.chain.q[i].as_slice(),
+            &vel[off..off + ni],
+            &vr[off..off + ni],
+            &ar[off..off + ni],
+        );
+        // Y_bar[:, block i] = Gamma_i^T Y_i
+        let col0 = 10 * off;
+        for r in 0..k {
+            for c in 0..10 * ni {
+                let mut v = 0.0;
+                for j in 0..ni {
+                    v += gamma[(off + j, r)] * ad.regressor[(j, c)];
+                }
+                data.y_bar[(r, col0 + c)] = v;
+            }
+        }
+    }
+    let x0 = data.chain.x0;
+    let x0_dot = Vector6::from_fn(|r, _| data.velocity[nq + r]);
+    let xd_r = Vector6::from_fn(|r, _| data.reference_velocity[nq + r]);
+    // payload::regressor carries standard gravity; gravity of a free body is its inertia
+    // times a uniform upward acceleration, so another g is a shift of the reference
+    // acceleration along z.
+    let mut xdd_r = Vector6::from_fn(|r, _| data.reference_acceleration[nq + r]);
+    xdd_r[2] += model.gravity - crate::spatial::GRAVITY;
+    let yo = payload::regressor(&x0, &x0_dot, &xd_r, &xdd_r);
+    let col0 = 10 * nq;
+    for r in 0..k {
+        for c in 0..10 {
+            let mut v = 0.0;
+            for j in 0..6 {
+                v += gamma[(nq + j, r)] * yo[(j, c)];
+            }
+            data.y_bar[(r, col0 + c)] = v;
         }
     }
     Ok(())

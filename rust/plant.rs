@@ -883,8 +883,37 @@ mod tests {
         let before = crate::alloc_counter::allocations();
         object_model::object_model(&m, &mut od, &xi, &xid).unwrap();
         object_model::distribute(&mut od, &[1.0, 0.0, 0.0, 0.0], None, &mut t).unwrap();
+        object_model::regressor(&m, &mut od, &xid, &xi).unwrap();
         let n = crate::alloc_counter::allocations() - before;
         assert_eq!(n, 0, "an object-model evaluation allocated {n} times");
+    }
+
+    #[test]
+    fn object_regressor_times_parameters_is_the_object_model() {
+        for g in [9.81, 0.0, 3.7] {
+            let m = paper(g);
+            let mut od = ObjectModelData::new(&m);
+            let xi = [0.13, 0.16, 0.22, 0.05];
+            let xid = [0.04, -0.07, 0.25, -0.15];
+            let zeta = [0.1, 0.2, -0.3, 0.05];
+            let zeta_dot = [-0.4, 0.3, 0.2, 0.6];
+            object_model::object_model(&m, &mut od, &xi, &xid).unwrap();
+            object_model::regressor(&m, &mut od, &zeta, &zeta_dot).unwrap();
+            let rho = DVector::from_vec(object_model::system_parameters(&m));
+            let lhs = &od.y_bar * &rho;
+            let rhs = &od.m_bar * DVector::from_column_slice(&zeta_dot) + &od.c_bar * DVector::from_column_slice(&zeta) + &od.g_bar;
+            let err = (&lhs - &rhs).amax();
+            assert!(err < 1e-9 * (1.0 + rhs.amax()), "g = {g}: |Y rho - (M zd + C z + G)| = {err:.3e}");
+            // Linear in the parameters: a heavier payload changes the result by Y delta.
+            let mut heavier = m.clone();
+            heavier.payload = crate::payload::Payload::new(0.4, heavier.payload.com, heavier.payload.inertia * 1.6).unwrap();
+            let mut od2 = ObjectModelData::new(&heavier);
+            object_model::object_model(&heavier, &mut od2, &xi, &xid).unwrap();
+            let rhs2 = &od2.m_bar * DVector::from_column_slice(&zeta_dot) + &od2.c_bar * DVector::from_column_slice(&zeta) + &od2.g_bar;
+            let rho2 = DVector::from_vec(object_model::system_parameters(&heavier));
+            let pred = &rhs + &od.y_bar * (&rho2 - &rho);
+            assert!((pred - rhs2).amax() < 1e-9 * (1.0 + rhs.amax()));
+        }
     }
 
     #[test]

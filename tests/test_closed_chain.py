@@ -132,3 +132,14 @@ def test_bad_input_raises_the_right_exception_and_leaves_the_plant_untouched(sys
         coopctl.Plant(system, [1.0, 0, 0.2, 0, 0, 0])
     with pytest.raises(ValueError, match="pose"):
         coopctl.Plant(system, [0.1, 0.2])
+
+
+def test_object_regressor_is_linear_in_the_system_parameters(system):
+    om = system.object_model([0.13, 0.16, 0.22, 0.05], [0.04, -0.07, 0.25, -0.15])
+    zeta, zeta_dot = np.array([0.1, 0.2, -0.3, 0.05]), np.array([-0.4, 0.3, 0.2, 0.6])
+    y = om.regressor(system, zeta, zeta_dot)
+    rho = system.parameters()
+    assert y.shape == (4, 110) and rho.shape == (110,)
+    np.testing.assert_allclose(y @ rho, om.m_bar @ zeta_dot + om.c_bar @ zeta + om.g_bar, rtol=1e-9, atol=1e-9)
+    with pytest.raises(ValueError, match="zeta"):
+        om.regressor(system, [0.0, 1.0], zeta_dot)

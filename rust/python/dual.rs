@@ -121,6 +121,12 @@ impl PyDualArm {
         array1(py, self.model.reference_pose.as_slice())
     }
 
+    /// Inertial parameters of every body, (10 n1 + 10 n2 + 10,): arm 1's links, arm 2's
+    /// links, the payload, each `[m, m c, I about the frame origin]`.
+    fn parameters<'py>(&self, py: Python<'py>) -> Arr1<'py> {
+        array1(py, &object_model::system_parameters(&self.model))
+    }
+
     /// Both arms' joints for object pose `x0` (6,): the IK branch nearest `seeds`
     /// (q1, q2) or the model's home. Raises if an arm cannot take the pose.
     #[pyo3(signature = (x0, seeds = None))]
@@ -302,6 +308,19 @@ impl PyObjectModel {
             array2(py, s.nrows(), s.ncols(), col_major_to_rows(&s))
         })
     }
+    /// Object-space regressor `Y_bar` (k, 10 n1 + 10 n2 + 10) for reference rates `zeta`
+    /// and `zeta_dot` (k,): `Y_bar @ system.parameters() = M_bar zeta_dot + C_bar zeta + G_bar`.
+    fn regressor<'py>(&self, py: Python<'py>, system: PyRef<'py, PyDualArm>, zeta: &Bound<'py, PyAny>, zeta_dot: &Bound<'py, PyAny>) -> PyResult<Arr2<'py>> {
+        let k = self.with(|d| d.b.nrows());
+        let z = vec_arg(zeta, "zeta", k)?;
+        let zd = vec_arg(zeta_dot, "zeta_dot", k)?;
+        if system.model.joint_count() != self.with(|d| d.b.ncols()) || system.model.free.free.len() != k {
+            return Err(pyo3::exceptions::PyValueError::new_err("system: not the dual-arm system this object model was evaluated for"));
+        }
+        self.with(|d| object_model::regressor(&system.model, d, &z, &zd)).py_err()?;
+        Ok(self.with(|d| array2(py, d.y_bar.nrows(), d.y_bar.ncols(), col_major_to_rows(&d.y_bar))))
+    }
+
     /// xi_ddot the model predicts under joint torques `tau` (n1 + n2,).
     fn predicted_acceleration<'py>(&self, py: Python<'py>, tau: &Bound<'py, PyAny>) -> PyResult<Arr1<'py>> {
         let nq = self.with(|d| d.b.ncols());
