@@ -9,6 +9,7 @@
 #[cfg(test)]
 pub(crate) mod alloc_counter;
 pub mod closed_chain;
+pub mod control;
 pub mod dynamics;
 pub mod error;
 pub mod ik;

@@ -7,6 +7,7 @@ and adds scenarios, the command line and plots.
 from coopctl._core import (
     DH,
     Arm,
+    Controller,
     ConvergenceError,
     CoopctlError,
     DivergenceError,
@@ -26,6 +27,7 @@ from coopctl._core import (
 __all__ = [
     "DH",
     "Arm",
+    "Controller",
     "ConvergenceError",
     "CoopctlError",
     "DivergenceError",

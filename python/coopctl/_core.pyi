@@ -236,3 +236,28 @@ class Plant:
     def object_acceleration(self, tau1: ArrayLike, tau2: ArrayLike) -> F64Array: ...
 __all__ += ["DualArm", "ObjectModel", "Plant"]
 # --- end closed chain ---
+
+# --- control (rust/python/control.rs) ---
+@final
+class Controller:
+    @staticmethod
+    def pd(
+        system: DualArm,
+        *,
+        kp: float | ArrayLike | None = None,
+        kd: float | ArrayLike | None = None,
+        gravity_compensation: bool = True,
+    ) -> Controller: ...
+    @property
+    def name(self) -> str: ...
+    @property
+    def estimates(self) -> F64Array: ...
+    def compute(
+        self, plant: Plant, xi_d: ArrayLike, xi_d_dot: ArrayLike, xi_d_ddot: ArrayLike, dt: float
+    ) -> tuple[F64Array, F64Array]: ...
+
+__all__ += ["Controller"]
+# --- end control ---
+
+# --- simulation (rust/python/sim.rs) ---
+# --- end simulation ---

@@ -451,6 +451,11 @@ impl PyPlant {
 }
 
 impl PyPlant {
+    /// The plant itself, for other bound types (controllers, simulations).
+    pub fn plant_mut(&mut self) -> &mut Plant {
+        &mut self.plant
+    }
+
     fn tau_arg(&self, tau1: &Bound<'_, PyAny>, tau2: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
         let mut t = vec_arg(tau1, "tau1", self.plant.model.arms[0].dof())?;
         t.extend(vec_arg(tau2, "tau2", self.plant.model.arms[1].dof())?);

@@ -10,6 +10,7 @@ use pyo3::prelude::*;
 use crate::error::Error;
 
 mod arm;
+mod control;
 mod dual;
 mod dynamics;
 mod ik;
@@ -151,5 +152,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     dynamics::register(m)?;
     payload::register(m)?;
     dual::register(m)?;
+    control::register(m)?;
     Ok(())
 }
