@@ -19,7 +19,9 @@ pub mod model;
 pub mod object_model;
 pub mod payload;
 pub mod plant;
+pub mod sim;
 pub mod spatial;
+pub mod trajectory;
 
 pub use error::{Error, Result};
 

@@ -15,6 +15,7 @@ mod dual;
 mod dynamics;
 mod ik;
 mod payload;
+mod sim;
 
 pub use arm::PyArm;
 
@@ -153,5 +154,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     payload::register(m)?;
     dual::register(m)?;
     control::register(m)?;
+    sim::register(m)?;
     Ok(())
 }

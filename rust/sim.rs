@@ -1,0 +1,1 @@
+//! The closed-loop simulation: plant, controller at its own rate, disturbance, logs.

@@ -1,0 +1,1 @@
+//! Desired object trajectories on the free coordinates.
