@@ -599,8 +599,15 @@ impl Plant {
 
     /// Grasp wrenches at the current state under the last applied torques.
     pub fn grasp_wrenches(&mut self) -> Result<[Force; 2]> {
-        let tau = self.last_tau.clone_owned();
-        self.evaluate(tau.as_slice())?;
+        let tau = std::mem::take(&mut self.last_tau);
+        let r = self.grasp_wrenches_under(tau.as_slice());
+        self.last_tau = tau;
+        r
+    }
+
+    /// Grasp wrenches at the current state under joint torques `tau` (N).
+    pub fn grasp_wrenches_under(&mut self, tau: &[f64]) -> Result<[Force; 2]> {
+        self.evaluate(tau)?;
         Ok(grasp_wrenches(&self.model, &self.data))
     }
 }
@@ -860,8 +867,23 @@ mod tests {
         let f2 = grasp_wrenches(&p.model, &p.data);
         let dw = (f2[0].to_vector() - base[0].to_vector()).norm();
         assert!(dw > 1e-3, "null-space torques did not change the grasp wrench");
-        let (sq2, _) = internal_wrench(&p.data, &f2);
-        let _ = (sq0, sq2);
+        // The change is internal: the net wrench on the plate is the same, the internal
+        // part of [F1; F2] moved.
+        let net = |f: &[Force; 2]| {
+            let o = p.data.object.pos;
+            let mut w = Force::ZERO;
+            for i in 0..2 {
+                let d = p.data.tool[i].pos - o;
+                w = w + Force::new(f[i].lin, f[i].ang + d.cross(&f[i].lin));
+            }
+            w.to_vector()
+        };
+        assert!((net(&f2) - net(&base)).norm() < 1e-9, "null-space torques changed the net plate wrench");
+        let (_, int0) = internal_wrench(&p.data, &base);
+        let (_, int2) = internal_wrench(&p.data, &f2);
+        let dint: f64 = int0.iter().zip(&int2).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
+        assert!((dint - dw.hypot((f2[1].to_vector() - base[1].to_vector()).norm())).abs() < 1e-9, "the whole change of [F1; F2] should be internal");
+        let _ = sq0;
     }
 
     #[test]

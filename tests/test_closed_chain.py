@@ -143,3 +143,31 @@ def test_object_regressor_is_linear_in_the_system_parameters(system):
     np.testing.assert_allclose(y @ rho, om.m_bar @ zeta_dot + om.c_bar @ zeta + om.g_bar, rtol=1e-9, atol=1e-9)
     with pytest.raises(ValueError, match="zeta"):
         om.regressor(system, [0.0, 1.0], zeta_dot)
+
+
+def test_first_joints_only_squeeze_the_plate(system):
+    # DESIGN.md 3.2: along the path both first joints stay fixed, so a joint-1 torque
+    # moves nothing: its columns of B vanish and it lies in the squeeze directions.
+    q1, q2 = system.joints(X_INITIAL)
+    om = system.object_model(X_INITIAL[[0, 2, 3, 4]], np.zeros(4), seeds=(q1, q2))
+    np.testing.assert_allclose(om.b[:, [0, 5]], 0.0, atol=1e-12)
+    null = om.squeeze_directions()
+    for j in (0, 5):
+        e = np.zeros(10)
+        e[j] = 1.0
+        np.testing.assert_allclose(null @ (null.T @ e), e, atol=1e-10)
+    plant = coopctl.Plant(system, X_INITIAL)
+    zero = np.zeros(5)
+    twist = zero.copy()
+    twist[0] = 2.0
+    a0 = plant.object_acceleration(zero, zero)
+    f0 = plant.grasp_wrenches(zero, zero)
+    a1 = plant.object_acceleration(twist, zero)
+    f1 = plant.grasp_wrenches(twist, zero)
+    np.testing.assert_allclose(a1, a0, atol=1e-9)
+    assert np.linalg.norm(f1[0] - f0[0]) > 0.1
+    s0, _ = plant.internal_wrench(zero, zero)
+    s1, _ = plant.internal_wrench(twist, zero)
+    assert s0 == pytest.approx(s1, abs=1e-9)  # a joint-1 torque pushes sideways, not along the plate
+    with pytest.raises(ValueError, match="both or neither"):
+        plant.grasp_wrenches(zero)

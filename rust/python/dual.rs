@@ -428,15 +428,19 @@ impl PyPlant {
     }
 
     /// (F1, F2): the wrench [force; moment] (6,) the payload exerts on each tool, world
-    /// frame, moment about the tool origin, under the last applied torques.
-    fn grasp_wrenches<'py>(&mut self, py: Python<'py>) -> PyResult<(Arr1<'py>, Arr1<'py>)> {
-        let f = self.plant.grasp_wrenches().py_err()?;
+    /// frame, moment about the tool origin, at the current state under torques tau1, tau2
+    /// (default: the torques of the last step).
+    #[pyo3(signature = (tau1 = None, tau2 = None))]
+    fn grasp_wrenches<'py>(&mut self, py: Python<'py>, tau1: Option<Bound<'py, PyAny>>, tau2: Option<Bound<'py, PyAny>>) -> PyResult<(Arr1<'py>, Arr1<'py>)> {
+        let f = self.wrenches(tau1, tau2)?;
         Ok((array1(py, f[0].to_vector().as_slice()), array1(py, f[1].to_vector().as_slice())))
     }
 
-    /// (squeeze force N, internal part of [F1; F2] (12,)) under the last applied torques.
-    fn internal_wrench<'py>(&mut self, py: Python<'py>) -> PyResult<(f64, Arr1<'py>)> {
-        let f = self.plant.grasp_wrenches().py_err()?;
+    /// (squeeze force N, internal part of [F1; F2] (12,)) under tau1, tau2 (default: the
+    /// torques of the last step).
+    #[pyo3(signature = (tau1 = None, tau2 = None))]
+    fn internal_wrench<'py>(&mut self, py: Python<'py>, tau1: Option<Bound<'py, PyAny>>, tau2: Option<Bound<'py, PyAny>>) -> PyResult<(f64, Arr1<'py>)> {
+        let f = self.wrenches(tau1, tau2)?;
         let (s, w) = plant::internal_wrench(&self.plant.data, &f);
         Ok((s, array1(py, &w)))
     }
@@ -454,6 +458,17 @@ impl PyPlant {
     /// The plant itself, for other bound types (controllers, simulations).
     pub fn plant_mut(&mut self) -> &mut Plant {
         &mut self.plant
+    }
+
+    fn wrenches(&mut self, tau1: Option<Bound<'_, PyAny>>, tau2: Option<Bound<'_, PyAny>>) -> PyResult<[crate::spatial::Force; 2]> {
+        match (tau1, tau2) {
+            (None, None) => self.plant.grasp_wrenches().py_err(),
+            (Some(a), Some(b)) => {
+                let tau = self.tau_arg(&a, &b)?;
+                self.plant.grasp_wrenches_under(&tau).py_err()
+            }
+            _ => Err(pyo3::exceptions::PyValueError::new_err("tau1, tau2: give both or neither")),
+        }
     }
 
     fn tau_arg(&self, tau1: &Bound<'_, PyAny>, tau2: &Bound<'_, PyAny>) -> PyResult<Vec<f64>> {
