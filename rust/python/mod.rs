@@ -78,6 +78,14 @@ fn shape_str(shape: &[usize]) -> String {
 /// Reads an array-like of floats with exactly `shape`, all finite, in row-major order.
 /// A wrong shape or a NaN is a `ValueError` naming `what`.
 pub fn array_arg(obj: &Bound<'_, PyAny>, what: &'static str, shape: &[usize]) -> PyResult<Vec<f64>> {
+    // numpy would cast complex to float by dropping the imaginary part: refuse it.
+    if let Ok(kind) = obj.getattr("dtype").and_then(|d| d.getattr("kind")) {
+        if kind.extract::<String>().map(|k| k == "c").unwrap_or(false) {
+            return Err(pyo3::exceptions::PyTypeError::new_err(format!(
+                "{what}: expected real numbers, got a complex array"
+            )));
+        }
+    }
     let arr: PyArrayLikeDyn<'_, f64, AllowTypeChange> = obj.extract().map_err(|_| {
         pyo3::exceptions::PyTypeError::new_err(format!(
             "{what}: expected an array of floats with shape {}",
@@ -93,8 +101,20 @@ pub fn array_arg(obj: &Bound<'_, PyAny>, what: &'static str, shape: &[usize]) ->
     }
     let v: Vec<f64> = arr.as_array().iter().copied().collect();
     crate::error::check_finite(what, &v).py_err()?;
+    if let Some(i) = v.iter().position(|x| x.abs() > MAX_MAGNITUDE) {
+        return Err(to_py(Error::InvalidArgument {
+            what,
+            reason: format!(
+                "entry {i} is {:e}; coopctl takes values up to {MAX_MAGNITUDE:e} in magnitude, beyond which the quadratic and cubic terms of the dynamics overflow double precision",
+                v[i]
+            ),
+        }));
+    }
     Ok(v)
 }
+
+/// Largest magnitude an array argument may have: squares and cubes of it stay finite.
+pub const MAX_MAGNITUDE: f64 = 1e100;
 
 /// A 1-D array-like of length `n`.
 pub fn vec_arg(obj: &Bound<'_, PyAny>, what: &'static str, n: usize) -> PyResult<Vec<f64>> {
