@@ -8,6 +8,7 @@
 
 #[cfg(test)]
 pub(crate) mod alloc_counter;
+pub mod base_parameters;
 pub mod closed_chain;
 pub mod control;
 pub mod dynamics;

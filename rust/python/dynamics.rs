@@ -7,6 +7,25 @@ use pyo3::prelude::*;
 use super::{array1, array2, vec_arg, IntoPy, PyArm};
 use crate::dynamics::{self, Gravity};
 
+/// Base-parameter methods of `coopctl.Arm`.
+#[pymethods]
+impl PyArm {
+    /// The arm's base (identifiable) parameters, found from the regressor at `samples`
+    /// random states (reproducible by `seed`): a dict with `independent` and `dependent`
+    /// (indices into `parameters()`), `K` with `Y[:, dependent] = Y[:, independent] @ K`,
+    /// and `values`, the base parameters `rho[independent] + K @ rho[dependent]` of this arm.
+    #[pyo3(signature = (samples = 60, seed = 1))]
+    fn base_parameters<'py>(&self, py: Python<'py>, samples: usize, seed: u64) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
+        let bp = crate::base_parameters::base_parameters(&self.model, samples, seed).py_err()?;
+        let d = pyo3::types::PyDict::new(py);
+        d.set_item("independent", bp.independent.clone())?;
+        d.set_item("dependent", bp.dependent.clone())?;
+        d.set_item("K", super::array2(py, bp.k.nrows(), bp.k.ncols(), bp.k.transpose().as_slice().to_vec()))?;
+        d.set_item("values", array1(py, &bp.reduce(&self.model.parameters())))?;
+        Ok(d)
+    }
+}
+
 pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
