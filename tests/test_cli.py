@@ -1,118 +1,117 @@
-"""The ``coopctl`` command line: exit codes, clean one-line errors, and printed numbers
-that agree with the Python API."""
+"""The ``coopctl`` command line: a real run writes its figures, report and results (and
+the results are the library's), exit codes, clean one-line errors."""
 
 from __future__ import annotations
 
+import dataclasses
 import os
-import re
 import shutil
 import subprocess
 import sys
 from importlib import metadata
 from pathlib import Path
-from types import SimpleNamespace
-from typing import Any
 
 import numpy as np
 import pytest
 
 import coopctl
 from coopctl import cli
+from coopctl import scenario as scn
 
-FLOAT = r"-?\d+\.\d+"
+ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_cli(*args: str, module: bool = True) -> subprocess.CompletedProcess[str]:
+def run_cli(*args: str, module: bool = True, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
     if module:
         cmd = [sys.executable, "-m", "coopctl", *args]
     else:
         script = shutil.which("coopctl", path=os.path.dirname(sys.executable)) or shutil.which("coopctl")
         assert script is not None, "the coopctl console script is not installed"
         cmd = [script, *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=False)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, check=False, cwd=cwd)
 
 
-def numbers_after(label: str, text: str, count: int) -> list[np.ndarray]:
-    """Every line group that follows `label`: the `count` numbers on its line."""
-    out = []
-    for m in re.finditer(re.escape(label) + r"(.*)", text):
-        values = [float(v) for v in re.findall(FLOAT, m.group(1))]
-        assert len(values) == count, m.group(0)
-        out.append(np.array(values))
-    return out
+def quick_file(tmp_path: Path, duration: float = 0.5) -> Path:
+    """The PD example shortened (the paper scenario at full length is not for tests)."""
+    s = dataclasses.replace(scn.load(ROOT / "examples" / "pd_quick.toml"), duration=duration)
+    path = tmp_path / "quick.toml"
+    path.write_text(s.to_toml())
+    return path
 
 
-def matrix_after(header: str, text: str, rows: int, cols: int) -> list[np.ndarray]:
-    lines = text.splitlines()
-    out = []
-    for i, line in enumerate(lines):
-        if line.strip().startswith(header):
-            block = [[float(v) for v in re.findall(FLOAT, lines[i + 1 + r])] for r in range(rows)]
-            assert all(len(b) == cols for b in block), lines[i : i + 1 + rows]
-            out.append(np.array(block))
-    return out
+def test_run_writes_figures_report_and_results(tmp_path: Path) -> None:
+    path = quick_file(tmp_path)
+    out = tmp_path / "out"
+    res = run_cli("run", str(path), "--out", str(out))
+    assert res.returncode == 0, res.stderr
+    assert "Traceback" not in res.stderr
+    pngs = sorted(p.name for p in out.glob("*.png"))
+    for label in ("pd", "pd-no-gravity"):
+        for c in ("x", "z", "roll", "pitch"):
+            assert f"track_{label}_{c}.png" in pngs
+        assert f"torques_{label}.png" in pngs
+    assert "tracking_error.png" in pngs and "squeeze.png" in pngs
+    for p in out.glob("*.png"):
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    report = (out / "report.md").read_text()
+    for needle in ("total time T", "0.5 s", "initial error", "control rate", "1000 Hz", "disturbance",
+                   "(1 + 0.1 sin(pi t / T)) tau", "payload mass x0.8", "RMS error x [mm]", "peak squeeze [N]",
+                   "max constraint violation", "run time [s]", "| outcome | completed | completed |"):
+        assert needle in report, needle
+    assert "RMS error pitch [mrad]" in res.stdout
+    # results.npz holds the library's numbers: the same scenario run in-process.
+    data = np.load(out / "results.npz")
+    direct = scn.run_scenario(scn.load(path))
+    for run in direct.runs:
+        np.testing.assert_array_equal(data[f"{run.label}/x0"], run.result.x0)
+        np.testing.assert_array_equal(data[f"{run.label}/tau_applied"], run.result.tau_applied)
+        np.testing.assert_array_equal(data[f"{run.label}/metrics/rms_error"], run.result.metrics["rms_error"])
+        # The printed RMS (mm) is the metric's.
+        rms_x = 1e3 * run.result.metrics["rms_error"][0]
+        assert f"{rms_x:.4g}" in res.stdout
 
 
 @pytest.mark.parametrize("module", [True, False], ids=["python -m coopctl", "coopctl script"])
-def test_run_exits_zero_and_prints_the_pose(module: bool) -> None:
-    res = run_cli("run", module=module)
+def test_no_plots_writes_report_and_results_only(tmp_path: Path, module: bool) -> None:
+    res = run_cli("run", str(quick_file(tmp_path, 0.1)), "--no-plots", module=module, cwd=tmp_path)
     assert res.returncode == 0, res.stderr
-    assert "Traceback" not in res.stderr
-    if hasattr(coopctl, "DualArm"):
-        check_dual_arm_report(res.stdout, coopctl.DualArm)
+    out = tmp_path / cli.DEFAULT_OUT
+    assert (out / "report.md").exists() and (out / "results.npz").exists()
+    assert not list(out.glob("*.png"))
+
+
+def test_the_default_run_is_the_paper_comparison(tmp_path: Path) -> None:
+    res = run_cli("run", "--duration", "0.05", "--no-plots", "--out", str(tmp_path / "o"))
+    missing = [c.kind for c in scn.Scenario.paper().controllers if not hasattr(coopctl.Controller, c.kind)]
+    if missing:
+        # Until every paper controller is built in, the run refuses clearly.
+        assert res.returncode == 2
+        assert res.stderr.count("\n") == 1 and res.stderr.startswith("coopctl: error: ")
+        assert f"'{missing[0]}' is not available in this build" in res.stderr
     else:
-        check_single_arm_report(res.stdout)
+        assert res.returncode in (0, 1), res.stderr
+        report = (tmp_path / "o" / "report.md").read_text()
+        assert "| metric | adaptive | adaptive-robust |" in report
+        assert "(1 + 0.1 sin(pi t / T)) tau" in report
 
 
-def check_single_arm_report(text: str) -> None:
-    arm = coopctl.Arm.paper()
-    positions = numbers_after("position [m]", text, 3)
-    poses = matrix_after("homogeneous transform", text, 4, 4)
-    jacobians = matrix_after("geometric Jacobian", text, 6, 5)
-    assert len(positions) == len(poses) == len(jacobians) == 2
-    # q = 0 by hand: tool at (0.4, 0, -0.023) pointing down.
-    np.testing.assert_allclose(positions[0], [0.4, 0.0, -0.023], atol=1e-6)
-    for q, pose, jac in zip((np.zeros(5), np.array(cli.SAMPLE_CONFIGURATION)), poses, jacobians):
-        np.testing.assert_allclose(pose, arm.fk(q), atol=1e-6)
-        np.testing.assert_allclose(jac, arm.jacobian(q), atol=1e-6)
-    # The second configuration must really differ from the first.
-    assert np.abs(poses[1] - poses[0]).max() > 0.05
+def test_a_failing_run_is_reported_with_exit_1(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    s = dataclasses.replace(
+        scn.load(quick_file(tmp_path)),
+        controllers=(scn.ControllerSpec(kind="pd", label="unstable", gains={"kp": 3000.0, "kd": 0.0}),),
+    )
+    path = tmp_path / "bad.toml"
+    path.write_text(s.to_toml())
+    assert cli.main(["run", str(path), "--out", str(tmp_path / "o")]) == 1
+    out = capsys.readouterr().out
+    assert "failed at t = " in out and "max_joint_speed" in out
+    assert (tmp_path / "o" / "track_unstable_roll.png").exists()
+    assert "failed at t = " in (tmp_path / "o" / "report.md").read_text()
 
 
-def check_dual_arm_report(text: str, dual_cls: Any) -> None:
-    dual = dual_cls.paper()
-    q1, q2 = dual.joints(np.array(cli.PAPER_START_POSE))
-    arms = dual.arms
-    joints = [numbers_after(f"robot {k} joints q{k} [rad]", text, len(q))[0] for k, q in ((1, q1), (2, q2))]
-    poses = matrix_after("homogeneous transform", text, 4, 4)
-    assert len(poses) == 2
-    for arm, q, printed_q, pose in zip(arms, (q1, q2), joints, poses):
-        np.testing.assert_allclose(printed_q, q, atol=1e-6)
-        np.testing.assert_allclose(pose, np.asarray(arm.base) @ np.asarray(arm.fk(q)), atol=1e-6)
-
-
-def test_dual_arm_branch_prints_world_tool_poses(monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    # A stand-in with the interface the CLI relies on; its truth is built here from
-    # Arm.paper() and a base at (0.5, 0, 0) turned by pi about z (DESIGN.md section 1).
-    base2 = np.diag([-1.0, -1.0, 1.0, 1.0])
-    base2[0, 3] = 0.5
-    arms = (coopctl.Arm.paper(), coopctl.Arm.paper().with_base(base2))
-    qs = (np.array([0.0, -0.5, 1.0, -0.4, 0.15]), np.array([0.0, -0.6, 1.2, -0.5, -0.15]))
-    seen: list[np.ndarray] = []
-
-    def joints(x0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        seen.append(np.asarray(x0))
-        return qs
-
-    fake = SimpleNamespace(paper=lambda: SimpleNamespace(joints=joints, arms=arms))
-    monkeypatch.setattr(coopctl, "DualArm", fake, raising=False)
-    assert cli.main(["run"]) == 0
-    text = capsys.readouterr().out
-    np.testing.assert_allclose(seen[0], [0.12, 0.0, 0.2, 0.15, 0.0, 0.0], atol=0)
-    check_dual_arm_report(text, fake)
-    # Robot 2's world pose is not its base-frame pose: the base transform was applied.
-    poses = matrix_after("homogeneous transform", text, 4, 4)
-    assert np.abs(poses[1] - arms[1].fk(qs[1])).max() > 0.1
+def test_a_bad_duration_override_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
+    assert cli.main(["run", "--duration", "-1"]) == 2
+    assert "--duration" in capsys.readouterr().err
 
 
 def test_missing_scenario_fails_cleanly() -> None:
@@ -126,11 +125,12 @@ def test_missing_scenario_fails_cleanly() -> None:
     assert res.stdout == ""
 
 
-def test_existing_scenario_is_acknowledged(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_an_invalid_scenario_file_names_the_key(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = tmp_path / "paper.toml"
-    path.write_text("[scenario]\n")
-    assert cli.main(["run", str(path)]) == 0
-    assert "scenario files arrive with the simulation" in capsys.readouterr().out
+    path.write_text("[scenario]\nnmae = 'x'\n")
+    assert cli.main(["run", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("coopctl: error: ") and "[scenario] nmae" in err and err.count("\n") == 1
 
 
 def test_a_scenario_path_that_is_a_directory_fails(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -152,8 +152,7 @@ def test_library_errors_become_one_line_and_exit_2(
     def boom(out: object) -> None:
         raise exc
 
-    monkeypatch.setattr(cli, "_single_arm_report", boom)
-    monkeypatch.setattr(cli, "_dual_arm_report", boom)
+    monkeypatch.setattr(cli, "run_scenario", boom)
     assert cli.main(["run"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("coopctl: error: ")
@@ -167,8 +166,7 @@ def test_error_notes_are_kept_on_the_line(monkeypatch: pytest.MonkeyPatch, capsy
     def boom(out: object) -> None:
         raise exc
 
-    monkeypatch.setattr(cli, "_single_arm_report", boom)
-    monkeypatch.setattr(cli, "_dual_arm_report", boom)
+    monkeypatch.setattr(cli, "run_scenario", boom)
     assert cli.main(["run"]) == 2
     assert "while processing 'd'" in capsys.readouterr().err
 
@@ -178,8 +176,7 @@ def test_unexpected_errors_are_not_hidden(monkeypatch: pytest.MonkeyPatch) -> No
     def boom(out: object) -> None:
         raise RuntimeError("bug")
 
-    monkeypatch.setattr(cli, "_single_arm_report", boom)
-    monkeypatch.setattr(cli, "_dual_arm_report", boom)
+    monkeypatch.setattr(cli, "run_scenario", boom)
     with pytest.raises(RuntimeError):
         cli.main(["run"])
 

@@ -19,10 +19,17 @@ from coopctl._core import (
     OrientationError,
     Payload,
     Plant,
+    SimResult,
     SingularityError,
+    Trajectory,
     UnreachableError,
     UnsupportedError,
+    scaled_system,
+    simulate,
 )
+
+# After the core: scenario.py refers to the names above at call time.
+from coopctl.scenario import Scenario, ScenarioError, run_batch, run_scenario
 
 __all__ = [
     "DH",
@@ -39,7 +46,15 @@ __all__ = [
     "OrientationError",
     "Payload",
     "Plant",
+    "Scenario",
+    "ScenarioError",
+    "SimResult",
     "SingularityError",
+    "Trajectory",
     "UnreachableError",
     "UnsupportedError",
+    "run_batch",
+    "run_scenario",
+    "scaled_system",
+    "simulate",
 ]

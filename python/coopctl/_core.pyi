@@ -246,6 +246,10 @@ __all__ += ["DualArm", "ObjectModel", "Plant"]
 @final
 class Controller:
     @staticmethod
+    def from_name(system: DualArm, name: str) -> Controller: ...
+    @staticmethod
+    def kinds() -> list[str]: ...
+    @staticmethod
     def pd(
         system: DualArm,
         *,
@@ -253,10 +257,56 @@ class Controller:
         kd: float | ArrayLike | None = None,
         gravity_compensation: bool = True,
     ) -> Controller: ...
+    @staticmethod
+    def computed_torque(
+        system: DualArm,
+        *,
+        kp: float | ArrayLike | None = None,
+        kd: float | ArrayLike | None = None,
+    ) -> Controller: ...
+    @staticmethod
+    def robust(
+        system: DualArm,
+        *,
+        a: float | ArrayLike | None = None,
+        kd: float | ArrayLike | None = None,
+        eta: float | None = None,
+        eps: float | None = None,
+        term: str = "saturating",
+        weighting: str | None = None,
+    ) -> Controller: ...
+    @staticmethod
+    def adaptive(
+        system: DualArm,
+        *,
+        a: float | ArrayLike | None = None,
+        kd: float | ArrayLike | None = None,
+        gamma: float | ArrayLike | None = None,
+    ) -> Controller: ...
+    @staticmethod
+    def adaptive_robust(
+        system: DualArm,
+        *,
+        preset: str = "paper",
+        a: float | ArrayLike | None = None,
+        kd: float | ArrayLike | None = None,
+        gamma: float | ArrayLike | None = None,
+        theta0: float | ArrayLike | None = None,
+        eps0: float | None = None,
+        k_eps: float | None = None,
+        eps_min: float | None = None,
+        modification: str | None = None,
+        sigma_mod: float | None = None,
+        theta_max: float | ArrayLike | None = None,
+        weighting: str | None = None,
+        gravity_feedforward: bool = False,
+    ) -> Controller: ...
     @property
     def name(self) -> str: ...
     @property
     def estimates(self) -> F64Array: ...
+    @property
+    def tau_bar(self) -> F64Array: ...
     def compute(
         self, plant: Plant, xi_d: ArrayLike, xi_d_dot: ArrayLike, xi_d_ddot: ArrayLike, dt: float
     ) -> tuple[F64Array, F64Array]: ...
@@ -265,4 +315,92 @@ __all__ += ["Controller"]
 # --- end control ---
 
 # --- simulation (rust/python/sim.rs) ---
+@final
+class Trajectory:
+    @staticmethod
+    def quintic(
+        start: ArrayLike, end: ArrayLike, duration: float, *, system: DualArm | None = None
+    ) -> Trajectory: ...
+    @staticmethod
+    def hold(xi: ArrayLike) -> Trajectory: ...
+    def __len__(self) -> int: ...
+    def sample(self, t: float) -> tuple[F64Array, F64Array, F64Array]: ...
+
+@final
+class SimResult:
+    @property
+    def controller(self) -> str: ...
+    @property
+    def free_coordinates(self) -> list[str]: ...
+    @property
+    def free_indices(self) -> list[int]: ...
+    @property
+    def outcome(self) -> str: ...
+    @property
+    def error(self) -> str | None: ...
+    @property
+    def failure_time(self) -> float | None: ...
+    @property
+    def failure_step(self) -> int | None: ...
+    def raise_if_failed(self) -> None: ...
+    @property
+    def steps(self) -> int: ...
+    @property
+    def elapsed(self) -> float: ...
+    @property
+    def config(self) -> dict[str, float]: ...
+    @property
+    def t(self) -> F64Array: ...
+    @property
+    def x0(self) -> F64Array: ...
+    @property
+    def x0_dot(self) -> F64Array: ...
+    @property
+    def xi(self) -> F64Array: ...
+    @property
+    def xi_d(self) -> F64Array: ...
+    @property
+    def error_history(self) -> F64Array: ...
+    @property
+    def tau(self) -> F64Array: ...
+    @property
+    def tau_applied(self) -> F64Array: ...
+    @property
+    def tau_bar(self) -> F64Array: ...
+    @property
+    def estimates(self) -> F64Array: ...
+    @property
+    def squeeze(self) -> F64Array: ...
+    @property
+    def violation(self) -> F64Array: ...
+    @property
+    def kinetic(self) -> F64Array: ...
+    @property
+    def potential(self) -> F64Array: ...
+    @property
+    def metrics(self) -> dict[str, Any]: ...
+    def __len__(self) -> int: ...
+
+def simulate(
+    plant: Plant,
+    controller: Controller,
+    trajectory: Trajectory,
+    *,
+    duration: float,
+    plant_step: float = 1e-3,
+    control_period: float = 1e-3,
+    disturbance: str | float | None = None,
+    log_period: float = 1e-2,
+    max_joint_speed: float = 50.0,
+) -> SimResult: ...
+def scaled_system(
+    system: DualArm,
+    *,
+    payload_mass: float = 1.0,
+    payload_inertia: float | None = None,
+    link_mass: float = 1.0,
+    link_inertia: float | None = None,
+) -> DualArm: ...
+
+__all__ += ["Trajectory", "SimResult", "simulate", "scaled_system"]
 # --- end simulation ---

@@ -1,19 +1,27 @@
 """The ``coopctl`` command line.
 
-``coopctl run [SCENARIO]`` runs the paper scenario (or a TOML scenario file). Until the
-closed-chain simulation exists it prints the kinematics it would start from: with
-``coopctl.DualArm`` available, both arms' joints and tool poses at the paper's start
-plate pose; otherwise the paper arm's tool pose and Jacobian at two configurations.
+``coopctl run [SCENARIO.toml] [--out DIR] [--no-plots] [--duration T]`` runs a scenario
+(the paper's by default: ``Scenario.paper()``), each controller in its own thread (the
+simulation releases the GIL), and writes into ``DIR`` (``coopctl-out/`` by default):
+the figures (PNG), ``report.md`` (the scenario's parameters and a metrics table per
+controller) and ``results.npz`` (every log, keys ``<label>/<field>``). It prints the
+metrics table. A run that fails (a diverging controller) is reported, not hidden: its
+partial logs are written and plotted, the table says where it failed, and the exit
+status is 1.
 
-Errors a user can cause (bad scenario path, a pose out of reach, ...) print one line
-``coopctl: error: ...`` and exit with status 2, the argparse convention.
+Errors a user can cause (bad scenario file, a controller kind this build does not have,
+a pose out of reach, ...) print one line ``coopctl: error: ...`` and exit with status 2,
+the argparse convention.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import os
 import sys
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from importlib import metadata
 from pathlib import Path
 from typing import Any, TextIO
@@ -21,17 +29,11 @@ from typing import Any, TextIO
 import numpy as np
 
 import coopctl
-
-# The paper's start pose of the plate, x0 = [x y z roll pitch yaw] (m, rad), section 5.
-PAPER_START_POSE = (0.12, 0.0, 0.2, 0.15, 0.0, 0.0)
-
-# A configuration away from the paper arm's singularities (rad), with the tool tilted
-# (q2 + q3 + q4 != 0), so that the printed Jacobian has full rank and no zero pattern.
-SAMPLE_CONFIGURATION = (0.3, -0.6, 1.1, -0.9, 0.4)
+from coopctl import scenario as scn
 
 EXIT_USAGE = 2
-
-TWIST_ROWS = ("vx", "vy", "vz", "wx", "wy", "wz")
+EXIT_RUN_FAILED = 1
+DEFAULT_OUT = "coopctl-out"
 
 
 def _version() -> str:
@@ -51,7 +53,8 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser(
         "run",
         help="run a scenario (the paper's by default)",
-        description="Run a scenario: the paper's by default, or a TOML scenario file.",
+        description="Run a scenario (the paper's by default, or a TOML scenario file): "
+        "write figures, report.md and results.npz, print the metrics.",
     )
     run.add_argument(
         "scenario",
@@ -60,78 +63,153 @@ def _parser() -> argparse.ArgumentParser:
         metavar="SCENARIO",
         help="path of a TOML scenario file (default: the paper scenario)",
     )
+    run.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output directory (default: {DEFAULT_OUT}/)")
+    run.add_argument("--no-plots", action="store_true", help="do not draw the figures")
+    run.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="T",
+        help="override the scenario's total time T in s (a quick look at its start)",
+    )
     return parser
 
 
-def _row(values: np.ndarray) -> str:
-    # Entries below 5e-13 print as 0: they are rounding residue (and "-0.000000" misleads).
-    v = np.where(np.abs(values) < 5e-13, 0.0, np.asarray(values, dtype=float))
-    return " ".join(f"{x:10.6f}" for x in v)
+# --- report ------------------------------------------------------------------------
 
 
-def _print_pose(out: TextIO, title: str, pose: np.ndarray) -> None:
-    print(title, file=out)
-    print(f"  position [m]       {_row(pose[:3, 3])}", file=out)
-    print(f"  approach axis z    {_row(pose[:3, 2])}", file=out)
-    print("  homogeneous transform", file=out)
-    for r in pose:
-        print(f"    {_row(r)}", file=out)
+def _vec(v: Any, fmt: str = "{:g}") -> str:
+    return "[" + ", ".join(fmt.format(float(x)) for x in np.asarray(v).ravel()) + "]"
 
 
-def _print_jacobian(out: TextIO, jac: np.ndarray) -> None:
-    print("  geometric Jacobian, rows [v of the tool origin; omega], base frame", file=out)
-    for label, r in zip(TWIST_ROWS, jac):
-        print(f"    {label} {_row(r)}", file=out)
+def parameter_rows(s: scn.Scenario) -> list[tuple[str, str]]:
+    """The scenario's choices (DESIGN.md §3.6) as (parameter, value) rows."""
+    t = s.trajectory
+    u = s.uncertainty
+    path = (
+        f"quintic (minimum jerk) from {_vec(t.start)} to {_vec(t.end)} over {t.duration:g} s"
+        if t.kind == "quintic"
+        else f"hold at {_vec(t.start)}"
+    )
+    dist = "none" if s.disturbance == 0.0 else f"applied torque (1 + {s.disturbance:g} sin(pi t / T)) tau"
+    pi = u.payload_inertia if u.payload_inertia is not None else u.payload_mass
+    li = u.link_inertia if u.link_inertia is not None else u.link_mass
+    rows = [
+        ("scenario", f"{s.name}: {s.description}" if s.description else s.name),
+        ("system", f"{s.system} (two RRRRR arms, 0.25 kg plate), gravity {s.gravity:g} m/s^2"),
+        ("total time T", f"{s.duration:g} s"),
+        ("desired path x0_d (m, rad)", path),
+        ("initial error (m, rad)", f"{_vec(s.initial_error)}: the plant starts at {_vec(s.start_pose)}, at rest"),
+        ("control rate", f"{1.0 / s.control_period:g} Hz (period {s.control_period:g} s, zero-order hold)"),
+        ("plant step", f"{s.plant_step:g} s (RK4 with projection onto the grasps)"),
+        ("log period", f"{s.log_period:g} s"),
+        ("disturbance", dist),
+        (
+            "controller model (uncertainty)",
+            f"payload mass x{u.payload_mass:g}, payload inertia x{pi:g}, link masses x{u.link_mass:g}, "
+            f"link inertias x{li:g} of the plant's",
+        ),
+    ]
+    for c in s.controllers:
+        gains = ", ".join(f"{k} = {v!r}" for k, v in c.gains.items()) or "the constructor's defaults"
+        rows.append((f"controller {c.name}", f"Controller.{c.kind}: {gains}"))
+    return rows
 
 
-def _single_arm_report(out: TextIO) -> None:
-    arm = coopctl.Arm.paper()
-    print(f"coopctl {_version()}: paper arm {arm.name!r} ({arm.dof} joints, standard DH)", file=out)
-    print("(the closed-chain simulation is not available yet; showing the arm's kinematics)", file=out)
-    for q in (np.zeros(arm.dof), np.array(SAMPLE_CONFIGURATION)):
-        print("", file=out)
-        _print_pose(out, f"tool pose fk(q) at q = [{', '.join(f'{x:g}' for x in q)}] rad", arm.fk(q))
-        _print_jacobian(out, arm.jacobian(q))
+def metrics_table(result: scn.ScenarioResult) -> list[str]:
+    """The metrics per controller as Markdown table lines."""
+    runs = result.runs
+    if not runs:
+        return []
+    names = runs[0].result.free_coordinates
+    units = [
+        "mm" if n in ("x", "y", "z") else "mrad" for n in names
+    ]
+    head = ["metric"] + [r.label for r in runs]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+
+    def row(label: str, cells: list[str]) -> None:
+        lines.append("| " + " | ".join([label, *cells]) + " |")
+
+    row("outcome", [r.result.outcome if r.result.error is None else f"failed at t = {r.result.failure_time:.4f} s: {r.result.error}" for r in runs])
+    for key, title in (("rms_error", "RMS error"), ("max_error", "max error"), ("final_error", "final error")):
+        for j, (n, u) in enumerate(zip(names, units)):
+            row(f"{title} {n} [{u}]", [f"{1e3 * r.result.metrics[key][j]:.4g}" for r in runs])
+    row("peak torque, largest joint [N m]", [f"{np.max(r.result.metrics['peak_tau']):.4g}" for r in runs])
+    row("peak torque per joint [N m]", [_vec(r.result.metrics["peak_tau"], "{:.3g}") for r in runs])
+    row("peak squeeze [N]", [f"{r.result.metrics['peak_squeeze']:.4g}" for r in runs])
+    row("max constraint violation [m, rad]", [f"{r.result.metrics['max_violation']:.2e}" for r in runs])
+    row("simulated time [s]", [f"{r.result.steps * r.result.config['plant_step']:.4g}" for r in runs])
+    row("run time [s]", [f"{r.wall_time:.3f}" for r in runs])
+    return lines
 
 
-def _dual_arms(dual: Any) -> tuple[Any, Any]:
-    arms = getattr(dual, "arms", None)
-    if arms is None or len(arms) != 2:
-        raise coopctl.CoopctlError("DualArm exposes no pair of arms (expected DualArm.arms)")
-    return arms[0], arms[1]
+def write_report(result: scn.ScenarioResult, out: Path, figures: Sequence[Path]) -> Path:
+    s = result.scenario
+    lines = [f"# coopctl run: {s.name}", "", f"coopctl {_version()}.", "", "## Scenario", ""]
+    lines += ["| parameter | value |", "|---|---|"]
+    lines += [f"| {k} | {v} |" for k, v in parameter_rows(s)]
+    lines += ["", "## Metrics", "", "Errors are xi - xi_d at every control sample; the squeeze and the",
+              "constraint violation over the logged rows.", ""]
+    lines += metrics_table(result)
+    if figures:
+        lines += ["", "## Figures", ""]
+        lines += [f"![{p.stem}]({p.name})" for p in figures]
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
 
 
-def _dual_arm_report(out: TextIO) -> None:
-    dual_cls: Any = getattr(coopctl, "DualArm")
-    dual = dual_cls.paper()
-    x0 = np.array(PAPER_START_POSE)
-    q1, q2 = dual.joints(x0)
-    print(f"coopctl {_version()}: the paper's two arms holding the plate", file=out)
-    print(f"plate pose x0 = [x y z roll pitch yaw] = [{', '.join(f'{x:g}' for x in x0)}] (m, rad)", file=out)
-    for k, (arm, q) in enumerate(zip(_dual_arms(dual), (q1, q2)), start=1):
-        print("", file=out)
-        print(f"robot {k} joints q{k} [rad]  {_row(np.asarray(q))}", file=out)
-        world = np.asarray(arm.base) @ np.asarray(arm.fk(q))
-        _print_pose(out, f"robot {k} tool pose in the world:", world)
+def write_npz(result: scn.ScenarioResult, out: Path) -> Path:
+    arrays: dict[str, Any] = {}
+    for run in result.runs:
+        r = run.result
+        for name in ("t", "x0", "x0_dot", "xi", "xi_d", "error_history", "tau", "tau_applied", "tau_bar",
+                     "estimates", "squeeze", "violation", "kinetic", "potential"):
+            arrays[f"{run.label}/{name}"] = getattr(r, name)
+        for k, v in r.metrics.items():
+            arrays[f"{run.label}/metrics/{k}"] = np.asarray(v)
+    path = out / "results.npz"
+    np.savez(path, **arrays)
+    return path
+
+
+# --- run ---------------------------------------------------------------------------
+
+
+def _load(args: argparse.Namespace) -> scn.Scenario:
+    s = scn.Scenario.paper() if args.scenario is None else scn.load(args.scenario)
+    if args.duration is not None:
+        if not (np.isfinite(args.duration) and args.duration > 0):
+            raise ValueError(f"--duration: must be a positive time in s, got {args.duration}")
+        s = dataclasses.replace(s, duration=args.duration)
+    return s
+
+
+def run_scenario(s: scn.Scenario) -> scn.ScenarioResult:
+    """Runs every controller of ``s``, one thread each."""
+    scn.check_controllers(s)
+    workers = max(1, min(len(s.controllers), os.cpu_count() or 1))
+    with ThreadPoolExecutor(max_workers=workers) as ex:
+        return scn.run_scenario(s, ex)
 
 
 def _run(args: argparse.Namespace, out: TextIO) -> int:
-    if args.scenario is not None:
-        path = Path(args.scenario)
-        if not path.exists():
-            raise ValueError(f"scenario file {str(path)!r} does not exist")
-        if not path.is_file():
-            raise ValueError(f"scenario {str(path)!r} is not a file")
-        print(
-            f"coopctl: scenario files arrive with the simulation; {str(path)!r} was not read",
-            file=out,
-        )
-        return 0
-    if hasattr(coopctl, "DualArm"):
-        _dual_arm_report(out)
-    else:
-        _single_arm_report(out)
-    return 0
+    s = _load(args)
+    result = run_scenario(s)
+    out_dir = Path(args.out)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    figures: list[Path] = []
+    if not args.no_plots:
+        from coopctl import plots  # matplotlib only when drawing
+
+        figures = plots.write_figures(result, out_dir)
+    report = write_report(result, out_dir, figures)
+    npz = write_npz(result, out_dir)
+    print(f"coopctl {_version()}: scenario {s.name!r}, T = {s.duration:g} s", file=out)
+    print("\n".join(metrics_table(result)), file=out)
+    print(f"wrote {report}, {npz} and {len(figures)} figures to {out_dir}/", file=out)
+    return EXIT_RUN_FAILED if any(r.result.outcome == "failed" for r in result.runs) else 0
 
 
 def _one_line(exc: BaseException) -> str:
@@ -149,7 +227,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         return _run(args, sys.stdout)
-    except (coopctl.CoopctlError, ValueError) as exc:
+    except (coopctl.CoopctlError, ValueError, OSError) as exc:
         print(f"coopctl: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
 

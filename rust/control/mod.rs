@@ -15,9 +15,17 @@ use crate::closed_chain::DualArmModel;
 use crate::error::{check_vector, Error, Result};
 use crate::object_model::{self, ObjectModelData};
 
+pub mod adaptive;
+pub mod adaptive_robust;
+pub mod computed_torque;
 pub mod pd;
+pub mod robust;
 
+pub use adaptive::{Adaptive, AdaptiveGains};
+pub use adaptive_robust::{AdaptiveRobust, AdaptiveRobustGains, BoundModification};
+pub use computed_torque::{ComputedTorque, ComputedTorqueGains};
 pub use pd::{Pd, PdGains};
+pub use robust::{Robust, RobustGains, RobustTerm};
 
 /// What the controller measures at one sample (no accelerations, no forces).
 #[derive(Debug, Clone, Copy)]
@@ -69,6 +77,15 @@ pub struct ObjectSpace {
     pub e_dot: Vec<f64>,
     /// (k) the generalised object force of this sample.
     pub tau_bar: Vec<f64>,
+    /// (k) reference velocity `zeta = xi_d_dot - A x_tilde` (eq. 44 corrected, DESIGN.md
+    /// §3.8), its rate `zeta_dot = xi_d_ddot - A x_tilde_dot`, and the filtered error
+    /// `sigma = xi_dot - zeta = x_tilde_dot + A x_tilde` (eq. 45 corrected). Written by
+    /// [`ObjectSpace::filtered_error`].
+    pub zeta: Vec<f64>,
+    pub zeta_dot: Vec<f64>,
+    pub sigma: Vec<f64>,
+    /// (k) per-coordinate weights of a robust term (see [`RobustWeighting`]).
+    pub weights: Vec<f64>,
 }
 
 impl ObjectSpace {
@@ -83,7 +100,54 @@ impl ObjectSpace {
             e: vec![0.0; k],
             e_dot: vec![0.0; k],
             tau_bar: vec![0.0; k],
+            zeta: vec![0.0; k],
+            zeta_dot: vec![0.0; k],
+            sigma: vec![0.0; k],
+            weights: vec![1.0; k],
         }
+    }
+
+    /// After [`ObjectSpace::update`]: fills `zeta`, `zeta_dot`, `sigma` for the diagonal
+    /// `a` (k, the paper's `A`, 1/s) and returns `||sigma||`.
+    pub fn filtered_error(&mut self, a: &[f64], reference: &Reference<'_>) -> f64 {
+        let mut n2 = 0.0;
+        for j in 0..self.k() {
+            self.zeta[j] = reference.xi_dot[j] - a[j] * self.e[j];
+            self.zeta_dot[j] = reference.xi_ddot[j] - a[j] * self.e_dot[j];
+            self.sigma[j] = self.xi_dot[j] - self.zeta[j];
+            n2 += self.sigma[j] * self.sigma[j];
+        }
+        n2.sqrt()
+    }
+
+    /// Fills `weights` for `weighting` at the evaluated model (see [`RobustWeighting`]).
+    pub fn robust_weights(&mut self, weighting: RobustWeighting) {
+        let k = self.k();
+        match weighting {
+            RobustWeighting::Scalar => self.weights.fill(1.0),
+            RobustWeighting::Inertia => {
+                let mean = (0..k).map(|j| self.data.m_bar[(j, j)]).sum::<f64>() / k as f64;
+                for j in 0..k {
+                    self.weights[j] = self.data.m_bar[(j, j)] / mean;
+                }
+            }
+        }
+    }
+
+    /// Adds the robust term `u0 = -W g sigma` to `tau_bar`, with the scalar gain
+    /// `g = eta^2 / eps` (eq. 49) or `g = eta^2 / (eps + eta ||sigma||)` (eq. 50) and
+    /// `W = diag(weights)`; call [`ObjectSpace::robust_weights`] first. Returns `g`.
+    pub fn add_robust_term(&mut self, term: RobustTerm, eta: f64, eps: f64, sigma_norm: f64) -> f64 {
+        let g = match term {
+            RobustTerm::HighGain => eta * eta / eps,
+            RobustTerm::Saturating => eta * eta / (eps + eta * sigma_norm),
+        };
+        // eta = 0 and eps = 0 with sigma = 0 is 0/0: no bound, no term.
+        let g = if g.is_finite() { g } else { 0.0 };
+        for j in 0..self.k() {
+            self.tau_bar[j] -= self.weights[j] * g * self.sigma[j];
+        }
+        g
     }
 
     /// Number of free coordinates k.
@@ -125,6 +189,127 @@ impl ObjectSpace {
     }
 }
 
+/// How a robust term `u0` spreads its one scalar gain over the free coordinates
+/// (DESIGN.md §3.9).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RobustWeighting {
+    /// The paper: `u0 = -g sigma`, the same gain on every coordinate. The plate's
+    /// coordinates differ in inertia by four orders, so a loop sampled at `dt` loses the
+    /// light ones (roll, pitch) once `g` passes about `2 M_ii / dt`.
+    #[default]
+    Scalar,
+    /// `u0_i = -(M_hat_ii / mean_j M_hat_jj) g sigma_i`, with the controller model's
+    /// `M_bar` diagonal at the measured state: every coordinate sees the same
+    /// acceleration gain `g / mean(M_hat_jj)`, so the sampled limit becomes
+    /// `g < 2 mean(M_hat_jj) / dt` for all of them alike. The weights average one, so `g`
+    /// keeps its meaning for a system of equal inertias; `sigma^T W sigma >= 0` keeps the
+    /// term dissipative, but the bound argument of eqs. (63)-(66) then holds on the
+    /// weighted norm, not the printed one (beyond the paper).
+    Inertia,
+}
+
+/// The control laws, by name (the registry: adding a law adds a variant here).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum ControllerKind {
+    Pd,
+    ComputedTorque,
+    Robust,
+    Adaptive,
+    AdaptiveRobust,
+}
+
+impl ControllerKind {
+    pub const ALL: [ControllerKind; 5] = [
+        ControllerKind::Pd,
+        ControllerKind::ComputedTorque,
+        ControllerKind::Robust,
+        ControllerKind::Adaptive,
+        ControllerKind::AdaptiveRobust,
+    ];
+
+    /// The name `FromStr` reads and `Controller::name` reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            ControllerKind::Pd => "pd",
+            ControllerKind::ComputedTorque => "computed_torque",
+            ControllerKind::Robust => "robust",
+            ControllerKind::Adaptive => "adaptive",
+            ControllerKind::AdaptiveRobust => "adaptive_robust",
+        }
+    }
+
+    /// The law with its default gains for `model` (the controller's own model).
+    pub fn build(self, model: DualArmModel) -> Result<Box<dyn Controller>> {
+        Ok(match self {
+            ControllerKind::Pd => {
+                let g = PdGains::default_for(&model)?;
+                Box::new(Pd::new(model, g)?)
+            }
+            ControllerKind::ComputedTorque => {
+                let g = ComputedTorqueGains::default_for(&model);
+                Box::new(ComputedTorque::new(model, g)?)
+            }
+            ControllerKind::Robust => {
+                let g = RobustGains::default_for(&model)?;
+                Box::new(Robust::new(model, g)?)
+            }
+            ControllerKind::Adaptive => {
+                let g = AdaptiveGains::default_for(&model)?;
+                Box::new(Adaptive::new(model, g)?)
+            }
+            ControllerKind::AdaptiveRobust => {
+                let g = AdaptiveRobustGains::default_for(&model)?;
+                Box::new(AdaptiveRobust::new(model, g)?)
+            }
+        })
+    }
+}
+
+impl std::fmt::Display for ControllerKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for ControllerKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<ControllerKind> {
+        ControllerKind::ALL.into_iter().find(|k| k.name() == s).ok_or_else(|| Error::InvalidArgument {
+            what: "controller",
+            reason: format!(
+                "unknown law {s:?}; expected one of {}",
+                ControllerKind::ALL.map(|k| k.name()).join(", ")
+            ),
+        })
+    }
+}
+
+/// `out = M_hat acc + C_hat vel + G_hat` (k) of the evaluated model: the model-based
+/// part of the computed-torque and passivity laws. No allocation.
+pub fn model_force(data: &ObjectModelData, acc: &[f64], vel: &[f64], out: &mut [f64]) {
+    for (r, o) in out.iter_mut().enumerate() {
+        let mut t = data.g_bar[r];
+        for (c, (a, v)) in acc.iter().zip(vel).enumerate() {
+            t += data.m_bar[(r, c)] * a + data.c_bar[(r, c)] * v;
+        }
+        *o = t;
+    }
+}
+
+/// Checks a scalar gain: finite and positive (or non-negative).
+pub fn check_scalar(what: &'static str, v: f64, positive: bool) -> Result<()> {
+    if !v.is_finite() {
+        return Err(Error::NonFinite { what, index: 0, value: v });
+    }
+    if (positive && v <= 0.0) || v < 0.0 {
+        return Err(Error::InvalidArgument {
+            what,
+            reason: format!("is {v}, must be {}", if positive { "positive" } else { "non-negative" }),
+        });
+    }
+    Ok(())
+}
+
 /// Checks a gain vector: k finite, non-negative (or positive) entries.
 pub fn check_gains(what: &'static str, g: &[f64], k: usize, positive: bool) -> Result<()> {
     check_vector(what, g, k)?;
@@ -139,4 +324,266 @@ pub fn check_gains(what: &'static str, g: &[f64], k: usize, positive: bool) -> R
         });
     }
     Ok(())
+}
+
+/// Closed-loop helpers for the laws' tests: a smooth path, an uncertain model and a run
+/// of a law on the exact plant.
+#[cfg(test)]
+pub(crate) mod testing {
+    use super::*;
+    use crate::closed_chain::{PAPER_FINAL_POSE, PAPER_INITIAL_POSE};
+    use crate::model::arm::Link;
+    use crate::payload::Payload;
+    use crate::plant::Plant;
+
+    /// A quintic rest-to-rest path on the free coordinates, held at its end afterwards.
+    pub struct Path {
+        pub start: Vec<f64>,
+        pub end: Vec<f64>,
+        pub duration: f64,
+    }
+
+    impl Path {
+        /// The paper's path (section 5) on (x, z, roll, pitch) over `duration` s.
+        pub fn paper(duration: f64) -> Path {
+            let model_free = [0usize, 2, 3, 4];
+            Path {
+                start: model_free.iter().map(|&i| PAPER_INITIAL_POSE[i]).collect(),
+                end: model_free.iter().map(|&i| PAPER_FINAL_POSE[i]).collect(),
+                duration,
+            }
+        }
+
+        /// `s(u) = 10u^3 - 15u^4 + 6u^5`, u = t/T, and its derivatives by hand.
+        pub fn at(&self, t: f64, xi: &mut [f64], xi_dot: &mut [f64], xi_ddot: &mut [f64]) {
+            let tt = self.duration;
+            let u = (t / tt).clamp(0.0, 1.0);
+            let (s, sd, sdd) = if t >= tt {
+                (1.0, 0.0, 0.0)
+            } else {
+                (
+                    10.0 * u.powi(3) - 15.0 * u.powi(4) + 6.0 * u.powi(5),
+                    (30.0 * u.powi(2) - 60.0 * u.powi(3) + 30.0 * u.powi(4)) / tt,
+                    (60.0 * u - 180.0 * u.powi(2) + 120.0 * u.powi(3)) / (tt * tt),
+                )
+            };
+            for j in 0..xi.len() {
+                let d = self.end[j] - self.start[j];
+                xi[j] = self.start[j] + s * d;
+                xi_dot[j] = sd * d;
+                xi_ddot[j] = sdd * d;
+            }
+        }
+    }
+
+    /// The paper system as an uncertain controller believes it: payload mass x2 and every
+    /// link mass x1.2 (centres of mass and inertias about them unchanged).
+    pub fn uncertain_model() -> DualArmModel {
+        let mut m = DualArmModel::paper().unwrap();
+        for i in 0..2 {
+            let links: Vec<Link> = m.arms[i].links.iter().map(|l| Link { mass: 1.2 * l.mass, ..*l }).collect();
+            m.arms[i] = m.arms[i].with_links(links).unwrap();
+        }
+        let p = m.payload;
+        m.payload = Payload::new(2.0 * p.mass, p.com, p.inertia).unwrap();
+        m
+    }
+
+    /// One sample of a run (at the sample time, before the step).
+    #[derive(Debug, Clone)]
+    pub struct Sample {
+        pub t: f64,
+        /// (k) x_tilde.
+        pub e: Vec<f64>,
+        /// Largest |joint torque| of this sample, N m.
+        pub tau_peak: f64,
+    }
+
+    pub struct Log {
+        pub samples: Vec<Sample>,
+    }
+
+    fn norm(v: &[f64]) -> f64 {
+        v.iter().map(|x| x * x).sum::<f64>().sqrt()
+    }
+
+    impl Log {
+        pub fn peak_error(&self) -> f64 {
+            self.samples.iter().map(|s| norm(&s.e)).fold(0.0, f64::max)
+        }
+        pub fn final_error(&self) -> f64 {
+            self.samples.last().map_or(f64::NAN, |s| norm(&s.e))
+        }
+        /// Largest error norm from time `t0` on.
+        pub fn peak_error_after(&self, t0: f64) -> f64 {
+            self.samples.iter().filter(|s| s.t >= t0).map(|s| norm(&s.e)).fold(0.0, f64::max)
+        }
+        pub fn peak_torque(&self) -> f64 {
+            self.samples.iter().map(|s| s.tau_peak).fold(0.0, f64::max)
+        }
+    }
+
+    /// Runs `controller` on the exact plant of `plant_model` at the control period `dt`
+    /// (the plant steps with the same `dt` under zero-order hold), from the path's start
+    /// offset by `offset` (at rest), along `path` for `seconds`. `observe(plant,
+    /// controller)` sees each sample before the law computes it. Stops at the first error.
+    pub fn track(
+        controller: &mut dyn Controller,
+        plant_model: &DualArmModel,
+        offset: [f64; 6],
+        path: &Path,
+        seconds: f64,
+        dt: f64,
+        mut observe: impl FnMut(&mut Plant, &dyn Controller),
+    ) -> Result<Log> {
+        let free = plant_model.free.free.clone();
+        let k = free.len();
+        let mut start = [0.0; 6];
+        let (mut xi, mut xid, mut xidd) = (vec![0.0; k], vec![0.0; k], vec![0.0; k]);
+        path.at(0.0, &mut xi, &mut xid, &mut xidd);
+        for i in 0..6 {
+            start[i] = PAPER_INITIAL_POSE[i] + offset[i];
+        }
+        for (j, &i) in free.iter().enumerate() {
+            start[i] = xi[j] + offset[i];
+        }
+        let mut plant = Plant::new(plant_model.clone(), &start, &[0.0; 6], None)?;
+        let n = plant_model.joint_count();
+        let n1 = plant_model.arms[0].dof();
+        let mut tau = vec![0.0; n];
+        let mut samples = Vec::new();
+        let steps = (seconds / dt).round() as usize;
+        for _ in 0..steps {
+            let t = plant.state.t;
+            path.at(t, &mut xi, &mut xid, &mut xidd);
+            observe(&mut plant, &*controller);
+            let (x0, xd) = plant.object_state()?;
+            let q = plant.state.q.clone();
+            let qd = plant.state.qd.clone();
+            let meas = Measurement {
+                t,
+                x0: &x0,
+                x0_dot: &xd,
+                q: [&q.as_slice()[..n1], &q.as_slice()[n1..]],
+                qd: [&qd.as_slice()[..n1], &qd.as_slice()[n1..]],
+            };
+            let r = Reference { xi: &xi, xi_dot: &xid, xi_ddot: &xidd };
+            controller.compute(&meas, &r, dt, &mut tau)?;
+            samples.push(Sample {
+                t,
+                e: free.iter().zip(&xi).map(|(&i, d)| x0[i] - d).collect(),
+                tau_peak: tau.iter().fold(0.0, |m: f64, v| m.max(v.abs())),
+            });
+            plant.step(&tau, dt)?;
+        }
+        Ok(Log { samples })
+    }
+
+    /// A measurement of the paper system at its reference pose, at rest.
+    fn paper_measurement() -> (Vector6<f64>, Vector6<f64>, Vec<f64>, Vec<f64>) {
+        let m = DualArmModel::paper().unwrap();
+        let mut q = m.reference_joints[0].clone();
+        q.extend_from_slice(&m.reference_joints[1]);
+        (m.reference_pose, Vector6::zeros(), q, vec![0.0; 10])
+    }
+
+    pub fn wrong_reference_is_an_error(controller: &mut dyn Controller) {
+        let (x0, xd, q, qd) = paper_measurement();
+        let meas = Measurement { t: 0.0, x0: &x0, x0_dot: &xd, q: [&q[..5], &q[5..]], qd: [&qd[..5], &qd[5..]] };
+        let good = [0.12, 0.2, 0.15, 0.0];
+        let short = [0.12, 0.2, 0.15];
+        let zeros = [0.0; 4];
+        let mut tau = vec![0.0; 10];
+        let r = Reference { xi: &short, xi_dot: &zeros, xi_ddot: &zeros };
+        let e = controller.compute(&meas, &r, 1e-3, &mut tau).unwrap_err().to_string();
+        assert!(e.contains("reference xi") && e.contains("length 4"), "{e}");
+        let nan = [0.12, f64::NAN, 0.15, 0.0];
+        let r = Reference { xi: &good, xi_dot: &nan, xi_ddot: &zeros };
+        let e = controller.compute(&meas, &r, 1e-3, &mut tau).unwrap_err().to_string();
+        assert!(e.contains("xi_dot") && e.contains("not finite"), "{e}");
+        let r = Reference { xi: &good, xi_dot: &zeros, xi_ddot: &zeros };
+        let mut short_tau = vec![0.0; 9];
+        assert!(controller.compute(&meas, &r, 1e-3, &mut short_tau).is_err());
+        controller.compute(&meas, &r, 1e-3, &mut tau).unwrap();
+        assert!(tau.iter().all(|v| v.is_finite()));
+    }
+
+    pub fn assert_compute_does_not_allocate(controller: &mut dyn Controller) {
+        let (x0, mut xd, q, qd) = paper_measurement();
+        let xi = [0.121, 0.199, 0.16, 0.01];
+        let xi_dot = [0.01, -0.02, 0.03, 0.0];
+        let xi_ddot = [0.1, 0.0, -0.1, 0.2];
+        let mut tau = vec![0.0; 10];
+        let r = Reference { xi: &xi, xi_dot: &xi_dot, xi_ddot: &xi_ddot };
+        {
+            let meas = Measurement { t: 0.0, x0: &x0, x0_dot: &xd, q: [&q[..5], &q[5..]], qd: [&qd[..5], &qd[5..]] };
+            controller.compute(&meas, &r, 1e-3, &mut tau).unwrap();
+        }
+        xd[0] = 1e-3;
+        let meas = Measurement { t: 1e-3, x0: &x0, x0_dot: &xd, q: [&q[..5], &q[5..]], qd: [&qd[..5], &qd[5..]] };
+        let before = crate::alloc_counter::allocations();
+        for _ in 0..5 {
+            controller.compute(&meas, &r, 1e-3, &mut tau).unwrap();
+        }
+        let n = crate::alloc_counter::allocations() - before;
+        assert_eq!(n, 0, "{} allocated {n} times in 5 samples", controller.name());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn registry_round_trips_names_and_builds_every_law() {
+        let model = DualArmModel::paper().unwrap();
+        for kind in ControllerKind::ALL {
+            let parsed: ControllerKind = kind.name().parse().unwrap();
+            assert_eq!(parsed, kind);
+            let law = kind.build(model.clone()).unwrap();
+            assert_eq!(law.name(), kind.name());
+            assert_eq!(kind.to_string(), kind.name());
+        }
+        let e = "lqr".parse::<ControllerKind>().unwrap_err().to_string();
+        assert!(e.contains("lqr") && e.contains("adaptive_robust"), "{e}");
+    }
+
+    #[test]
+    fn scalar_checks_name_the_gain() {
+        assert!(check_scalar("eta", 0.0, false).is_ok());
+        assert!(check_scalar("eta", 0.0, true).unwrap_err().to_string().starts_with("eta: is 0"));
+        assert!(check_scalar("eps", -1.0, false).unwrap_err().to_string().contains("non-negative"));
+        assert!(check_scalar("eps", f64::NAN, false).unwrap_err().to_string().starts_with("eps"));
+    }
+
+    /// The inertia weights average one and follow the diagonal of M_hat; the robust
+    /// term is dissipative (`sigma^T u0 <= 0`) and eq. (50)'s stays below eta in norm
+    /// for the scalar weighting.
+    #[test]
+    fn robust_term_weights_and_saturation() {
+        let model = DualArmModel::paper().unwrap();
+        let mut s = ObjectSpace::new(model);
+        let xi = [0.12, 0.2, 0.15, 0.0];
+        object_model::object_model(&s.model, &mut s.data, &xi, &[0.0; 4]).unwrap();
+        s.robust_weights(RobustWeighting::Inertia);
+        let mean: f64 = s.weights.iter().sum::<f64>() / 4.0;
+        assert!((mean - 1.0).abs() < 1e-12);
+        assert!((s.weights[0] / s.weights[2] - s.data.m_bar[(0, 0)] / s.data.m_bar[(2, 2)]).abs() < 1e-9);
+        for weighting in [RobustWeighting::Scalar, RobustWeighting::Inertia] {
+            for sigma in [[1e-4, 0.0, -2e-4, 0.0], [0.1, -0.3, 0.2, 0.05], [10.0, 0.0, 0.0, -5.0]] {
+                s.robust_weights(weighting);
+                s.sigma.copy_from_slice(&sigma);
+                s.tau_bar.fill(0.0);
+                let n = sigma.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let (eta, eps) = (3.0, 0.01);
+                s.add_robust_term(RobustTerm::Saturating, eta, eps, n);
+                let dot: f64 = s.tau_bar.iter().zip(&sigma).map(|(u, v)| u * v).sum();
+                assert!(dot <= 0.0);
+                let un = s.tau_bar.iter().map(|v| v * v).sum::<f64>().sqrt();
+                if weighting == RobustWeighting::Scalar {
+                    assert!(un < eta && (un - eta * eta * n / (eps + eta * n)).abs() < 1e-12);
+                }
+            }
+        }
+    }
 }

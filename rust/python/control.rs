@@ -7,7 +7,10 @@ use pyo3::prelude::*;
 
 use super::dual::{PyDualArm, PyPlant};
 use super::{array1, vec_arg, IntoPy};
-use crate::control::{pd, Controller, Measurement, Pd, PdGains, Reference};
+use crate::control::{
+    pd, Adaptive, AdaptiveGains, AdaptiveRobust, AdaptiveRobustGains, BoundModification, ComputedTorque, ComputedTorqueGains,
+    Controller, ControllerKind, Measurement, Pd, PdGains, Reference, Robust, RobustGains, RobustTerm, RobustWeighting,
+};
 
 /// A control law with its own model and state. Build it with one of the constructors
 /// (`Controller.pd`, ...); `compute` gives the joint torques for one sample.
@@ -51,8 +54,201 @@ pub fn gains_arg(obj: Option<Bound<'_, PyAny>>, what: &'static str, default: &[f
     }
 }
 
+/// Reads an optional 3-vector (scalar broadcast) defaulting to `default`.
+fn gains3_arg(obj: Option<Bound<'_, PyAny>>, what: &'static str, default: &[f64; 3]) -> PyResult<[f64; 3]> {
+    let v = gains_arg(obj, what, default)?;
+    Ok([v[0], v[1], v[2]])
+}
+
+fn weighting_arg(w: Option<&str>, default: RobustWeighting) -> PyResult<RobustWeighting> {
+    match w {
+        None => Ok(default),
+        Some("scalar") => Ok(RobustWeighting::Scalar),
+        Some("inertia") => Ok(RobustWeighting::Inertia),
+        Some(o) => Err(pyo3::exceptions::PyValueError::new_err(format!(
+            "weighting: expected 'scalar' or 'inertia', got {o:?}"
+        ))),
+    }
+}
+
+fn wrap_law(c: Box<dyn Controller>, model: &crate::closed_chain::DualArmModel) -> PyController {
+    PyController::wrap(c, model.free.free.len(), model.joint_count())
+}
+
 #[pymethods]
 impl PyController {
+    /// The law `name` ("pd", "computed_torque", "robust", "adaptive", "adaptive_robust")
+    /// with its default gains.
+    #[staticmethod]
+    fn from_name(system: PyRef<'_, PyDualArm>, name: &str) -> PyResult<Self> {
+        let kind: ControllerKind = name.parse().py_err()?;
+        let model = system.model.clone();
+        Ok(wrap_law(kind.build(model.clone()).py_err()?, &model))
+    }
+
+    /// Names of the laws `from_name` knows.
+    #[staticmethod]
+    fn kinds() -> Vec<&'static str> {
+        ControllerKind::ALL.iter().map(|k| k.name()).collect()
+    }
+
+    /// Computed torque, `tau_bar = M_hat (xi_d_ddot - Kd e_dot - Kp e) + C_hat xi_dot + G_hat`.
+    /// `kp` (1/s^2) and `kd` (1/s) are scalars or one per free coordinate; by default
+    /// 10 rad/s, critically damped (`kp = 100`, `kd = 20`).
+    #[staticmethod]
+    #[pyo3(signature = (system, *, kp = None, kd = None))]
+    fn computed_torque(system: PyRef<'_, PyDualArm>, kp: Option<Bound<'_, PyAny>>, kd: Option<Bound<'_, PyAny>>) -> PyResult<Self> {
+        let model = system.model.clone();
+        let mut g = ComputedTorqueGains::default_for(&model);
+        g.kp = gains_arg(kp, "kp", &g.kp)?;
+        g.kd = gains_arg(kd, "kd", &g.kd)?;
+        let law = ComputedTorque::new(model.clone(), g).py_err()?;
+        Ok(wrap_law(Box::new(law), &model))
+    }
+
+    /// Robust passivity-based control, eq. (43), with `u0` of eq. (50) (`term =
+    /// "saturating"`) or eq. (49) (`"high_gain"`). Defaults: `a = 10` (1/s), `kd = 20/s
+    /// times the model's M_bar diagonal`, `eta = 10`, `eps = 0.1`, `weighting = "inertia"`
+    /// (or `"scalar"`, the paper's).
+    #[staticmethod]
+    #[pyo3(signature = (system, *, a = None, kd = None, eta = None, eps = None, term = "saturating", weighting = None))]
+    fn robust(
+        system: PyRef<'_, PyDualArm>,
+        a: Option<Bound<'_, PyAny>>,
+        kd: Option<Bound<'_, PyAny>>,
+        eta: Option<f64>,
+        eps: Option<f64>,
+        term: &str,
+        weighting: Option<&str>,
+    ) -> PyResult<Self> {
+        let model = system.model.clone();
+        let mut g = RobustGains::default_for(&model).py_err()?;
+        g.a = gains_arg(a, "a", &g.a)?;
+        g.kd = gains_arg(kd, "kd", &g.kd)?;
+        g.eta = eta.unwrap_or(g.eta);
+        g.eps = eps.unwrap_or(g.eps);
+        g.term = match term {
+            "saturating" => RobustTerm::Saturating,
+            "high_gain" => RobustTerm::HighGain,
+            o => {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "term: expected 'saturating' (eq. 50) or 'high_gain' (eq. 49), got {o:?}"
+                )))
+            }
+        };
+        g.weighting = weighting_arg(weighting, g.weighting)?;
+        let law = Robust::new(model.clone(), g).py_err()?;
+        Ok(wrap_law(Box::new(law), &model))
+    }
+
+    /// Slotine-Li adaptive control, `tau_bar = Y_bar rho_hat - K_D sigma`,
+    /// `rho_hat_dot = -Gamma Y_bar^T sigma` (explicit Euler over `dt`), starting from the
+    /// model's own parameters. `gamma` is a scalar or one per parameter (P = 110 for the
+    /// paper pair); defaults `a = 10`, `kd = 20/s M_ii`, `gamma = 2`.
+    #[staticmethod]
+    #[pyo3(signature = (system, *, a = None, kd = None, gamma = None))]
+    fn adaptive(
+        system: PyRef<'_, PyDualArm>,
+        a: Option<Bound<'_, PyAny>>,
+        kd: Option<Bound<'_, PyAny>>,
+        gamma: Option<Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
+        let model = system.model.clone();
+        let mut g = AdaptiveGains::default_for(&model).py_err()?;
+        g.a = gains_arg(a, "a", &g.a)?;
+        g.kd = gains_arg(kd, "kd", &g.kd)?;
+        g.gamma = gains_arg(gamma, "gamma", &g.gamma)?;
+        let law = Adaptive::new(model.clone(), g).py_err()?;
+        Ok(wrap_law(Box::new(law), &model))
+    }
+
+    /// The paper's adaptive-robust law (eqs. 50, 53, 54, 57 with the stable sign).
+    /// `preset = "paper"` is the law as printed; `"sampled"` turns on the remedies for a
+    /// sampled loop (inertia weighting, `eps_min = 0.1`, projection onto
+    /// `theta_max = [100, 1000, 10000]`). Any keyword given overrides the preset:
+    /// `modification` is `"none"`, `"sigma"` (with `sigma_mod`, 1/s) or `"projection"`
+    /// (with `theta_max`); `weighting` is `"scalar"` or `"inertia"`;
+    /// `gravity_feedforward` adds the model's G_bar (beyond the paper).
+    /// `estimates` is `[theta_hat (3), eps]`.
+    #[staticmethod]
+    #[pyo3(signature = (
+        system, *, preset = "paper", a = None, kd = None, gamma = None, theta0 = None, eps0 = None, k_eps = None,
+        eps_min = None, modification = None, sigma_mod = None, theta_max = None, weighting = None,
+        gravity_feedforward = false
+    ))]
+    #[allow(clippy::too_many_arguments)]
+    fn adaptive_robust(
+        system: PyRef<'_, PyDualArm>,
+        preset: &str,
+        a: Option<Bound<'_, PyAny>>,
+        kd: Option<Bound<'_, PyAny>>,
+        gamma: Option<Bound<'_, PyAny>>,
+        theta0: Option<Bound<'_, PyAny>>,
+        eps0: Option<f64>,
+        k_eps: Option<f64>,
+        eps_min: Option<f64>,
+        modification: Option<&str>,
+        sigma_mod: Option<f64>,
+        theta_max: Option<Bound<'_, PyAny>>,
+        weighting: Option<&str>,
+        gravity_feedforward: bool,
+    ) -> PyResult<Self> {
+        let model = system.model.clone();
+        let mut g = match preset {
+            "paper" => AdaptiveRobustGains::paper(&model),
+            "sampled" => AdaptiveRobustGains::sampled(&model),
+            o => {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "preset: expected 'paper' or 'sampled', got {o:?}"
+                )))
+            }
+        }
+        .py_err()?;
+        g.a = gains_arg(a, "a", &g.a)?;
+        g.kd = gains_arg(kd, "kd", &g.kd)?;
+        g.gamma = gains3_arg(gamma, "gamma", &g.gamma)?;
+        g.theta0 = gains3_arg(theta0, "theta0", &g.theta0)?;
+        g.eps0 = eps0.unwrap_or(g.eps0);
+        g.k_eps = k_eps.unwrap_or(g.k_eps);
+        g.eps_min = eps_min.unwrap_or(g.eps_min);
+        let current_max = match g.modification {
+            BoundModification::Projection { theta_max } => theta_max,
+            _ => [100.0, 1000.0, 10000.0],
+        };
+        let mode = modification.or(match (sigma_mod.is_some(), theta_max.is_some()) {
+            (true, false) => Some("sigma"),
+            (false, true) => Some("projection"),
+            _ => None,
+        });
+        g.modification = match mode {
+            None => g.modification,
+            Some("none") => BoundModification::None,
+            Some("sigma") => BoundModification::SigmaModification {
+                rate: sigma_mod.ok_or_else(|| pyo3::exceptions::PyValueError::new_err("sigma_mod: required with modification='sigma' (leak rate, 1/s)"))?,
+            },
+            Some("projection") => BoundModification::Projection {
+                theta_max: gains3_arg(theta_max, "theta_max", &current_max)?,
+            },
+            Some(o) => {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                    "modification: expected 'none', 'sigma' or 'projection', got {o:?}"
+                )))
+            }
+        };
+        g.weighting = weighting_arg(weighting, g.weighting)?;
+        if gravity_feedforward {
+            g.gravity = pd::GravityCompensation::Model;
+        }
+        let law = AdaptiveRobust::new(model.clone(), g).py_err()?;
+        Ok(wrap_law(Box::new(law), &model))
+    }
+
+    /// The generalised object force `tau_bar` (k,) of the last sample.
+    #[getter]
+    fn tau_bar<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        self.with(|c| array1(py, c.tau_bar()))
+    }
+
     /// PD with model gravity compensation, `tau_bar = -Kp e - Kd e_dot + G_bar`.
     /// Gains are scalars or one per free coordinate; by default 10 rad/s critically
     /// damped on the diagonal of the model's M_bar.

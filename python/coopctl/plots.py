@@ -1,0 +1,177 @@
+"""Figures of a scenario run (matplotlib, Agg backend, PNG at 150 dpi).
+
+``write_figures(result, out_dir)`` draws the paper's Figs. 4-11 (x, z, roll and pitch of
+the plate against time, desired and actual, one figure per coordinate per controller)
+and, beyond the paper, the tracking errors of all controllers, each controller's joint
+torques, the squeeze force and (adaptive laws) the estimates.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.axes import Axes  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from coopctl.scenario import RunResult, ScenarioResult  # noqa: E402
+
+DPI = 150
+UNITS = {"x": "m", "y": "m", "z": "m", "roll": "rad", "pitch": "rad", "yaw": "rad"}
+TITLES = {
+    "x": "position of the plate's centre along X",
+    "z": "position of the plate's centre along Z",
+    "roll": "orientation of the plate about X (roll)",
+    "pitch": "orientation of the plate about Y (pitch)",
+}
+# The paper's figure numbers: (coordinate, controller kind) -> figure.
+PAPER_FIGURES = {
+    ("x", "adaptive"): 4,
+    ("x", "adaptive_robust"): 5,
+    ("z", "adaptive"): 6,
+    ("z", "adaptive_robust"): 7,
+    ("roll", "adaptive"): 8,
+    ("roll", "adaptive_robust"): 9,
+    ("pitch", "adaptive"): 10,
+    ("pitch", "adaptive_robust"): 11,
+}
+
+
+def _slug(label: str) -> str:
+    return "".join(c if c.isalnum() else "-" for c in label).strip("-").lower() or "run"
+
+
+def _failure_note(ax: Axes, run: RunResult) -> None:
+    r = run.result
+    if r.outcome == "failed" and r.failure_time is not None:
+        ax.axvline(r.failure_time, color="red", linestyle=":", linewidth=1.0)
+        ax.text(r.failure_time, 0.02, " run failed", color="red", transform=ax.get_xaxis_transform(), fontsize=8)
+
+
+def tracking_figure(run: RunResult, coordinate: str) -> Figure:
+    """Desired and actual value of one free coordinate against time (Figs. 4-11)."""
+    r = run.result
+    j = r.free_coordinates.index(coordinate)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(r.t, r.xi_d[:, j], "--", color="black", linewidth=1.2, label="desired")
+    ax.plot(r.t, r.xi[:, j], color="tab:blue", linewidth=1.4, label=f"actual ({run.label})")
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(f"{coordinate} [{UNITS[coordinate]}]")
+    fig_no = PAPER_FIGURES.get((coordinate, run.spec.kind))
+    prefix = f"Fig. {fig_no} (paper): " if fig_no else ""
+    ax.set_title(f"{prefix}{run.label}: {TITLES.get(coordinate, coordinate)}", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    _failure_note(ax, run)
+    ax.legend(loc="best", fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def error_figure(runs: tuple[RunResult, ...]) -> Figure:
+    """Tracking error xi - xi_d of every controller, one panel per free coordinate."""
+    names = runs[0].result.free_coordinates
+    cols = 2
+    rows = (len(names) + 1) // 2
+    fig, axes = plt.subplots(rows, cols, figsize=(10, 3.0 * rows), squeeze=False)
+    for j, name in enumerate(names):
+        ax = axes[j // cols][j % cols]
+        for run in runs:
+            ax.plot(run.result.t, run.result.error_history[:, j], label=run.label, linewidth=1.2)
+        ax.set_xlabel("time t [s]")
+        ax.set_ylabel(f"{name} error [{UNITS[name]}]")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    for j in range(len(names), rows * cols):
+        axes[j // cols][j % cols].set_visible(False)
+    fig.suptitle("tracking error xi - xi_d")
+    fig.tight_layout()
+    return fig
+
+
+def torque_figure(run: RunResult) -> Figure:
+    """Joint torques applied to each robot (with the disturbance)."""
+    r = run.result
+    tau = r.tau_applied
+    n1 = tau.shape[1] // 2
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.0), sharey=True)
+    for i, (ax, cols) in enumerate(zip(axes, (range(n1), range(n1, tau.shape[1]))), start=1):
+        for c in cols:
+            ax.plot(r.t, tau[:, c], label=f"joint {c - (i - 1) * n1 + 1}", linewidth=1.1)
+        ax.set_title(f"robot {i}", fontsize=10)
+        ax.set_xlabel("time t [s]")
+        ax.grid(True, alpha=0.3)
+        _failure_note(ax, run)
+        ax.legend(fontsize=8)
+    axes[0].set_ylabel("applied torque [N m]")
+    fig.suptitle(f"{run.label}: joint torques")
+    fig.tight_layout()
+    return fig
+
+
+def squeeze_figure(runs: tuple[RunResult, ...]) -> Figure:
+    """Squeeze force along the grasp line (positive: the arms press the plate)."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for run in runs:
+        ax.plot(run.result.t, run.result.squeeze, label=run.label, linewidth=1.2)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("squeeze force [N]")
+    ax.set_title("internal (squeeze) force on the plate", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=9)
+    fig.tight_layout()
+    return fig
+
+
+def estimates_figure(run: RunResult) -> Figure:
+    """The adaptive estimates against time (one line per estimate, at most 12 labelled)."""
+    r = run.result
+    est = r.estimates
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for c in range(est.shape[1]):
+        ax.plot(r.t, est[:, c], linewidth=1.0, label=f"estimate {c}" if est.shape[1] <= 12 else None)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel("estimate [SI units of each parameter]")
+    ax.set_title(f"{run.label}: adaptive estimates ({est.shape[1]})", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    if est.shape[1] <= 12:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI)
+    plt.close(fig)
+    return path
+
+
+def write_figures(result: ScenarioResult, out_dir: str | Path) -> list[Path]:
+    """Writes every figure of the run as PNG into ``out_dir``; returns the paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    runs = result.runs
+    for run in runs:
+        for name in run.result.free_coordinates:
+            paths.append(_save(tracking_figure(run, name), out / f"track_{_slug(run.label)}_{name}.png"))
+        paths.append(_save(torque_figure(run), out / f"torques_{_slug(run.label)}.png"))
+        if run.result.estimates.shape[1] > 0 and len(run.result) > 0:
+            paths.append(_save(estimates_figure(run), out / f"estimates_{_slug(run.label)}.png"))
+    if runs and all(len(r.result) > 0 for r in runs):
+        paths.append(_save(error_figure(runs), out / "tracking_error.png"))
+        paths.append(_save(squeeze_figure(runs), out / "squeeze.png"))
+    return paths
+
+
+__all__ = [
+    "error_figure",
+    "estimates_figure",
+    "squeeze_figure",
+    "torque_figure",
+    "tracking_figure",
+    "write_figures",
+]

@@ -1,0 +1,458 @@
+"""Scenarios: what to simulate, as dataclasses read from (and written to) TOML.
+
+A scenario states every choice the paper leaves open (DESIGN.md §3.6): the total time
+``T``, the initial error, the control rate, the plant step, the disturbance, the
+controllers' model uncertainty and the controllers with their gains. ``load(path)``
+reads one; ``Scenario.paper()`` is the paper's (``coopctl/scenarios/paper.toml``, the
+same file as ``examples/paper.toml``). ``run_scenario`` and ``run_batch`` run them: all
+physics is in the compiled core, this module only wires it together.
+
+TOML layout (every key optional except where noted)::
+
+    [scenario]      name, description, system ("paper"), gravity (m/s^2)
+    [trajectory]    kind ("quintic" | "hold"), start (6, required), end (6), duration (s)
+    [initial]       error (6): the plant starts at start + error, at rest
+    [simulation]    duration (s, T), plant_step (s), control_period (s), log_period (s)
+    [disturbance]   kind ("none" | "paper"), amplitude
+    [uncertainty]   payload_mass, payload_inertia, link_mass, link_inertia (factors)
+    [[controllers]] kind (required), label, and a [controllers.gains] table of keyword
+                    arguments for coopctl.Controller.<kind>(system, **gains)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+import tomllib
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from concurrent.futures import Executor
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+
+import coopctl
+
+#: Controller kinds a scenario may name (the constructors of ``coopctl.Controller``).
+CONTROLLER_KINDS = ("pd", "computed_torque", "robust", "adaptive", "adaptive_robust")
+SYSTEMS = ("paper",)
+Pose = tuple[float, float, float, float, float, float]
+
+
+class ScenarioError(ValueError):
+    """A scenario file or value that is invalid; the message names the key."""
+
+
+@dataclass(frozen=True)
+class TrajectorySpec:
+    """The desired plate motion, as full object poses x0 = [x y z roll pitch yaw]."""
+
+    start: Pose
+    end: Pose | None = None
+    #: s, the time of the motion (it then rests at ``end``).
+    duration: float = 4.0
+    kind: str = "quintic"
+
+
+@dataclass(frozen=True)
+class Uncertainty:
+    """The controllers' model as factors on the plant's inertial parameters (1 = exact).
+    ``None`` inertia factors follow the mass factor (a uniformly lighter body)."""
+
+    payload_mass: float = 1.0
+    payload_inertia: float | None = None
+    link_mass: float = 1.0
+    link_inertia: float | None = None
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """One controller to compare: ``coopctl.Controller.<kind>(system, **gains)``."""
+
+    kind: str
+    label: str = ""
+    gains: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def name(self) -> str:
+        return self.label or self.kind
+
+
+@dataclass(frozen=True)
+class Scenario:
+    trajectory: TrajectorySpec
+    controllers: tuple[ControllerSpec, ...]
+    name: str = "scenario"
+    description: str = ""
+    system: str = "paper"
+    #: m/s^2 along world -z.
+    gravity: float = 9.81
+    #: Offset of the plant's initial pose from the path start (m, rad).
+    initial_error: Pose = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    #: s, the paper's T (also the T of its disturbance).
+    duration: float = 5.0
+    #: s, RK4 step of the plant.
+    plant_step: float = 1e-3
+    #: s, controller period (1 kHz by default, DESIGN.md §4).
+    control_period: float = 1e-3
+    #: s, period of the logs.
+    log_period: float = 1e-2
+    #: Amplitude a of the applied torque (1 + a sin(pi t / T)) tau; 0 switches it off.
+    disturbance: float = 0.0
+    uncertainty: Uncertainty = field(default_factory=Uncertainty)
+
+    @staticmethod
+    def paper() -> Scenario:
+        """The paper's scenario (section 5) with the choices it leaves open stated."""
+        text = resources.files("coopctl").joinpath("scenarios/paper.toml").read_text(encoding="utf-8")
+        return loads(text, source="paper.toml")
+
+    @property
+    def start_pose(self) -> np.ndarray:
+        """Initial plant pose: the path start plus the initial error."""
+        start: np.ndarray = np.asarray(self.trajectory.start, dtype=float) + np.asarray(self.initial_error, dtype=float)
+        return start
+
+    def to_toml(self) -> str:
+        """The scenario as TOML that ``loads`` reads back to an equal scenario."""
+        return _dump(self)
+
+
+# --- reading -----------------------------------------------------------------------
+
+_SECTIONS = ("scenario", "trajectory", "initial", "simulation", "disturbance", "uncertainty", "controllers")
+
+
+def load(path: str | Path) -> Scenario:
+    """Reads a scenario file; a bad file raises ``ScenarioError`` naming the key."""
+    p = Path(path)
+    if not p.exists():
+        raise ScenarioError(f"scenario file {str(p)!r} does not exist")
+    if not p.is_file():
+        raise ScenarioError(f"scenario {str(p)!r} is not a file")
+    return loads(p.read_text(encoding="utf-8"), source=str(p))
+
+
+def loads(text: str, source: str = "<string>") -> Scenario:
+    """Parses scenario TOML (see the module docs for the layout)."""
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+    r = _Reader(source)
+    r.keys("", doc, _SECTIONS)
+    sc = r.table(doc, "scenario")
+    r.keys("scenario", sc, ("name", "description", "system", "gravity"))
+    tr = r.table(doc, "trajectory")
+    r.keys("trajectory", tr, ("kind", "start", "end", "duration"))
+    ini = r.table(doc, "initial")
+    r.keys("initial", ini, ("error",))
+    sim = r.table(doc, "simulation")
+    r.keys("simulation", sim, ("duration", "plant_step", "control_period", "log_period"))
+    dist = r.table(doc, "disturbance")
+    r.keys("disturbance", dist, ("kind", "amplitude"))
+    unc = r.table(doc, "uncertainty")
+    r.keys("uncertainty", unc, ("payload_mass", "payload_inertia", "link_mass", "link_inertia"))
+
+    system = r.string(sc, "scenario", "system", "paper")
+    if system not in SYSTEMS:
+        r.fail("scenario", "system", f"unknown system {system!r} (known: {', '.join(SYSTEMS)})")
+    kind = r.string(tr, "trajectory", "kind", "quintic")
+    if kind not in ("quintic", "hold"):
+        r.fail("trajectory", "kind", f"must be 'quintic' or 'hold', got {kind!r}")
+    if "start" not in tr:
+        r.fail("trajectory", "start", "is required (the plate pose [x, y, z, roll, pitch, yaw], m and rad)")
+    start = r.pose(tr, "trajectory", "start")
+    end = r.pose(tr, "trajectory", "end") if "end" in tr else None
+    if kind == "quintic" and end is None:
+        r.fail("trajectory", "end", "is required for a quintic trajectory")
+    traj = TrajectorySpec(
+        kind=kind,
+        start=start,
+        end=end,
+        duration=r.positive(tr, "trajectory", "duration", 4.0),
+    )
+    dkind = r.string(dist, "disturbance", "kind", "none")
+    if dkind == "none":
+        if "amplitude" in dist:
+            r.fail("disturbance", "amplitude", "is given but kind is 'none'")
+        amplitude = 0.0
+    elif dkind == "paper":
+        amplitude = r.number(dist, "disturbance", "amplitude", 0.1)
+    else:
+        r.fail("disturbance", "kind", f"must be 'none' or 'paper', got {dkind!r}")
+    controllers = r.controllers(doc.get("controllers"))
+    return Scenario(
+        name=r.string(sc, "scenario", "name", "scenario"),
+        description=r.string(sc, "scenario", "description", ""),
+        system=system,
+        gravity=r.number(sc, "scenario", "gravity", 9.81),
+        trajectory=traj,
+        initial_error=r.pose(ini, "initial", "error") if "error" in ini else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        duration=r.positive(sim, "simulation", "duration", 5.0),
+        plant_step=r.positive(sim, "simulation", "plant_step", 1e-3),
+        control_period=r.positive(sim, "simulation", "control_period", 1e-3),
+        log_period=r.positive(sim, "simulation", "log_period", 1e-2),
+        disturbance=amplitude,
+        uncertainty=Uncertainty(
+            payload_mass=r.positive(unc, "uncertainty", "payload_mass", 1.0),
+            payload_inertia=r.positive(unc, "uncertainty", "payload_inertia", None),
+            link_mass=r.positive(unc, "uncertainty", "link_mass", 1.0),
+            link_inertia=r.positive(unc, "uncertainty", "link_inertia", None),
+        ),
+        controllers=controllers,
+    )
+
+
+class _Reader:
+    def __init__(self, source: str) -> None:
+        self.source = source
+
+    def fail(self, section: str, key: str, reason: str) -> NoReturn:
+        where = f"[{section}] {key}" if section else key
+        raise ScenarioError(f"{self.source}: {where}: {reason}")
+
+    def keys(self, section: str, table: Mapping[str, Any], allowed: Sequence[str]) -> None:
+        for k in table:
+            if k not in allowed:
+                what = "section" if not section else "key"
+                self.fail(section, k, f"unknown {what} (allowed: {', '.join(allowed)})")
+
+    def table(self, doc: Mapping[str, Any], name: str) -> Mapping[str, Any]:
+        t = doc.get(name, {})
+        if not isinstance(t, dict):
+            self.fail("", name, "must be a table [" + name + "]")
+        return t
+
+    def number(self, t: Mapping[str, Any], section: str, key: str, default: float) -> float:
+        v = t.get(key, default)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            self.fail(section, key, f"must be a number, got {v!r}")
+        if not math.isfinite(v):
+            self.fail(section, key, f"must be finite, got {v!r}")
+        return float(v)
+
+    def positive(self, t: Mapping[str, Any], section: str, key: str, default: Any) -> Any:
+        if key not in t:
+            return default
+        v = self.number(t, section, key, 0.0)
+        if v <= 0.0:
+            self.fail(section, key, f"must be positive, got {v!r}")
+        return v
+
+    def string(self, t: Mapping[str, Any], section: str, key: str, default: str) -> str:
+        v = t.get(key, default)
+        if not isinstance(v, str):
+            self.fail(section, key, f"must be a string, got {v!r}")
+        return v
+
+    def pose(self, t: Mapping[str, Any], section: str, key: str) -> Pose:
+        v = t[key]
+        if not isinstance(v, list) or len(v) != 6:
+            self.fail(section, key, f"must be a list of 6 numbers [x, y, z, roll, pitch, yaw], got {v!r}")
+        out = []
+        for i, x in enumerate(v):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                self.fail(section, f"{key}[{i}]", f"must be a finite number, got {x!r}")
+            out.append(float(x))
+        return tuple(out)  # type: ignore[return-value]
+
+    def controllers(self, v: Any) -> tuple[ControllerSpec, ...]:
+        if v is None:
+            self.fail("", "controllers", "at least one [[controllers]] entry with a kind is required")
+        if not isinstance(v, list) or not all(isinstance(c, dict) for c in v):
+            self.fail("", "controllers", "must be an array of tables [[controllers]]")
+        specs = []
+        labels: set[str] = set()
+        for i, c in enumerate(v):
+            sec = f"controllers #{i + 1}"
+            self.keys(sec, c, ("kind", "label", "gains"))
+            if "kind" not in c:
+                self.fail(sec, "kind", f"is required (one of {', '.join(CONTROLLER_KINDS)})")
+            kind = self.string(c, sec, "kind", "")
+            if kind not in CONTROLLER_KINDS:
+                self.fail(sec, "kind", f"unknown controller kind {kind!r} (known: {', '.join(CONTROLLER_KINDS)})")
+            gains = c.get("gains", {})
+            if not isinstance(gains, dict):
+                self.fail(sec, "gains", "must be a table of keyword arguments")
+            for g, gv in gains.items():
+                ok = isinstance(gv, (int, float, str, bool)) or (
+                    isinstance(gv, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in gv)
+                )
+                if not ok:
+                    self.fail(sec, f"gains.{g}", f"must be a number, a string, a bool or a list of numbers, got {gv!r}")
+            spec = ControllerSpec(kind=kind, label=self.string(c, sec, "label", ""), gains=dict(gains))
+            if spec.name in labels:
+                self.fail(sec, "label", f"{spec.name!r} is used twice; give each controller its own label")
+            labels.add(spec.name)
+            specs.append(spec)
+        return tuple(specs)
+
+
+# --- writing -----------------------------------------------------------------------
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(float(v)) if isinstance(v, float) else str(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    raise ScenarioError(f"cannot write {v!r} to TOML")
+
+
+def _dump(s: Scenario) -> str:
+    lines = ["[scenario]"]
+    lines += [f"name = {_value(s.name)}", f"description = {_value(s.description)}"]
+    lines += [f"system = {_value(s.system)}", f"gravity = {_value(s.gravity)}", "", "[trajectory]"]
+    t = s.trajectory
+    lines += [f"kind = {_value(t.kind)}", f"start = {_value(list(t.start))}"]
+    if t.end is not None:
+        lines.append(f"end = {_value(list(t.end))}")
+    lines += [f"duration = {_value(t.duration)}", "", "[initial]", f"error = {_value(list(s.initial_error))}", ""]
+    lines += ["[simulation]", f"duration = {_value(s.duration)}", f"plant_step = {_value(s.plant_step)}"]
+    lines += [f"control_period = {_value(s.control_period)}", f"log_period = {_value(s.log_period)}", ""]
+    if s.disturbance == 0.0:
+        lines += ["[disturbance]", 'kind = "none"', ""]
+    else:
+        lines += ["[disturbance]", 'kind = "paper"', f"amplitude = {_value(s.disturbance)}", ""]
+    lines.append("[uncertainty]")
+    for f in dataclasses.fields(Uncertainty):
+        v = getattr(s.uncertainty, f.name)
+        if v is not None:
+            lines.append(f"{f.name} = {_value(v)}")
+    for c in s.controllers:
+        lines += ["", "[[controllers]]", f"kind = {_value(c.kind)}"]
+        if c.label:
+            lines.append(f"label = {_value(c.label)}")
+        lines.append("[controllers.gains]")
+        lines += [f"{k} = {_value(v)}" for k, v in c.gains.items()]
+    return "\n".join(lines) + "\n"
+
+
+# --- running -----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """One controller's run of a scenario."""
+
+    spec: ControllerSpec
+    result: coopctl.SimResult
+    #: s, wall time including set-up.
+    wall_time: float
+
+    @property
+    def label(self) -> str:
+        return self.spec.name
+
+
+@dataclass(frozen=True)
+class ScenarioResult:
+    scenario: Scenario
+    runs: tuple[RunResult, ...]
+
+
+def available_controllers() -> list[str]:
+    """Controller kinds this build of coopctl has constructors for."""
+    return [k for k in CONTROLLER_KINDS if hasattr(coopctl.Controller, k)]
+
+
+def check_controllers(scenario: Scenario) -> None:
+    """Raises ``ScenarioError`` if a controller kind has no constructor in this build."""
+    have = available_controllers()
+    for i, c in enumerate(scenario.controllers):
+        if c.kind not in have:
+            raise ScenarioError(
+                f"scenario {scenario.name!r}: controllers #{i + 1} ({c.name!r}): controller kind {c.kind!r} "
+                f"is not available in this build of coopctl (available: {', '.join(have)})"
+            )
+
+
+def build_system(scenario: Scenario) -> coopctl.DualArm:
+    """The plant's system of the scenario."""
+    if scenario.system != "paper":
+        raise ScenarioError(f"scenario {scenario.name!r}: unknown system {scenario.system!r}")
+    system = coopctl.DualArm.paper()
+    return system if scenario.gravity == system.gravity else system.with_gravity(scenario.gravity)
+
+
+def build_controller(scenario: Scenario, spec: ControllerSpec, system: coopctl.DualArm) -> coopctl.Controller:
+    """``Controller.<kind>`` on the scenario's uncertain model of ``system``."""
+    u = scenario.uncertainty
+    belief = coopctl.scaled_system(
+        system,
+        payload_mass=u.payload_mass,
+        payload_inertia=u.payload_inertia,
+        link_mass=u.link_mass,
+        link_inertia=u.link_inertia,
+    )
+    ctor: Callable[..., coopctl.Controller] | None = getattr(coopctl.Controller, spec.kind, None)
+    if ctor is None:
+        check_controllers(dataclasses.replace(scenario, controllers=(spec,)))
+        raise AssertionError("unreachable")
+    try:
+        return ctor(belief, **dict(spec.gains))
+    except TypeError as exc:
+        raise ScenarioError(f"scenario {scenario.name!r}: controller {spec.name!r} ({spec.kind}): gains: {exc}") from None
+    except ValueError as exc:
+        raise ScenarioError(f"scenario {scenario.name!r}: controller {spec.name!r} ({spec.kind}): {exc}") from None
+
+
+def build_trajectory(scenario: Scenario, system: coopctl.DualArm) -> coopctl.Trajectory:
+    t = scenario.trajectory
+    if t.kind == "hold":
+        return coopctl.Trajectory.hold(np.asarray(t.start)[system.free_indices])
+    assert t.end is not None
+    return coopctl.Trajectory.quintic(t.start, t.end, t.duration, system=system)
+
+
+def run_controller(scenario: Scenario, spec: ControllerSpec) -> RunResult:
+    """Simulates one controller of the scenario on a fresh plant."""
+    t0 = time.perf_counter()
+    system = build_system(scenario)
+    controller = build_controller(scenario, spec, system)
+    plant = coopctl.Plant(system, scenario.start_pose)
+    result = coopctl.simulate(
+        plant,
+        controller,
+        build_trajectory(scenario, system),
+        duration=scenario.duration,
+        plant_step=scenario.plant_step,
+        control_period=scenario.control_period,
+        log_period=scenario.log_period,
+        disturbance=scenario.disturbance if scenario.disturbance != 0.0 else None,
+    )
+    return RunResult(spec=spec, result=result, wall_time=time.perf_counter() - t0)
+
+
+def run_scenario(scenario: Scenario, executor: Executor | None = None) -> ScenarioResult:
+    """Runs every controller of the scenario (in ``executor`` if given)."""
+    return run_batch([scenario], executor)[0]
+
+
+def run_batch(scenarios: Iterable[Scenario], executor: Executor | None = None) -> list[ScenarioResult]:
+    """Runs every controller of every scenario, serially or mapped over a
+    ``concurrent.futures`` executor (threads run in parallel: ``simulate`` releases the
+    GIL). Results come back in the order given. Controller kinds are checked first."""
+    items = list(scenarios)
+    for s in items:
+        check_controllers(s)
+    jobs = [(s, c) for s in items for c in s.controllers]
+    if executor is None:
+        runs = [run_controller(s, c) for s, c in jobs]
+    else:
+        runs = list(executor.map(run_controller, *zip(*jobs))) if jobs else []
+    out = []
+    i = 0
+    for s in items:
+        n = len(s.controllers)
+        out.append(ScenarioResult(scenario=s, runs=tuple(runs[i : i + n])))
+        i += n
+    return out

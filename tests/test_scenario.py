@@ -1,0 +1,145 @@
+"""Scenario files: the TOML round trip, validation errors that name the key, the
+shipped paper scenario, and batches over threads giving the serial results."""
+
+from __future__ import annotations
+
+import dataclasses
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import coopctl
+from coopctl import scenario as scn
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = ROOT / "examples" / "pd_quick.toml"
+
+
+def short(s: scn.Scenario, duration: float = 0.3) -> scn.Scenario:
+    return dataclasses.replace(s, duration=duration)
+
+
+def test_the_shipped_paper_scenario_is_the_example_file() -> None:
+    shipped = ROOT / "python" / "coopctl" / "scenarios" / "paper.toml"
+    assert shipped.read_text() == (ROOT / "examples" / "paper.toml").read_text()
+    p = scn.Scenario.paper()
+    assert p == scn.load(ROOT / "examples" / "paper.toml")
+    # The paper's numbers (section 5) and the stated choices.
+    assert p.trajectory.start == (0.12, 0.0, 0.2, 0.15, 0.0, 0.0)
+    assert p.trajectory.end == (0.15, 0.0, 0.1, 0.3, 0.1, 0.0)
+    assert p.disturbance == 0.1
+    assert p.control_period == 1e-3
+    assert [c.kind for c in p.controllers] == ["adaptive", "adaptive_robust", "adaptive_robust"]
+    assert p.controllers[2].gains == {"preset": "sampled"}
+    assert p.uncertainty.payload_mass == 0.8
+
+
+@pytest.mark.parametrize("path", [ROOT / "examples" / "paper.toml", QUICK])
+def test_toml_round_trip(path: Path) -> None:
+    s = scn.load(path)
+    assert scn.loads(s.to_toml()) == s
+    odd = dataclasses.replace(
+        s,
+        name='quote " and \\ back',
+        disturbance=0.0,
+        trajectory=scn.TrajectorySpec(kind="hold", start=s.trajectory.start),
+        uncertainty=scn.Uncertainty(payload_mass=1.5, payload_inertia=0.5, link_mass=1.1, link_inertia=2.0),
+        controllers=(scn.ControllerSpec(kind="pd", label="a", gains={"kp": [1.0, 2.0, 3.0, 4.0], "gravity_compensation": False}),),
+    )
+    assert scn.loads(odd.to_toml()) == odd
+
+
+BASE = """
+[trajectory]
+start = [0.12, 0.0, 0.2, 0.15, 0.0, 0.0]
+end = [0.15, 0.0, 0.1, 0.3, 0.1, 0.0]
+[[controllers]]
+kind = "pd"
+"""
+
+
+@pytest.mark.parametrize(
+    ("text", "where"),
+    [
+        (BASE + "[simulaton]\nduration = 1.0\n", "simulaton"),
+        (BASE.replace("end =", "ends ="), "[trajectory] ends"),
+        (BASE.replace("start = [0.12, 0.0, 0.2, 0.15, 0.0, 0.0]\n", ""), "[trajectory] start"),
+        (BASE.replace("0.12, 0.0, 0.2, 0.15, 0.0, 0.0", "0.12, 0.0, 0.2"), "[trajectory] start"),
+        (BASE.replace("0.12, 0.0, 0.2", '0.12, "a", 0.2'), "[trajectory] start[1]"),
+        (BASE + "[simulation]\nduration = -1.0\n", "[simulation] duration"),
+        (BASE + "[simulation]\nplant_step = \"fast\"\n", "[simulation] plant_step"),
+        (BASE + "[disturbance]\nkind = \"loud\"\n", "[disturbance] kind"),
+        (BASE + "[disturbance]\namplitude = 0.2\n", "[disturbance] amplitude"),
+        (BASE + "[scenario]\nsystem = \"puma\"\n", "[scenario] system"),
+        (BASE + "[uncertainty]\npayload_mass = 0\n", "[uncertainty] payload_mass"),
+        (BASE.replace('kind = "pd"', 'kind = "lqr"'), "[controllers #1] kind"),
+        (BASE.replace('kind = "pd"', 'label = "x"'), "[controllers #1] kind"),
+        (BASE + '[[controllers]]\nkind = "pd"\n', "[controllers #2] label"),
+        (BASE + "[controllers.gains]\nkp = {a = 1}\n", "[controllers #1] gains.kp"),
+        (BASE.split("[[controllers]]")[0], "controllers"),
+        (BASE + "[trajectory\n", "not valid TOML"),
+    ],
+)
+def test_validation_errors_name_the_key(text: str, where: str) -> None:
+    with pytest.raises(scn.ScenarioError) as info:
+        scn.loads(text, source="test.toml")
+    msg = str(info.value)
+    assert msg.startswith("test.toml: "), msg
+    assert where in msg, msg
+    assert isinstance(info.value, ValueError)
+
+
+def test_missing_file_and_directory_are_scenario_errors(tmp_path: Path) -> None:
+    with pytest.raises(scn.ScenarioError, match="does not exist"):
+        scn.load(tmp_path / "nope.toml")
+    with pytest.raises(scn.ScenarioError, match="not a file"):
+        scn.load(tmp_path)
+
+
+def test_a_kind_this_build_lacks_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(scn, "available_controllers", lambda: ["pd"])
+    with pytest.raises(scn.ScenarioError, match="'adaptive_robust' is not available in this build"):
+        scn.run_batch([dataclasses.replace(scn.Scenario.paper(), controllers=scn.Scenario.paper().controllers[1:])])
+    assert "pd" in scn.available_controllers()
+
+
+def test_bad_gains_name_the_controller() -> None:
+    s = short(scn.load(QUICK))
+    bad = dataclasses.replace(s, controllers=(scn.ControllerSpec(kind="pd", label="p", gains={"kq": 1.0}),))
+    with pytest.raises(scn.ScenarioError, match="controller 'p' \\(pd\\): gains"):
+        scn.run_scenario(bad)
+    neg = dataclasses.replace(s, controllers=(scn.ControllerSpec(kind="pd", label="p", gains={"kp": -1.0}),))
+    with pytest.raises(scn.ScenarioError, match="kp"):
+        scn.run_scenario(neg)
+
+
+def test_a_scenario_run_uses_its_uncertain_model_and_initial_error() -> None:
+    s = short(scn.load(QUICK), 0.2)
+    res = scn.run_scenario(s)
+    assert [r.label for r in res.runs] == ["pd", "pd-no-gravity"]
+    r = res.runs[0].result
+    np.testing.assert_allclose(r.x0[0], s.start_pose, atol=1e-12)
+    assert r.config["duration"] == 0.2 and r.config["disturbance_amplitude"] == 0.1
+    # The same loop with the exact model differs: the uncertainty reached the controller.
+    exact = scn.run_scenario(dataclasses.replace(s, uncertainty=scn.Uncertainty()))
+    assert np.abs(exact.runs[0].result.tau - r.tau).max() > 1e-3
+
+
+def test_run_batch_over_threads_equals_serial_runs() -> None:
+    base = short(scn.load(QUICK), 0.25)
+    batch = [dataclasses.replace(base, uncertainty=scn.Uncertainty(payload_mass=m), name=f"m{m}") for m in (0.6, 1.0, 1.4)]
+    serial = scn.run_batch(batch)
+    with ThreadPoolExecutor(max_workers=3) as ex:
+        threaded = scn.run_batch(batch, ex)
+    assert [s.scenario.name for s in threaded] == ["m0.6", "m1.0", "m1.4"]
+    for a, b in zip(serial, threaded):
+        assert len(a.runs) == len(b.runs) == 2
+        for ra, rb in zip(a.runs, b.runs):
+            assert ra.label == rb.label
+            np.testing.assert_array_equal(ra.result.x0, rb.result.x0)
+            np.testing.assert_array_equal(ra.result.tau_applied, rb.result.tau_applied)
+    # Different payload beliefs give different torques (the batch really varied).
+    assert np.abs(serial[0].runs[0].result.tau - serial[2].runs[0].result.tau).max() > 1e-3
+    assert coopctl.run_batch is scn.run_batch
