@@ -89,7 +89,10 @@ def test_the_default_run_is_the_paper_comparison(tmp_path: Path) -> None:
         assert res.stderr.count("\n") == 1 and res.stderr.startswith("coopctl: error: ")
         assert f"'{missing[0]}' is not available in this build" in res.stderr
     else:
-        assert res.returncode in (0, 1), res.stderr
+        # 0.05 s is too short for the printed law to break: it is expected to fail, so
+        # the run completing it is reported with exit 1 (the full run exits 0).
+        assert res.returncode == 1, res.stderr
+        assert "completed, but the scenario expects it to fail" in res.stdout
         report = (tmp_path / "o" / "report.md").read_text()
         assert "| metric | adaptive | adaptive-robust |" in report
         assert "(1 + 0.1 sin(pi t / T)) tau" in report
@@ -107,6 +110,30 @@ def test_a_failing_run_is_reported_with_exit_1(tmp_path: Path, capsys: pytest.Ca
     assert "failed at t = " in out and "max_joint_speed" in out
     assert (tmp_path / "o" / "track_unstable_roll.png").exists()
     assert "failed at t = " in (tmp_path / "o" / "report.md").read_text()
+
+
+def test_an_expected_failure_exits_0_and_an_unexpected_completion_exits_1(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    base = scn.load(quick_file(tmp_path))
+    unstable = scn.ControllerSpec(kind="pd", label="unstable", gains={"kp": 3000.0, "kd": 0.0}, expect="fails")
+    path = tmp_path / "expected.toml"
+    path.write_text(dataclasses.replace(base, controllers=(unstable,)).to_toml())
+    assert scn.load(path).controllers[0].expect == "fails"
+    assert cli.main(["run", str(path), "--no-plots", "--out", str(tmp_path / "o")]) == 0
+    assert "unstable: failed, as the scenario expects" in capsys.readouterr().out
+    stable = scn.ControllerSpec(kind="pd", label="stable", expect="fails")
+    path.write_text(dataclasses.replace(base, controllers=(stable,)).to_toml())
+    assert cli.main(["run", str(path), "--no-plots", "--out", str(tmp_path / "o2")]) == 1
+    assert "completed, but the scenario expects it to fail" in capsys.readouterr().out
+
+
+def test_a_bad_expectation_names_the_key(tmp_path: Path) -> None:
+    text = quick_file(tmp_path).read_text().replace('label = "pd"', 'label = "pd"\nexpect = "maybe"', 1)
+    bad = tmp_path / "bad_expect.toml"
+    bad.write_text(text)
+    with pytest.raises(scn.ScenarioError, match="expect"):
+        scn.load(bad)
 
 
 def test_a_bad_duration_override_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:

@@ -6,8 +6,9 @@ simulation releases the GIL), and writes into ``DIR`` (``coopctl-out/`` by defau
 the figures (PNG), ``report.md`` (the scenario's parameters and a metrics table per
 controller) and ``results.npz`` (every log, keys ``<label>/<field>``). It prints the
 metrics table. A run that fails (a diverging controller) is reported, not hidden: its
-partial logs are written and plotted, the table says where it failed, and the exit
-status is 1.
+partial logs are written and plotted and the table says where it failed. The exit status
+is 1 when a run's outcome is not the one its scenario expects (a controller entry may say
+``expect = "fails"``, as the paper scenario does for the law as printed), else 0.
 
 Errors a user can cause (bad scenario file, a controller kind this build does not have,
 a pose out of reach, ...) print one line ``coopctl: error: ...`` and exit with status 2,
@@ -132,6 +133,7 @@ def metrics_table(result: scn.ScenarioResult) -> list[str]:
         lines.append("| " + " | ".join([label, *cells]) + " |")
 
     row("outcome", [r.result.outcome if r.result.error is None else f"failed at t = {r.result.failure_time:.4f} s: {r.result.error}" for r in runs])
+    row("expected", [r.spec.expect + ("" if r.as_expected else " (NOT as expected)") for r in runs])
     for key, title in (("rms_error", "RMS error"), ("max_error", "max error"), ("final_error", "final error")):
         for j, (n, u) in enumerate(zip(names, units)):
             row(f"{title} {n} [{u}]", [f"{1e3 * r.result.metrics[key][j]:.4g}" for r in runs])
@@ -209,7 +211,11 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
     print(f"coopctl {_version()}: scenario {s.name!r}, T = {s.duration:g} s", file=out)
     print("\n".join(metrics_table(result)), file=out)
     print(f"wrote {report}, {npz} and {len(figures)} figures to {out_dir}/", file=out)
-    return EXIT_RUN_FAILED if any(r.result.outcome == "failed" for r in result.runs) else 0
+    for r in result.runs:
+        if r.spec.expect == "fails":
+            note = "failed, as the scenario expects" if r.as_expected else "completed, but the scenario expects it to fail"
+            print(f"{r.label}: {note}", file=out)
+    return 0 if all(r.as_expected for r in result.runs) else EXIT_RUN_FAILED
 
 
 def _one_line(exc: BaseException) -> str:

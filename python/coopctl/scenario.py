@@ -42,6 +42,10 @@ SYSTEMS = ("paper",)
 Pose = tuple[float, float, float, float, float, float]
 
 
+#: What a scenario may expect of a run: to complete, or to fail (a law shown breaking).
+EXPECTATIONS = ("completes", "fails")
+
+
 class ScenarioError(ValueError):
     """A scenario file or value that is invalid; the message names the key."""
 
@@ -75,6 +79,11 @@ class ControllerSpec:
     kind: str
     label: str = ""
     gains: Mapping[str, Any] = field(default_factory=dict)
+    #: "completes" (default) or "fails": a run that is in the scenario to show a law
+    #: breaking (e.g. the paper's adaptive-robust law as printed, sampled at 1 kHz) is
+    #: expected to fail; then its failure does not make ``coopctl run`` exit non-zero,
+    #: and an unexpected outcome either way does.
+    expect: str = "completes"
 
     @property
     def name(self) -> str:
@@ -269,7 +278,7 @@ class _Reader:
         labels: set[str] = set()
         for i, c in enumerate(v):
             sec = f"controllers #{i + 1}"
-            self.keys(sec, c, ("kind", "label", "gains"))
+            self.keys(sec, c, ("kind", "label", "gains", "expect"))
             if "kind" not in c:
                 self.fail(sec, "kind", f"is required (one of {', '.join(CONTROLLER_KINDS)})")
             kind = self.string(c, sec, "kind", "")
@@ -284,7 +293,10 @@ class _Reader:
                 )
                 if not ok:
                     self.fail(sec, f"gains.{g}", f"must be a number, a string, a bool or a list of numbers, got {gv!r}")
-            spec = ControllerSpec(kind=kind, label=self.string(c, sec, "label", ""), gains=dict(gains))
+            expect = self.string(c, sec, "expect", "completes")
+            if expect not in EXPECTATIONS:
+                self.fail(sec, "expect", f"must be one of {', '.join(EXPECTATIONS)}, got {expect!r}")
+            spec = ControllerSpec(kind=kind, label=self.string(c, sec, "label", ""), gains=dict(gains), expect=expect)
             if spec.name in labels:
                 self.fail(sec, "label", f"{spec.name!r} is used twice; give each controller its own label")
             labels.add(spec.name)
@@ -331,6 +343,8 @@ def _dump(s: Scenario) -> str:
         lines += ["", "[[controllers]]", f"kind = {_value(c.kind)}"]
         if c.label:
             lines.append(f"label = {_value(c.label)}")
+        if c.expect != "completes":
+            lines.append(f"expect = {_value(c.expect)}")
         lines.append("[controllers.gains]")
         lines += [f"{k} = {_value(v)}" for k, v in c.gains.items()]
     return "\n".join(lines) + "\n"
@@ -351,6 +365,12 @@ class RunResult:
     @property
     def label(self) -> str:
         return self.spec.name
+
+    @property
+    def as_expected(self) -> bool:
+        """Whether the outcome is the one the scenario expects (see ``ControllerSpec.expect``)."""
+        failed = self.result.outcome == "failed"
+        return failed == (self.spec.expect == "fails")
 
 
 @dataclass(frozen=True)
