@@ -421,7 +421,9 @@ pub fn feasible_object_velocities(data: &DualArmData) -> Result<DMatrix<f64>> {
 /// Puts the system on the manifold at the free coordinates `xi` (k): solves the
 /// dependent object coordinates and both arms' joints by Newton's method on the grasp
 /// constraints, from `data.x0`, `data.q` as the initial guess (so a path stays on one
-/// branch). Writes `data.x0`, `data.q`; on failure they keep their previous values.
+/// branch). Writes `data.x0`, `data.q` and leaves `data.system_jacobian` (and the world
+/// Jacobians, rate maps and arm kinematics) evaluated there; on failure `x0` and `q` keep
+/// their previous values.
 pub fn complete(model: &DualArmModel, data: &mut DualArmData, xi: &[f64]) -> Result<()> {
     let k = model.free.free.len();
     check_vector("xi", xi, k)?;

@@ -87,7 +87,8 @@ pub fn mat_vec(a: &DMatrix<f64>, x: &DVector<f64>, y: &mut DVector<f64>) {
 
 /// LU factorisation with partial pivoting of the square `a`, in place (`L` unit lower
 /// below the diagonal, `U` on and above it); `perm` (n) receives the row order.
-/// Fails with the column index of a pivot below `tol * max|a|`.
+/// Fails with the column index of a pivot below `tol * max|a|`. Column-oriented (the
+/// elimination walks contiguous columns of nalgebra's column-major storage).
 pub fn lu_in_place(a: &mut DMatrix<f64>, perm: &mut [usize], tol: f64) -> Result<(), usize> {
     let n = a.nrows();
     let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(f64::MIN_POSITIVE);
@@ -110,14 +111,19 @@ pub fn lu_in_place(a: &mut DMatrix<f64>, perm: &mut [usize], tol: f64) -> Result
             a.swap_rows(k, piv);
             perm.swap(k, piv);
         }
-        let d = a[(k, k)];
-        for i in (k + 1)..n {
-            let l = a[(i, k)] / d;
-            a[(i, k)] = l;
-            if l != 0.0 {
-                for j in (k + 1)..n {
-                    let u = a[(k, j)];
-                    a[(i, j)] -= l * u;
+        let data = a.as_mut_slice();
+        let (left, right) = data.split_at_mut((k + 1) * n);
+        let colk = &mut left[k * n..(k + 1) * n];
+        let d = colk[k];
+        for l in colk[k + 1..].iter_mut() {
+            *l /= d;
+        }
+        let colk = &left[k * n..(k + 1) * n];
+        for colj in right.chunks_exact_mut(n) {
+            let u = colj[k];
+            if u != 0.0 {
+                for (x, l) in colj[k + 1..].iter_mut().zip(&colk[k + 1..]) {
+                    *x -= l * u;
                 }
             }
         }
@@ -128,24 +134,31 @@ pub fn lu_in_place(a: &mut DMatrix<f64>, perm: &mut [usize], tol: f64) -> Result
 /// Solves `A x = b` with the factors of [`lu_in_place`]; `work` (n) is scratch, `b` becomes `x`.
 pub fn lu_solve_in_place(lu: &DMatrix<f64>, perm: &[usize], b: &mut [f64], work: &mut [f64]) {
     let n = lu.nrows();
+    let s = lu.as_slice();
+    let y = &mut work[..n];
     for i in 0..n {
-        work[i] = b[perm[i]];
+        y[i] = b[perm[i]];
     }
-    for i in 0..n {
-        let mut s = work[i];
-        for k in 0..i {
-            s -= lu[(i, k)] * work[k];
+    // L y = P b (unit diagonal), column by column.
+    for k in 0..n {
+        let col = &s[k * n..(k + 1) * n];
+        let yk = y[k];
+        if yk != 0.0 {
+            for (yi, l) in y[k + 1..].iter_mut().zip(&col[k + 1..]) {
+                *yi -= l * yk;
+            }
         }
-        work[i] = s;
     }
-    for i in (0..n).rev() {
-        let mut s = work[i];
-        for k in (i + 1)..n {
-            s -= lu[(i, k)] * work[k];
+    // U x = y, column by column from the last.
+    for k in (0..n).rev() {
+        let col = &s[k * n..(k + 1) * n];
+        let xk = y[k] / col[k];
+        y[k] = xk;
+        for (yi, u) in y[..k].iter_mut().zip(&col[..k]) {
+            *yi -= u * xk;
         }
-        work[i] = s / lu[(i, i)];
     }
-    b[..n].copy_from_slice(&work[..n]);
+    b[..n].copy_from_slice(y);
 }
 
 #[cfg(test)]

@@ -84,8 +84,8 @@ pub fn object_model(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f64]
     let k = model.free.free.len();
     check_vector("xi", xi, k)?;
     check_vector("xi_dot", xi_dot, k)?;
+    // complete() leaves data.chain.system_jacobian evaluated at the converged pose.
     closed_chain::complete(model, &mut data.chain, xi)?;
-    closed_chain::system_jacobian(model, &mut data.chain);
     if let Err(e) = closed_chain::tangent_map(model, &mut data.chain) {
         closed_chain::restore(&mut data.chain);
         return Err(e);
