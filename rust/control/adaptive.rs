@@ -14,9 +14,9 @@
 //! with the previous estimate (the torque of a sample never depends on itself).
 
 use super::pd::reference_inertia_diagonal;
-use super::{check_gains, Controller, Measurement, ObjectSpace, Reference};
+use super::{check_period, check_gains, Controller, Measurement, ObjectSpace, Reference};
 use crate::closed_chain::DualArmModel;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::object_model::{regressor, system_parameters};
 
 /// Gains of the adaptive law.
@@ -80,12 +80,7 @@ impl Controller for Adaptive {
     }
 
     fn compute(&mut self, meas: &Measurement<'_>, reference: &Reference<'_>, dt: f64, tau: &mut [f64]) -> Result<()> {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(Error::InvalidArgument {
-                what: "dt",
-                reason: format!("the control period must be positive and finite, got {dt} s"),
-            });
-        }
+        check_period(dt)?;
         self.space.update(meas, reference)?;
         let s = &mut self.space;
         s.filtered_error(&self.gains.a, reference);

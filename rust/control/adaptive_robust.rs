@@ -21,7 +21,7 @@
 //! `theta_hat` by explicit Euler, `eps` exactly (`eps <- eps exp(-k_eps dt)`).
 
 use super::pd::{reference_inertia_diagonal, GravityCompensation};
-use super::{check_gains, check_scalar, Controller, Measurement, ObjectSpace, Reference, RobustTerm, RobustWeighting};
+use super::{check_period, check_gains, check_scalar, Controller, Measurement, ObjectSpace, Reference, RobustTerm, RobustWeighting};
 use crate::closed_chain::DualArmModel;
 use crate::error::{Error, Result};
 
@@ -165,12 +165,7 @@ impl Controller for AdaptiveRobust {
     }
 
     fn compute(&mut self, meas: &Measurement<'_>, reference: &Reference<'_>, dt: f64, tau: &mut [f64]) -> Result<()> {
-        if !(dt.is_finite() && dt > 0.0) {
-            return Err(Error::InvalidArgument {
-                what: "dt",
-                reason: format!("the control period must be positive and finite, got {dt} s"),
-            });
-        }
+        check_period(dt)?;
         self.space.update(meas, reference)?;
         let s = &mut self.space;
         let sigma_norm = s.filtered_error(&self.gains.a, reference);

@@ -310,6 +310,17 @@ pub fn check_scalar(what: &'static str, v: f64, positive: bool) -> Result<()> {
     Ok(())
 }
 
+/// Checks the control period `dt` (s) that adaptive laws integrate their estimates over.
+pub fn check_period(dt: f64) -> Result<()> {
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(Error::InvalidArgument {
+            what: "dt",
+            reason: format!("the control period must be positive and finite, got {dt} s"),
+        });
+    }
+    Ok(())
+}
+
 /// Checks a gain vector: k finite, non-negative (or positive) entries.
 pub fn check_gains(what: &'static str, g: &[f64], k: usize, positive: bool) -> Result<()> {
     check_vector(what, g, k)?;
