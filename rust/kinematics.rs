@@ -108,6 +108,11 @@ impl ArmData {
 }
 
 fn rotate_rows(r: &crate::spatial::Mat3, j: &Matrix6xX<f64>, out: &mut Matrix6xX<f64>) {
+    // A base at the world's orientation (robot 1 of the paper) needs no rotation.
+    if *r == crate::spatial::Mat3::identity() {
+        out.copy_from(j);
+        return;
+    }
     for c in 0..j.ncols() {
         let lin = r * Vec3::new(j[(0, c)], j[(1, c)], j[(2, c)]);
         let ang = r * Vec3::new(j[(3, c)], j[(4, c)], j[(5, c)]);

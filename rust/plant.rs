@@ -251,18 +251,17 @@ pub fn evaluate(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64
     data.plate_inertia = ip;
     let w = data.object_twist.ang;
     let wb = plate_wrench(&ip, &w, &data.object_bias, model.gravity);
+    let jo = data.jo.as_slice();
     for c in 0..n1 {
-        let col = Motion::new(
-            Vec3::new(data.jo[(0, c)], data.jo[(1, c)], data.jo[(2, c)]),
-            Vec3::new(data.jo[(3, c)], data.jo[(4, c)], data.jo[(5, c)]),
-        );
+        let col = Motion::from_slice(&jo[6 * c..6 * c + 6]);
         let f = ip.mul(&col);
-        for r in 0..n1 {
-            let rowm = Motion::new(
-                Vec3::new(data.jo[(0, r)], data.jo[(1, r)], data.jo[(2, r)]),
-                Vec3::new(data.jo[(3, r)], data.jo[(4, r)], data.jo[(5, r)]),
-            );
-            data.m[0][(r, c)] += rowm.dot(&f);
+        // Jo^T Ip Jo is symmetric: fill one triangle and mirror.
+        for r in 0..=c {
+            let v = Motion::from_slice(&jo[6 * r..6 * r + 6]).dot(&f);
+            data.m[0][(r, c)] += v;
+            if r != c {
+                data.m[0][(c, r)] += v;
+            }
         }
         data.h[0][c] += col.dot(&wb);
     }
