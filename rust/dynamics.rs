@@ -25,7 +25,7 @@ use crate::error::{check_vector, Error, Result};
 use crate::kinematics::{forward_kinematics, ArmData};
 use crate::linalg::{cholesky_in_place, cholesky_solve_in_place};
 use crate::model::{ArmModel, Link};
-use crate::spatial::{coriolis_wrench, skew, Force, Mat3, Motion, Pose, SpatialInertia, Vec3};
+use crate::spatial::{body_regressor, coriolis_wrench, skew, Force, Mat3, Motion, Pose, SpatialInertia, Vec3};
 
 /// Whether the gravity torques are part of a Slotine-Li evaluation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -290,27 +290,6 @@ pub fn potential_energy(model: &ArmModel, data: &mut ArmData, q: &[f64]) -> f64 
     u
 }
 
-/// The 6x10 map `K(m)` with `I m = K(m) rho`, `rho = [m, h, Ixx Ixy Ixz Iyy Iyz Izz]`
-/// ([`SpatialInertia::mul`] is linear in `(m, h, I_O)`), as ten wrench columns.
-#[inline(always)]
-fn inertia_map(m: &Motion) -> [Force; 10] {
-    let (l, w) = (&m.lin, &m.ang);
-    let z = Vec3::zeros();
-    [
-        Force::new(*l, z),
-        // -h x w = w x h: the columns of [w]x (lin); h x l = -[l]x h (ang).
-        Force::new(Vec3::new(0.0, w.z, -w.y), Vec3::new(0.0, -l.z, l.y)),
-        Force::new(Vec3::new(-w.z, 0.0, w.x), Vec3::new(l.z, 0.0, -l.x)),
-        Force::new(Vec3::new(w.y, -w.x, 0.0), Vec3::new(-l.y, l.x, 0.0)),
-        Force::new(z, Vec3::new(w.x, 0.0, 0.0)),
-        Force::new(z, Vec3::new(w.y, w.x, 0.0)),
-        Force::new(z, Vec3::new(w.z, 0.0, w.x)),
-        Force::new(z, Vec3::new(0.0, w.y, 0.0)),
-        Force::new(z, Vec3::new(0.0, w.z, w.y)),
-        Force::new(z, Vec3::new(0.0, 0.0, w.z)),
-    ]
-}
-
 /// Slotine-Li regressor `data.regressor` (n x 10n) with
 /// `Y rho = M qdd_r + C(q, qd) qd_r + g`, `rho = model.parameters()`. The body wrench
 /// `I a + B(v) v_r` of link i is `Phi_i rho_i` with
@@ -329,13 +308,7 @@ pub fn regressor(
     motion_pass(model, data, |i| qd[i], |i| qd_r[i], |i| qdd_r[i], Gravity::Included);
     let n = model.dof();
     for i in 0..n {
-        let (v, vr) = (&data.v[i], &data.v_r[i]);
-        let mut cols = inertia_map(&(data.a[i] - v.cross(vr) * 0.5));
-        let kw = inertia_map(vr);
-        let kv = inertia_map(v);
-        for k in 0..10 {
-            cols[k] += (v.cross_force(&kw[k]) + vr.cross_force(&kv[k])) * 0.5;
-        }
+        let mut cols = body_regressor(&data.v[i], &data.v_r[i], &data.a[i]);
         for j in (0..=i).rev() {
             let pose = &data.joint_pose[j];
             for (k, c) in cols.iter_mut().enumerate() {

@@ -327,8 +327,7 @@ pub fn parameters(p: &Payload) -> [f64; N_PARAMETERS] {
 }
 
 /// Slotine-Li regressor `Y_o` with `Y_o rho_o == slotine_li(p, x0, x0_dot, xd_r, xdd_r)` for
-/// every payload `p` (the body wrench is linear in the spatial inertia, so column `k` is
-/// the wrench of the unit parameter vector `e_k`).
+/// every payload `p`: the body regressor of `spatial::body_regressor` mapped by `J_b^T`.
 pub fn regressor(
     x0: &Vector6<f64>,
     x0_dot: &Vector6<f64>,
@@ -337,13 +336,10 @@ pub fn regressor(
 ) -> SMatrix<f64, 6, N_PARAMETERS> {
     let k = Kin::new(x0, x0_dot);
     let (v_r, a_r) = k.reference(xd_r, xdd_r, true);
+    let cols = crate::spatial::body_regressor(&k.v, &v_r, &a_r);
     let mut y = SMatrix::<f64, 6, N_PARAMETERS>::zeros();
-    let mut unit = [0.0; N_PARAMETERS];
-    for j in 0..N_PARAMETERS {
-        unit[j] = 1.0;
-        let i_j = SpatialInertia::from_parameters(&unit);
-        unit[j] = 0.0;
-        y.set_column(j, &k.jac_t(&body_wrench(&i_j, &k.v, &v_r, &a_r)));
+    for (j, c) in cols.iter().enumerate() {
+        y.set_column(j, &k.jac_t(c));
     }
     y
 }

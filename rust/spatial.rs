@@ -386,6 +386,41 @@ pub fn coriolis_wrench(inertia: &SpatialInertia, v: &Motion, w: &Motion) -> Forc
     (v.cross_force(&iw) - ivw + w.cross_force(&iv)) * 0.5
 }
 
+/// The 6x10 map `K(m)` with `I m = K(m) rho`, `rho = [m, h, Ixx Ixy Ixz Iyy Iyz Izz]`
+/// ([`SpatialInertia::mul`] is linear in `(m, h, I_O)`), as ten wrench columns.
+#[inline(always)]
+pub fn inertia_map(m: &Motion) -> [Force; 10] {
+    let (l, w) = (&m.lin, &m.ang);
+    let z = Vec3::zeros();
+    [
+        Force::new(*l, z),
+        // -h x w = w x h: the columns of [w]x (lin); h x l = -[l]x h (ang).
+        Force::new(Vec3::new(0.0, w.z, -w.y), Vec3::new(0.0, -l.z, l.y)),
+        Force::new(Vec3::new(-w.z, 0.0, w.x), Vec3::new(l.z, 0.0, -l.x)),
+        Force::new(Vec3::new(w.y, -w.x, 0.0), Vec3::new(-l.y, l.x, 0.0)),
+        Force::new(z, Vec3::new(w.x, 0.0, 0.0)),
+        Force::new(z, Vec3::new(w.y, w.x, 0.0)),
+        Force::new(z, Vec3::new(w.z, 0.0, w.x)),
+        Force::new(z, Vec3::new(0.0, w.y, 0.0)),
+        Force::new(z, Vec3::new(0.0, w.z, w.y)),
+        Force::new(z, Vec3::new(0.0, 0.0, w.z)),
+    ]
+}
+
+/// The body wrench `I a + B(v) w` of [`coriolis_wrench`] as ten wrench columns, linear in
+/// the ten parameters `rho` of `I`: `Phi = K(a - 1/2 v x w) + 1/2 (v x* K(w) + w x* K(v))`,
+/// so that `sum_k Phi_k rho_k = I a + B(v) w`. The regressor of one rigid body.
+#[inline(always)]
+pub fn body_regressor(v: &Motion, w: &Motion, a: &Motion) -> [Force; 10] {
+    let mut cols = inertia_map(&(*a - v.cross(w) * 0.5));
+    let kw = inertia_map(w);
+    let kv = inertia_map(v);
+    for k in 0..10 {
+        cols[k] += (v.cross_force(&kw[k]) + w.cross_force(&kv[k])) * 0.5;
+    }
+    cols
+}
+
 /// Rotation `Rz(yaw) Ry(pitch) Rx(roll)`.
 pub fn rot_from_rpy(rpy: &Vec3) -> Mat3 {
     let (sr, cr) = rpy.x.sin_cos();
@@ -499,6 +534,26 @@ mod tests {
         assert!((m.dot(&f) - mc.dot(&fc)).abs() < 1e-12);
         assert!((mc.to_parent(&pose) - m).to_vector().norm() < 1e-12);
         assert!((fc.to_parent(&pose) - f).to_vector().norm() < 1e-12);
+    }
+
+    #[test]
+    fn body_regressor_times_parameters_is_the_body_wrench() {
+        let inertia = SpatialInertia::from_com(
+            0.7,
+            &Vec3::new(-0.2, 0.1, 0.05),
+            &Mat3::new(0.2, 0.02, -0.01, 0.02, 0.3, 0.03, -0.01, 0.03, 0.25),
+        );
+        let v = Motion::new(Vec3::new(0.4, -0.1, 0.3), Vec3::new(1.0, 0.5, -0.7));
+        let w = Motion::new(Vec3::new(-0.2, 0.6, 0.1), Vec3::new(0.3, -0.8, 0.2));
+        let a = Motion::new(Vec3::new(0.1, 0.9, -9.8), Vec3::new(-0.4, 0.2, 0.6));
+        let cols = body_regressor(&v, &w, &a);
+        let rho = inertia.to_parameters();
+        let mut sum = Force::ZERO;
+        for k in 0..10 {
+            sum += cols[k] * rho[k];
+        }
+        let want = inertia.mul(&a) + coriolis_wrench(&inertia, &v, &w);
+        assert!((sum - want).to_vector().norm() < 1e-12);
     }
 
     #[test]
