@@ -393,11 +393,18 @@ pub fn system_jacobian_dot(model: &DualArmModel, data: &mut DualArmData, qd: &[f
 pub fn feasible_object_velocities(data: &DualArmData) -> Result<DMatrix<f64>> {
     let j = &data.system_jacobian;
     let nn = j.ncols();
-    let jtj = j.transpose() * j;
-    let eig = jtj.symmetric_eigen();
-    let max = eig.eigenvalues.max().max(f64::MIN_POSITIVE);
-    let null: Vec<usize> = (0..nn).filter(|&i| eig.eigenvalues[i] < 1e-12 * max).collect();
-    let nx = DMatrix::from_fn(6, null.len(), |r, c| eig.eigenvectors[(nn - 6 + r, null[c])]);
+    // The SVD of J itself (not the eigenvectors of J^T J, which square its condition),
+    // padded with zero rows to a square matrix so that V is complete.
+    let mut square = DMatrix::zeros(nn.max(j.nrows()), nn);
+    square.view_mut((0, 0), (j.nrows(), nn)).copy_from(j);
+    let svd = square.svd(false, true);
+    let v_t = svd.v_t.as_ref().ok_or_else(|| Error::Singular {
+        during: "feasible object velocities",
+        detail: "SVD failed".into(),
+    })?;
+    let smax = svd.singular_values.max().max(f64::MIN_POSITIVE);
+    let null: Vec<usize> = (0..nn).filter(|&i| svd.singular_values[i] < 1e-9 * smax).collect();
+    let nx = DMatrix::from_fn(6, null.len(), |r, c| v_t[(null[c], nn - 6 + r)]);
     // Orthonormalise the x0 block (its rank is k when both Jacobians have full column rank).
     let svd = nx.svd(true, false);
     let u = svd.u.ok_or_else(|| Error::Singular {

@@ -829,7 +829,8 @@ mod tests {
             let fine = rk4_energy_drift(&model, q0, 2.0, dt / 2.0);
             eprintln!("{}: dt {dt}: drift {coarse:e}, dt/2: {fine:e}", model.name);
             assert!(fine < 1e-3 && fine > 0.0, "{}: drift {fine:e}", model.name);
-            assert!(coarse / fine > 10.0, "{}: drift ratio {} ({coarse:e} / {fine:e})", model.name, coarse / fine);
+            // Fourth order: about 2^4 = 16 when dt halves.
+            assert!(coarse / fine > 10.0 && coarse / fine < 26.0, "{}: drift ratio {} ({coarse:e} / {fine:e})", model.name, coarse / fine);
         }
     }
 

@@ -751,9 +751,8 @@ mod tests {
         for _ in 0..steps {
             p.step(&tau, dt).unwrap();
             drift = drift.max((e(&mut p) - e0).abs() / scale);
-            let (a, b) = p.constraint_violation();
-            viol = viol.max(a);
-            let _ = b;
+            let (pos, vel) = p.constraint_violation();
+            viol = viol.max(pos).max(vel);
         }
         (drift, viol)
     }
@@ -765,7 +764,8 @@ mod tests {
         assert!(v1 < 1e-9, "constraint violation {v1:.3e}");
         let (d4, _) = passive_run(0.0, 8e-3, 2.0, true);
         let (d8, _) = passive_run(0.0, 16e-3, 2.0, true);
-        assert!(d8 / d4 > 10.0, "halving dt cut the drift by {:.2} only ({d8:.3e} -> {d4:.3e})", d8 / d4);
+        // RK4 is fourth order: halving dt divides the drift by about 2^4 = 16.
+        assert!(d8 / d4 > 10.0 && d8 / d4 < 26.0, "halving dt cut the drift by {:.2} ({d8:.3e} -> {d4:.3e}), not about 16", d8 / d4);
     }
 
     #[test]
@@ -775,7 +775,8 @@ mod tests {
         assert!(v1 < 1e-9, "constraint violation {v1:.3e}");
         let (d4, _) = passive_run(9.81, 8e-3, 2.0, false);
         let (d8, _) = passive_run(9.81, 16e-3, 2.0, false);
-        assert!(d8 / d4 > 10.0, "halving dt cut the drift by {:.2} only ({d8:.3e} -> {d4:.3e})", d8 / d4);
+        // RK4 is fourth order: halving dt divides the drift by about 2^4 = 16.
+        assert!(d8 / d4 > 10.0 && d8 / d4 < 26.0, "halving dt cut the drift by {:.2} ({d8:.3e} -> {d4:.3e}), not about 16", d8 / d4);
     }
 
     fn state_with_torques() -> (Plant, Vec<f64>) {
@@ -858,7 +859,6 @@ mod tests {
         let nullb = object_model::squeeze_directions(&od);
         assert_eq!(nullb.ncols(), 6);
         let base = p.grasp_wrenches().unwrap();
-        let (sq0, _) = internal_wrench(&p.data, &base);
         let tau2: Vec<f64> = (0..10).map(|r| tau[r] + 2.0 * nullb[(r, 0)] - 1.5 * nullb[(r, 3)]).collect();
         p.evaluate(&tau2).unwrap();
         let xdd2 = object_acceleration(&p.data).unwrap();
@@ -882,7 +882,6 @@ mod tests {
         let (_, int2) = internal_wrench(&p.data, &f2);
         let dint: f64 = int0.iter().zip(&int2).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
         assert!((dint - dw.hypot((f2[1].to_vector() - base[1].to_vector()).norm())).abs() < 1e-9, "the whole change of [F1; F2] should be internal");
-        let _ = sq0;
     }
 
     #[test]
@@ -935,6 +934,35 @@ mod tests {
             let pred = &rhs + &od.y_bar * (&rho2 - &rho);
             assert!((pred - rhs2).amax() < 1e-9 * (1.0 + rhs.amax()));
         }
+    }
+
+    #[test]
+    fn a_step_that_fails_midway_leaves_the_state_as_it_was() {
+        // Steps far too long for the dynamics: the RK4 stages leave the manifold so far
+        // that an evaluation or the projection fails inside the step.
+        let mut p = Plant::new(paper(9.81), &PAPER_INITIAL_POSE, &V0, None).unwrap();
+        let tau = [0.0, 30.0, -30.0, 10.0, 5.0, 0.0, -30.0, 30.0, -10.0, 5.0];
+        let mut failures = 0;
+        for dt in [0.5, 2.0, 8.0, 32.0] {
+            let before = p.state.clone();
+            let steps = p.steps;
+            match p.step(&tau, dt) {
+                Err(e) => {
+                    assert!(matches!(e, Error::Diverged { .. }), "{e}");
+                    assert_eq!(p.state, before, "a failed step changed the state");
+                    assert_eq!(p.steps, steps);
+                    failures += 1;
+                }
+                Ok(()) => {
+                    p.state = before;
+                    p.steps = steps;
+                }
+            }
+        }
+        assert!(failures > 0, "no step failed: the test did not exercise a mid-step failure");
+        // And the plant still works from the kept state.
+        p.step(&[0.0; 10], 1e-3).unwrap();
+        assert!(p.constraint_violation().0 < 1e-9);
     }
 
     #[test]

@@ -104,10 +104,25 @@ def test_distribution_reproduces_the_generalised_force_and_null_torques_only_squ
     assert null.shape == (10, 6)
     np.testing.assert_allclose(null.T @ tau, 0.0, atol=1e-10)
     acc0 = plant.object_acceleration(tau[:5], tau[5:])
-    plant.grasp_wrenches()
+    f0 = plant.grasp_wrenches(tau[:5], tau[5:])
     squeeze_tau = tau + 3.0 * null[:, 0]
     acc1 = plant.object_acceleration(squeeze_tau[:5], squeeze_tau[5:])
+    f1 = plant.grasp_wrenches(squeeze_tau[:5], squeeze_tau[5:])
     np.testing.assert_allclose(acc1, acc0, atol=1e-9)
+    # ... and what they change is internal: [F1; F2] moves, its internal part by as much.
+    _, int0 = plant.internal_wrench(tau[:5], tau[5:])
+    _, int1 = plant.internal_wrench(squeeze_tau[:5], squeeze_tau[5:])
+    change = np.linalg.norm(np.concatenate(f1) - np.concatenate(f0))
+    assert change > 1e-3
+    assert np.linalg.norm(int1 - int0) == pytest.approx(change, rel=1e-9)
+    # The weighted right inverse minimises tau^T W tau among all torques giving tau_bar.
+    w = np.array([1.0, 2.0, 3.0, 1.0, 0.5, 1.0, 2.0, 3.0, 1.0, 0.5])
+    tw = om.distribute(tau_bar, weights=w)
+    np.testing.assert_allclose(om.b @ tw, tau_bar, atol=1e-10)
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        other = tw + null @ rng.normal(size=6)
+        assert other @ (w * other) > tw @ (w * tw)
 
 
 def test_bad_input_raises_the_right_exception_and_leaves_the_plant_untouched(system):
@@ -171,3 +186,55 @@ def test_first_joints_only_squeeze_the_plate(system):
     assert s0 == pytest.approx(s1, abs=1e-9)  # a joint-1 torque pushes sideways, not along the plate
     with pytest.raises(ValueError, match="both or neither"):
         plant.grasp_wrenches(zero)
+
+
+def test_dual_arm_construction_validates_its_fields():
+    a = coopctl.Arm.paper()
+    b = a.with_base(np.array([[-1.0, 0, 0, 0.5], [0, -1.0, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]))
+    ok = coopctl.DualArm.paper()
+    g1, g2 = ok.grasps
+    home = (np.zeros(5), np.zeros(5))
+    base = dict(arms=(a, b), payload=coopctl.Payload.paper(), grasps=(g1, g2), home=home, reference_pose=X_INITIAL)
+    built = coopctl.DualArm(**base)
+    assert built.free_coordinates == ["x", "z", "roll", "pitch"]
+    bad_grasp = g1.copy()
+    bad_grasp[:3, :3] *= 2.0
+    with pytest.raises(ValueError, match=r"^grasps\[0\]"):
+        coopctl.DualArm(**{**base, "grasps": (bad_grasp, g2)})
+    with pytest.raises(ValueError, match=r"^home\[1\]"):
+        coopctl.DualArm(**{**base, "home": (np.zeros(5), np.zeros(4))})
+    with pytest.raises(ValueError, match=r"^home\[0\]\[2\] is not finite"):
+        coopctl.DualArm(**{**base, "home": (np.array([0, 0, np.nan, 0, 0]), np.zeros(5))})
+    with pytest.raises(ValueError, match=r"^reference_pose"):
+        coopctl.DualArm(**{**base, "reference_pose": [0.1, 0.2]})
+    with pytest.raises(coopctl.CoopctlError):  # a reference pose the arms cannot take
+        coopctl.DualArm(**{**base, "reference_pose": [0.12, 0.05, 0.2, 0.15, 0.0, 0.0]})
+
+
+def test_two_puma_like_arms_give_the_object_six_freedoms():
+    # Robot 1 at the origin in a generic pose, the object held ahead of its tool, robot 2's
+    # base placed so that a generic joint vector of it holds the other grasp.
+    a1 = coopctl.Arm.puma560()
+    q1 = np.array([0.3, -0.6, 0.4, 0.5, -0.7, 0.2])
+    q2 = np.array([-0.4, -0.5, 0.6, -0.3, 0.8, -0.1])
+    g1, g2 = np.eye(4), np.eye(4)
+    g1[:3, :3] = rpy_matrix(0.0, np.pi / 2, 0.0)
+    g1[:3, 3] = [-0.15, 0, 0]
+    g2[:3, :3] = rpy_matrix(0.0, -np.pi / 2, 0.0)
+    g2[:3, 3] = [0.15, 0, 0]
+    t_obj = a1.fk(q1) @ np.linalg.inv(g1)
+    base2 = t_obj @ g2 @ np.linalg.inv(a1.fk(q2))
+    a2 = a1.with_base(base2)
+    r = t_obj[:3, :3]
+    x0 = [*t_obj[:3, 3], np.arctan2(r[2, 1], r[2, 2]), np.arcsin(-r[2, 0]), np.arctan2(r[1, 0], r[0, 0])]
+    system = coopctl.DualArm(arms=(a1, a2), payload=coopctl.Payload.paper(), grasps=(g1, g2), home=(q1, q2), reference_pose=x0)
+    assert system.free_coordinates == ["x", "y", "z", "roll", "pitch", "yaw"]
+    j1, j2 = system.joints(x0, seeds=(q1, q2))
+    np.testing.assert_allclose(j1, q1, atol=1e-9)
+    np.testing.assert_allclose(j2, q2, atol=1e-9)
+    assert system.feasible_velocities(j1, j2, x0).shape == (6, 6)
+    plant = coopctl.Plant(system, x0, [0.01, -0.02, 0.03, 0.1, -0.1, 0.2], seeds=(q1, q2))
+    e0 = sum(plant.energy())
+    plant.run(np.zeros(6), np.zeros(6), 1e-3, 200)
+    assert abs(sum(plant.energy()) - e0) < 1e-8 * max(1.0, plant.energy()[0])
+    assert max(plant.constraint_violation()) < 1e-9

@@ -241,7 +241,7 @@ def test_free_arm_under_gravity_keeps_its_energy_to_rk4_order(name: str, dt: flo
     coarse = rk4_energy_drift(arm, q0, 2.0, dt)
     fine = rk4_energy_drift(arm, q0, 2.0, dt / 2)
     assert 0.0 < fine < 1e-3
-    assert coarse / fine > 10.0, (coarse, fine)
+    assert 10.0 < coarse / fine < 26.0, (coarse, fine)  # fourth order: about 2^4 = 16
 
 
 @pytest.mark.parametrize(
@@ -267,11 +267,11 @@ def test_bad_shapes_and_nans_are_value_errors_naming_the_argument(method: str, a
         for bad in (np.zeros(4), np.zeros((5, 1)), np.array([0.1, 0.2, math.nan, 0.0, 0.0])):
             argv = list(good)
             argv[k] = bad
-            with pytest.raises(ValueError, match=name):
+            with pytest.raises(ValueError, match=rf"^{name}\b(?!_)"):
                 call(*argv)
         argv = list(good)
         argv[k] = "not an array"
-        with pytest.raises((TypeError, ValueError), match=name):
+        with pytest.raises((TypeError, ValueError), match=rf"^{name}\b(?!_)"):
             call(*argv)
 
 

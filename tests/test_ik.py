@@ -204,9 +204,9 @@ def test_joint_limits_filter_solutions() -> None:
     ],
 )
 def test_bad_pose_is_a_value_error(paper_arm: coopctl.Arm, bad: np.ndarray) -> None:
-    with pytest.raises(ValueError, match="T"):
+    with pytest.raises(ValueError, match=r"^T[\[:]"):
         paper_arm.ik(bad)
-    with pytest.raises(ValueError, match="T"):
+    with pytest.raises(ValueError, match=r"^T[\[:]"):
         paper_arm.ik_numeric(bad, np.zeros(5))
 
 
