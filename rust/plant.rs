@@ -780,10 +780,26 @@ mod tests {
     }
 
     fn state_with_torques() -> (Plant, Vec<f64>) {
-        let mut p = Plant::new(paper(9.81), &PAPER_INITIAL_POSE, &V0, None).unwrap();
-        let tau: Vec<f64> = (0..p.joint_count()).map(|i| 0.3 * ((i as f64) * 1.7).sin() + 0.2).collect();
-        // Move away from the initial state so nothing is special.
-        for _ in 0..50 {
+        state_with_torques_seeded(0)
+    }
+
+    /// A plant moved away from the initial state by `50 + 40 seed` steps under
+    /// seed-dependent torques (from another start velocity), and those torques: so that
+    /// the torque-based checks run at several unremarkable states.
+    fn state_with_torques_seeded(seed: u64) -> (Plant, Vec<f64>) {
+        let mut rng = crate::kinematics::tests::Rng(0x9E37_79B9_7F4A_7C15 ^ (seed + 1));
+        let v0: [f64; 6] = if seed == 0 {
+            V0
+        } else {
+            [rng.uniform(-0.05, 0.05), 0.0, rng.uniform(-0.05, 0.05), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), 0.0]
+        };
+        let mut p = Plant::new(paper(9.81), &PAPER_INITIAL_POSE, &v0, None).unwrap();
+        let tau: Vec<f64> = if seed == 0 {
+            (0..p.joint_count()).map(|i| 0.3 * ((i as f64) * 1.7).sin() + 0.2).collect()
+        } else {
+            rng.vec(p.joint_count(), -1.0, 1.0)
+        };
+        for _ in 0..(50 + 40 * seed) {
             p.step(&tau, 1e-3).unwrap();
         }
         (p, tau)
@@ -791,7 +807,8 @@ mod tests {
 
     #[test]
     fn grasp_wrenches_satisfy_each_arm_and_the_plate_equations() {
-        let (mut p, tau) = state_with_torques();
+        for seed in 0..4 {
+        let (mut p, tau) = state_with_torques_seeded(seed);
         p.evaluate(&tau).unwrap();
         let f = grasp_wrenches(&p.model, &p.data);
         let n1 = p.model.arms[0].dof();
@@ -830,11 +847,13 @@ mod tests {
         let qn = e.transpose() * w.ang;
         let gen = Vector6::new(w.lin.x, w.lin.y, w.lin.z, qn.x, qn.y, qn.z);
         assert!((gen - id).norm() < 1e-9, "plate residual {:.3e}", (gen - id).norm());
+        }
     }
 
     #[test]
     fn plant_acceleration_equals_the_object_model_prediction() {
-        let (mut p, tau) = state_with_torques();
+        for seed in 0..4 {
+        let (mut p, tau) = state_with_torques_seeded(seed);
         p.evaluate(&tau).unwrap();
         let (x0, xd) = object_coordinates(&p.data).unwrap();
         let xdd = object_acceleration(&p.data).unwrap();
@@ -882,6 +901,7 @@ mod tests {
         let (_, int2) = internal_wrench(&p.data, &f2);
         let dint: f64 = int0.iter().zip(&int2).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
         assert!((dint - dw.hypot((f2[1].to_vector() - base[1].to_vector()).norm())).abs() < 1e-9, "the whole change of [F1; F2] should be internal");
+        }
     }
 
     #[test]
