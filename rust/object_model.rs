@@ -290,6 +290,13 @@ pub fn distribute(data: &mut ObjectModelData, tau_bar: &[f64], weights: Option<&
     Ok(())
 }
 
+impl ObjectModelData {
+    /// The Cholesky factor of `B W^-1 B^T` left by the last [`distribute`].
+    pub fn bbt_factor(&self) -> &DMatrix<f64> {
+        &self.bbt
+    }
+}
+
 /// Orthonormal basis (n1+n2 x n1+n2-k) of the null space of `B`: torque directions that
 /// move nothing and only squeeze the plate (DESIGN.md §3.11). Allocates.
 pub fn squeeze_directions(data: &ObjectModelData) -> DMatrix<f64> {

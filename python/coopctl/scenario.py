@@ -84,6 +84,9 @@ class ControllerSpec:
     #: expected to fail; then its failure does not make ``coopctl run`` exit non-zero,
     #: and an unexpected outcome either way does.
     expect: str = "completes"
+    #: Target squeeze force in N held with null-space torques (beyond the paper,
+    #: ``Controller.set_squeeze``); ``None``: the paper's minimum-norm distribution.
+    squeeze: float | None = None
 
     @property
     def name(self) -> str:
@@ -278,7 +281,7 @@ class _Reader:
         labels: set[str] = set()
         for i, c in enumerate(v):
             sec = f"controllers #{i + 1}"
-            self.keys(sec, c, ("kind", "label", "gains", "expect"))
+            self.keys(sec, c, ("kind", "label", "gains", "expect", "squeeze"))
             if "kind" not in c:
                 self.fail(sec, "kind", f"is required (one of {', '.join(CONTROLLER_KINDS)})")
             kind = self.string(c, sec, "kind", "")
@@ -296,7 +299,15 @@ class _Reader:
             expect = self.string(c, sec, "expect", "completes")
             if expect not in EXPECTATIONS:
                 self.fail(sec, "expect", f"must be one of {', '.join(EXPECTATIONS)}, got {expect!r}")
-            spec = ControllerSpec(kind=kind, label=self.string(c, sec, "label", ""), gains=dict(gains), expect=expect)
+            squeeze = None
+            if "squeeze" in c:
+                sq = c["squeeze"]
+                if isinstance(sq, bool) or not isinstance(sq, (int, float)) or not math.isfinite(sq):
+                    self.fail(sec, "squeeze", f"must be a finite number of N, got {sq!r}")
+                squeeze = float(sq)
+            spec = ControllerSpec(
+                kind=kind, label=self.string(c, sec, "label", ""), gains=dict(gains), expect=expect, squeeze=squeeze
+            )
             if spec.name in labels:
                 self.fail(sec, "label", f"{spec.name!r} is used twice; give each controller its own label")
             labels.add(spec.name)
@@ -345,6 +356,8 @@ def _dump(s: Scenario) -> str:
             lines.append(f"label = {_value(c.label)}")
         if c.expect != "completes":
             lines.append(f"expect = {_value(c.expect)}")
+        if c.squeeze is not None:
+            lines.append(f"squeeze = {_value(c.squeeze)}")
         lines.append("[controllers.gains]")
         lines += [f"{k} = {_value(v)}" for k, v in c.gains.items()]
     return "\n".join(lines) + "\n"
@@ -418,7 +431,10 @@ def build_controller(scenario: Scenario, spec: ControllerSpec, system: coopctl.D
         check_controllers(dataclasses.replace(scenario, controllers=(spec,)))
         raise AssertionError("unreachable")
     try:
-        return ctor(belief, **dict(spec.gains))
+        controller = ctor(belief, **dict(spec.gains))
+        if spec.squeeze is not None:
+            controller.set_squeeze(spec.squeeze)
+        return controller
     except TypeError as exc:
         raise ScenarioError(f"scenario {scenario.name!r}: controller {spec.name!r} ({spec.kind}): gains: {exc}") from None
     except ValueError as exc:

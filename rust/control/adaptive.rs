@@ -113,6 +113,10 @@ impl Controller for Adaptive {
     fn tau_bar(&self) -> &[f64] {
         &self.space.tau_bar
     }
+
+    fn object_space(&mut self) -> Option<&mut ObjectSpace> {
+        Some(&mut self.space)
+    }
 }
 
 #[cfg(test)]

@@ -14,6 +14,7 @@ use nalgebra::Vector6;
 use crate::closed_chain::DualArmModel;
 use crate::error::{check_vector, Error, Result};
 use crate::object_model::{self, ObjectModelData};
+use crate::plant::PlantData;
 
 pub mod adaptive;
 pub mod adaptive_robust;
@@ -60,6 +61,41 @@ pub trait Controller: Send {
     }
     /// The last generalised object force `tau_bar` (k) the law demanded.
     fn tau_bar(&self) -> &[f64];
+    /// The law's object-space state, for options every object-space law shares (e.g.
+    /// [`InternalForce`]); `None` for a law that is not built on [`ObjectSpace`].
+    fn object_space(&mut self) -> Option<&mut ObjectSpace> {
+        None
+    }
+}
+
+/// How the torques in the null space of `B` are chosen. They move nothing and only load
+/// the grasps (DESIGN.md §3.11): with 10 joint torques and 4 object freedoms, 6 torque
+/// directions are internal.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum InternalForce {
+    /// The paper's eq. (36): the minimum-norm torques; the squeeze is whatever follows.
+    #[default]
+    MinimumNorm,
+    /// Beyond the paper: add the smallest null-space torque that makes the squeeze force
+    /// (N, positive when the arms press the plate together, `plant::internal_wrench`)
+    /// equal `target` in the controller's own model, without changing the motion.
+    Squeeze { target: f64 },
+}
+
+/// Workspace of [`InternalForce::Squeeze`]: the constrained dynamics of the controller's
+/// model at the measured state.
+#[derive(Debug, Clone)]
+pub struct SqueezeWork {
+    pub plant: PlantData,
+    /// (N) measured joints and rates, written by [`ObjectSpace::update`].
+    pub q: Vec<f64>,
+    pub qd: Vec<f64>,
+    /// (N) `d squeeze / d tau` (the squeeze is affine in the torques at a fixed state).
+    pub gradient: Vec<f64>,
+    /// (N) the gradient projected onto the null space of `B`.
+    pub projected: Vec<f64>,
+    unit: Vec<f64>,
+    bg: Vec<f64>,
 }
 
 /// Shared state of the object-space laws: the controller's own model, its workspace,
@@ -86,6 +122,10 @@ pub struct ObjectSpace {
     pub sigma: Vec<f64>,
     /// (k) per-coordinate weights of a robust term (see [`RobustWeighting`]).
     pub weights: Vec<f64>,
+    /// How the null-space torques are chosen, and its workspace (set by
+    /// [`ObjectSpace::set_internal_force`]).
+    pub internal: InternalForce,
+    pub squeeze: Option<Box<SqueezeWork>>,
 }
 
 impl ObjectSpace {
@@ -104,7 +144,35 @@ impl ObjectSpace {
             zeta_dot: vec![0.0; k],
             sigma: vec![0.0; k],
             weights: vec![1.0; k],
+            internal: InternalForce::MinimumNorm,
+            squeeze: None,
         }
+    }
+
+    /// Chooses how the null-space torques are set; allocates the squeeze workspace once.
+    pub fn set_internal_force(&mut self, internal: InternalForce) -> Result<()> {
+        if let InternalForce::Squeeze { target } = internal {
+            if !target.is_finite() {
+                return Err(Error::InvalidArgument {
+                    what: "squeeze",
+                    reason: format!("the target squeeze force must be finite, got {target} N"),
+                });
+            }
+            if self.squeeze.is_none() {
+                let n = self.model.joint_count();
+                self.squeeze = Some(Box::new(SqueezeWork {
+                    plant: PlantData::new(&self.model),
+                    q: vec![0.0; n],
+                    qd: vec![0.0; n],
+                    gradient: vec![0.0; n],
+                    projected: vec![0.0; n],
+                    unit: vec![0.0; n],
+                    bg: vec![0.0; self.k()],
+                }));
+            }
+        }
+        self.internal = internal;
+        Ok(())
     }
 
     /// After [`ObjectSpace::update`]: fills `zeta`, `zeta_dot`, `sigma` for the diagonal
@@ -179,13 +247,73 @@ impl ObjectSpace {
             }
             self.data.chain.q[i].copy_from_slice(meas.q[i]);
         }
+        if let Some(w) = self.squeeze.as_deref_mut() {
+            let n1 = meas.q[0].len();
+            w.q[..n1].copy_from_slice(meas.q[0]);
+            w.q[n1..].copy_from_slice(meas.q[1]);
+            w.qd[..n1].copy_from_slice(meas.qd[0]);
+            w.qd[n1..].copy_from_slice(meas.qd[1]);
+        }
         self.data.chain.x0 = *meas.x0;
         object_model::object_model(&self.model, &mut self.data, &self.xi, &self.xi_dot)
     }
 
     /// Distributes `self.tau_bar` to the joint torques `tau` (eq. 36, minimum norm).
     pub fn distribute(&mut self, tau: &mut [f64]) -> Result<()> {
-        object_model::distribute(&mut self.data, &self.tau_bar, None, tau)
+        object_model::distribute(&mut self.data, &self.tau_bar, None, tau)?;
+        match self.internal {
+            InternalForce::MinimumNorm => Ok(()),
+            InternalForce::Squeeze { target } => self.regulate_squeeze(target, tau),
+        }
+    }
+
+    /// Adds to `tau` the least null-space torque that sets the squeeze to `target` in the
+    /// controller's model. At a fixed state the grasp wrenches are affine in the torques,
+    /// so `squeeze(tau) = s0 + g . tau` with `g_j = squeeze(e_j) - s0` exactly; with
+    /// `P = I - B^+ B`, `tau += P g (target - squeeze(tau)) / (g^T P g)` leaves `B tau`
+    /// unchanged. Costs N + 1 closed-chain evaluations; no allocation.
+    fn regulate_squeeze(&mut self, target: f64, tau: &mut [f64]) -> Result<()> {
+        let w = match self.squeeze.as_deref_mut() {
+            Some(w) => w,
+            None => return Ok(()),
+        };
+        let n = tau.len();
+        let squeeze_at = |w: &mut SqueezeWork, model: &DualArmModel| -> Result<f64> {
+            crate::plant::evaluate(model, &mut w.plant, &w.q, &w.qd, &w.unit)?;
+            let f = crate::plant::grasp_wrenches(model, &w.plant);
+            Ok(crate::plant::internal_wrench(&w.plant, &f).0)
+        };
+        w.unit.fill(0.0);
+        let s0 = squeeze_at(w, &self.model)?;
+        for j in 0..n {
+            w.unit[j] = 1.0;
+            w.gradient[j] = squeeze_at(w, &self.model)? - s0;
+            w.unit[j] = 0.0;
+        }
+        // P g = g - B^T (B B^T)^-1 B g; distribute() left the Cholesky factor of B B^T.
+        let b = &self.data.b;
+        let k = b.nrows();
+        for r in 0..k {
+            w.bg[r] = (0..n).map(|c| b[(r, c)] * w.gradient[c]).sum();
+        }
+        crate::linalg::cholesky_solve_in_place(self.data.bbt_factor(), &mut w.bg);
+        for c in 0..n {
+            w.projected[c] = w.gradient[c] - (0..k).map(|r| b[(r, c)] * w.bg[r]).sum::<f64>();
+        }
+        let gpg: f64 = w.gradient.iter().zip(&w.projected).map(|(a, b)| a * b).sum();
+        let gg: f64 = w.gradient.iter().map(|a| a * a).sum();
+        if !(gpg > 1e-12 * gg) {
+            return Err(Error::Singular {
+                during: "squeeze regulation",
+                detail: "no torque in the null space of B changes the squeeze here".into(),
+            });
+        }
+        let now = s0 + w.gradient.iter().zip(tau.iter()).map(|(g, t)| g * t).sum::<f64>();
+        let step = (target - now) / gpg;
+        for (t, p) in tau.iter_mut().zip(&w.projected) {
+            *t += p * step;
+        }
+        Ok(())
     }
 }
 
@@ -557,6 +685,64 @@ mod tests {
         }
         let e = "lqr".parse::<ControllerKind>().unwrap_err().to_string();
         assert!(e.contains("lqr") && e.contains("adaptive_robust"), "{e}");
+    }
+
+    /// Squeeze regulation: at a state of the exact plant, the controller's torques give
+    /// the target squeeze in the plant (an independent evaluation of the constrained
+    /// dynamics), the same object acceleration as the minimum-norm torques, and no
+    /// allocation; in closed loop the squeeze stays at the target while tracking holds.
+    #[test]
+    fn squeeze_regulation_sets_the_squeeze_and_leaves_the_motion() {
+        use crate::closed_chain::PAPER_INITIAL_POSE;
+        use crate::plant::{self, Plant};
+        let model = DualArmModel::paper().unwrap();
+        let mut plant = Plant::new(model.clone(), &PAPER_INITIAL_POSE, &[0.02, 0.0, -0.01, 0.1, 0.05, 0.0], None).unwrap();
+        let gains = PdGains::default_for(&model).unwrap();
+        let mut free_law = Pd::new(model.clone(), gains.clone()).unwrap();
+        let mut law = Pd::new(model.clone(), gains).unwrap();
+        law.object_space().unwrap().set_internal_force(InternalForce::Squeeze { target: 4.0 }).unwrap();
+        let xi_d: Vec<f64> = model.free.free.iter().map(|&i| PAPER_INITIAL_POSE[i] + 0.003).collect();
+        let zero = vec![0.0; xi_d.len()];
+        let reference = Reference { xi: &xi_d, xi_dot: &zero, xi_ddot: &zero };
+        let (mut t0, mut t1) = (vec![0.0; 10], vec![0.0; 10]);
+        for step in 0..400 {
+            let (x0, xd) = plant.object_state().unwrap();
+            let q = plant.state.q.clone();
+            let qd = plant.state.qd.clone();
+            let meas = Measurement {
+                t: plant.state.t,
+                x0: &x0,
+                x0_dot: &xd,
+                q: [&q.as_slice()[..5], &q.as_slice()[5..]],
+                qd: [&qd.as_slice()[..5], &qd.as_slice()[5..]],
+            };
+            free_law.compute(&meas, &reference, 1e-3, &mut t0).unwrap();
+            let before = crate::alloc_counter::allocations();
+            law.compute(&meas, &reference, 1e-3, &mut t1).unwrap();
+            if step > 0 {
+                assert_eq!(crate::alloc_counter::allocations(), before, "squeeze regulation allocated");
+            }
+            let f_free = plant.grasp_wrenches_under(&t0).unwrap();
+            let a_free = plant::object_acceleration(&plant.data).unwrap();
+            let (s_free, _) = plant::internal_wrench(&plant.data, &f_free);
+            let f = plant.grasp_wrenches_under(&t1).unwrap();
+            let a = plant::object_acceleration(&plant.data).unwrap();
+            let (s, _) = plant::internal_wrench(&plant.data, &f);
+            assert!((s - 4.0).abs() < 1e-8, "step {step}: squeeze {s} N, target 4 N");
+            assert!((a - a_free).norm() < 1e-8, "step {step}: the squeeze torques moved the plate");
+            if step == 0 {
+                assert!((s_free - 4.0).abs() > 0.5, "the minimum-norm squeeze is already the target ({s_free})");
+            }
+            plant.step(&t1, 1e-3).unwrap();
+        }
+        let (x0, _) = plant.object_state().unwrap();
+        let err = model.free.free.iter().zip(&xi_d).map(|(&i, d)| (x0[i] - d).powi(2)).sum::<f64>().sqrt();
+        // The default PD loop is critically damped at 10 rad/s: after 0.4 s the error is
+        // (1 + 4) e^-4 = 9 % of the initial 6 mm (as without squeeze regulation, since
+        // the accelerations were equal at every step).
+        let err0 = (xi_d.len() as f64).sqrt() * 0.003;
+        assert!(err < 0.15 * err0, "tracking with squeeze regulation: error {err:.3e} of {err0:.3e}");
+        assert!(law.object_space().unwrap().set_internal_force(InternalForce::Squeeze { target: f64::NAN }).is_err());
     }
 
     #[test]

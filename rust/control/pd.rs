@@ -91,6 +91,10 @@ impl Controller for Pd {
     fn tau_bar(&self) -> &[f64] {
         &self.space.tau_bar
     }
+
+    fn object_space(&mut self) -> Option<&mut ObjectSpace> {
+        Some(&mut self.space)
+    }
 }
 
 #[cfg(test)]

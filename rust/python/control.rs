@@ -7,7 +7,7 @@ use pyo3::prelude::*;
 
 use super::dual::{PyDualArm, PyPlant};
 use super::{array1, vec_arg, IntoPy};
-use crate::control::{
+use crate::control::{InternalForce, 
     pd, Adaptive, AdaptiveGains, AdaptiveRobust, AdaptiveRobustGains, BoundModification, ComputedTorque, ComputedTorqueGains,
     Controller, ControllerKind, Measurement, Pd, PdGains, Reference, Robust, RobustGains, RobustTerm, RobustWeighting,
 };
@@ -267,6 +267,27 @@ impl PyController {
         let k = model.free.free.len();
         let n = model.joint_count();
         Ok(PyController::wrap(Box::new(Pd::new(model, gains).py_err()?), k, n))
+    }
+
+    /// Sets how the torques that only squeeze the plate are chosen: `None` for the paper's
+    /// minimum-norm distribution (eq. 36), or a target squeeze force in N (positive when
+    /// the arms press the plate together) that the law then holds in its own model with
+    /// the least extra null-space torque, without changing the motion (DESIGN.md §3.11).
+    #[pyo3(signature = (target))]
+    fn set_squeeze(&self, target: Option<f64>) -> PyResult<()> {
+        let internal = match target {
+            None => InternalForce::MinimumNorm,
+            Some(t) => InternalForce::Squeeze { target: t },
+        };
+        self.with(|c| match c.object_space() {
+            Some(space) => space.set_internal_force(internal),
+            None => Err(crate::Error::Unsupported {
+                what: "squeeze regulation",
+                model: c.name().to_string(),
+                reason: "the law is not built on the object-space model".into(),
+            }),
+        })
+        .py_err()
     }
 
     /// Name of the law.
