@@ -494,6 +494,18 @@ pub fn numeric(
             reason: "must be at least 1".into(),
         });
     }
+    // J J^T (6 x 6) of a 6 x n Jacobian has rank at most n: below six joints an undamped
+    // step is singular at every q. Said here rather than left to the factorisation, whose
+    // last pivot then comes out as rounding noise of either sign.
+    if opts.damping == 0.0 && n < 6 {
+        return Err(Error::Singular {
+            during: "numeric IK",
+            detail: format!(
+                "{}: J J^T of its 6 x {n} Jacobian has rank at most {n} < 6, so undamped steps are singular (damping must be > 0)",
+                model.name
+            ),
+        });
+    }
 
     let w = opts.orientation_weight;
     let floor = opts.damping * DAMPING_FLOOR;

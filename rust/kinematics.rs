@@ -147,7 +147,7 @@ pub fn dh_pose(j: &crate::model::DhJoint, q: f64) -> Pose {
 /// [`dh_pose`] with `(sin alpha, cos alpha)` given (cached in the model).
 #[inline]
 fn dh_pose_with(j: &crate::model::DhJoint, (sa, ca): (f64, f64), q: f64) -> Pose {
-    let (st, ct) = (q + j.offset).sin_cos();
+    let (st, ct) = crate::trig::sin_cos(q + j.offset);
     Pose {
         rot: crate::spatial::Mat3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca),
         pos: Vec3::new(j.a * ct, j.a * st, j.d),

@@ -30,6 +30,7 @@ pub mod sim;
 pub mod spatial;
 pub mod system;
 pub mod trajectory;
+pub mod trig;
 
 pub use error::{Error, Result};
 
