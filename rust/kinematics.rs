@@ -141,13 +141,12 @@ fn rotate_rows(r: &crate::spatial::Mat3, j: &Matrix6xX<f64>, out: &mut Matrix6xX
 /// Pose of DH frame i in frame i-1 for joint value `q`: `Rz(q+offset) Tz(d) Tx(a) Rx(alpha)`.
 #[inline]
 pub fn dh_pose(j: &crate::model::DhJoint, q: f64) -> Pose {
-    dh_pose_with(j, j.alpha.sin_cos(), q)
+    dh_pose_from(j, j.alpha.sin_cos(), crate::trig::sin_cos(q + j.offset))
 }
 
-/// [`dh_pose`] with `(sin alpha, cos alpha)` given (cached in the model).
+/// [`dh_pose`] from `(sin alpha, cos alpha)` and `(sin theta, cos theta)`.
 #[inline]
-fn dh_pose_with(j: &crate::model::DhJoint, (sa, ca): (f64, f64), q: f64) -> Pose {
-    let (st, ct) = crate::trig::sin_cos(q + j.offset);
+fn dh_pose_from(j: &crate::model::DhJoint, (sa, ca): (f64, f64), (st, ct): (f64, f64)) -> Pose {
     Pose {
         rot: crate::spatial::Mat3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca),
         pos: Vec3::new(j.a * ct, j.a * st, j.d),
@@ -159,9 +158,19 @@ fn dh_pose_with(j: &crate::model::DhJoint, (sa, ca): (f64, f64), q: f64) -> Pose
 pub fn forward_kinematics(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
     data.frame[0] = Pose::identity();
     for (i, j) in model.joints.iter().enumerate() {
-        let p = dh_pose_with(j, model.alpha_sin_cos[i], q[i]);
-        data.joint_pose[i] = p;
-        data.frame[i + 1] = data.frame[i].compose(&p);
+        let (sa, ca) = model.alpha_sin_cos[i];
+        let (st, ct) = crate::trig::sin_cos(q[i] + j.offset);
+        data.joint_pose[i] = dh_pose_from(j, (sa, ca), (st, ct));
+        // frame_{i+1} = frame_i Rz(theta) Tz(d) Tx(a) Rx(alpha) by columns: the two
+        // rotations about coordinate axes each mix two columns, 24 flops instead of a
+        // 3 x 3 product's 45 (FK runs ten times per closed-chain evaluation).
+        let f = &data.frame[i];
+        let (c0, c1, c2) = (f.rot.column(0), f.rot.column(1), f.rot.column(2));
+        let x = c0 * ct + c1 * st;
+        let y = c1 * ct - c0 * st;
+        let pos = f.pos + x * j.a + c2 * j.d;
+        let rot = crate::spatial::Mat3::from_columns(&[x, y * ca + c2 * sa, c2 * ca - y * sa]);
+        data.frame[i + 1] = Pose { rot, pos };
     }
 }
 
@@ -285,6 +294,36 @@ pub(crate) mod tests {
         let t = d.tool();
         assert!((t.pos - Vec3::new(0.4, 0.0, -0.023)).norm() < 1e-15);
         assert!((t.rot.column(2) - Vec3::new(0.0, 0.0, -1.0)).norm() < 1e-15);
+    }
+
+    /// FK's column-wise product against the 4 x 4 homogeneous DH matrices
+    /// `Rz(theta) Tz(d) Tx(a) Rx(alpha)` multiplied out one by one (nalgebra's general
+    /// product, no shared code with FK), and the rotation orthonormal.
+    #[test]
+    fn forward_kinematics_is_the_product_of_the_dh_matrices() {
+        let mut rng = Rng(0x5eed_f00d);
+        for m in [ArmModel::paper(), ArmModel::puma560()] {
+            let mut d = ArmData::new(&m);
+            for _ in 0..200 {
+                let q = rng.vec(m.dof(), -4.0, 4.0);
+                forward_kinematics(&m, &mut d, &q);
+                let mut t = nalgebra::Matrix4::<f64>::identity();
+                for (j, &qi) in m.joints.iter().zip(&q) {
+                    let th = qi + j.offset;
+                    let rz = nalgebra::Matrix4::new_rotation(Vec3::z() * th);
+                    let tz = nalgebra::Matrix4::new_translation(&Vec3::new(0.0, 0.0, j.d));
+                    let tx = nalgebra::Matrix4::new_translation(&Vec3::new(j.a, 0.0, 0.0));
+                    let rx = nalgebra::Matrix4::new_rotation(Vec3::x() * j.alpha);
+                    t = t * rz * tz * tx * rx;
+                }
+                let tool = &d.frame[m.dof()];
+                let rot = t.fixed_view::<3, 3>(0, 0);
+                let pos = t.fixed_view::<3, 1>(0, 3);
+                assert!((tool.rot - rot).norm() < 1e-14, "{}: {q:?}", m.name);
+                assert!((tool.pos - pos).norm() < 1e-14, "{}: {q:?}", m.name);
+                assert!((tool.rot.transpose() * tool.rot - crate::spatial::Mat3::identity()).norm() < 1e-14);
+            }
+        }
     }
 
     #[test]
