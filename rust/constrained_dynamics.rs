@@ -118,8 +118,9 @@ pub fn kinematics_at(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: 
 /// How much of the chain [`chain_kinematics`] evaluates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Terms {
-    /// Poses, Jacobians and `phi` only; the acceleration terms (`object_bias`,
-    /// `jw_dot_qd`, `gamma`) are left stale: what the projection needs.
+    /// Poses, Jacobians and `phi` only ([`chain_poses`]); the rate and acceleration terms
+    /// (`object_twist`, `object_bias`, `jw_dot_qd`, `gamma`) are left stale: what the
+    /// projection needs.
     Poses,
     /// Everything [`kinematics_at`] writes, the tool biases by their own recursion.
     Bias,
@@ -129,47 +130,40 @@ pub(crate) enum Terms {
     Dynamics,
 }
 
-/// [`kinematics_at`] to the depth `terms` says.
+/// [`kinematics_at`] to the depth `terms` says: [`chain_poses`] at `q`, then (unless
+/// `terms` is [`Terms::Poses`]) [`chain_rates`] at `qd`.
 pub(crate) fn chain_kinematics(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64], terms: Terms) {
+    chain_poses(model, data, q);
+    if terms != Terms::Poses {
+        chain_rates(model, data, qd, terms);
+    }
+}
+
+/// The configuration's part of the chain kinematics, which the rates do not touch: each
+/// arm's frames, Jacobians (`data.arm[i]`, `data.jw`) and tool pose (`data.tool`), the
+/// object pose (`data.object`), its Jacobian through arm 1 (`data.jo`, 6 x n1) and the
+/// grasp constraint Jacobian (`data.phi`, 6 x N).
+pub(crate) fn chain_poses(model: &DualArmModel, data: &mut PlantData, q: &[f64]) {
     let n1 = model.arms[0].dof();
     let (q1, q2) = q.split_at(n1);
-    let (qd1, qd2) = qd.split_at(n1);
-    for (i, (qi, qdi)) in [(q1, qd1), (q2, qd2)].into_iter().enumerate() {
+    for (i, qi) in [q1, q2].into_iter().enumerate() {
         let arm = &model.arms[i];
         let ad = &mut data.arm[i];
         kinematics::forward_kinematics(arm, ad, qi);
         kinematics::jacobian(arm, ad);
         ad.world_jacobian(arm, &mut data.jw[i]);
-        let bias = match terms {
-            Terms::Poses => None,
-            Terms::Bias => Some(kinematics::bias_acceleration(arm, ad, qdi)),
-            Terms::Dynamics => {
-                dynamics::mass_and_bias_after_kinematics(arm, ad, qdi);
-                Some(dynamics::tool_bias_after_base_terms(arm, ad))
-            }
-        };
-        if let Some(b) = bias {
-            let r = &arm.base.rot;
-            data.jw_dot_qd[i] = Motion::new(r * b.lin, r * b.ang);
-        }
         data.tool[i] = ad.tool_world(arm);
     }
     let g1inv = model.grasps[0].inverse();
     data.object = data.tool[0].compose(&g1inv);
     let r = data.object.pos - data.tool[0].pos;
-    let v1 = motion_of(&data.jw[0], qd1);
-    data.object_twist = shift(&v1, &r);
     for (jw, jo) in data.jw[0].as_slice().chunks_exact(6).zip(data.jo.as_mut_slice().chunks_exact_mut(6)) {
         // The twist at the object origin: v + w x r.
         let col = shift(&Motion::from_slice(jw), &r);
         jo[..3].copy_from_slice(col.lin.as_slice());
         jo[3..].copy_from_slice(col.ang.as_slice());
     }
-    let w = data.object_twist.ang;
-    let b1 = data.jw_dot_qd[0];
-    data.object_bias = Motion::new(b1.lin + b1.ang.cross(&r) + w.cross(&w.cross(&r)), b1.ang);
-
-    // Grasp 2: J2 qd2 = A(d) V_O, differentiated once for gamma.
+    // Grasp 2: J2 qd2 = A(d) V_O.
     let d = data.tool[1].pos - data.object.pos;
     let n2 = model.arms[1].dof();
     let (phi1, phi2) = data.phi.as_mut_slice().split_at_mut(6 * n1);
@@ -183,6 +177,38 @@ pub(crate) fn chain_kinematics(model: &DualArmModel, data: &mut PlantData, q: &[
         }
     }
     phi2[..6 * n2].copy_from_slice(data.jw[1].as_slice());
+}
+
+/// The rates' part of the chain kinematics at `qd`, after [`chain_poses`] at the same
+/// configuration: each arm's tool bias `Jdot qd` (`data.jw_dot_qd`, by its own recursion
+/// for [`Terms::Bias`], from the mass-and-bias pass for [`Terms::Dynamics`], which also
+/// writes each arm's mass matrix and bias), the object twist and bias
+/// (`data.object_twist`, `data.object_bias`) and the constraint's `gamma` (grasp 2's
+/// `J2 qd2 = A(d) V_O` differentiated once).
+pub(crate) fn chain_rates(model: &DualArmModel, data: &mut PlantData, qd: &[f64], terms: Terms) {
+    let n1 = model.arms[0].dof();
+    let (qd1, qd2) = qd.split_at(n1);
+    for (i, qdi) in [qd1, qd2].into_iter().enumerate() {
+        let arm = &model.arms[i];
+        let ad = &mut data.arm[i];
+        let b = match terms {
+            Terms::Poses => continue,
+            Terms::Bias => kinematics::bias_acceleration(arm, ad, qdi),
+            Terms::Dynamics => {
+                dynamics::mass_and_bias_after_kinematics(arm, ad, qdi);
+                dynamics::tool_bias_after_base_terms(arm, ad)
+            }
+        };
+        let r = &arm.base.rot;
+        data.jw_dot_qd[i] = Motion::new(r * b.lin, r * b.ang);
+    }
+    let r = data.object.pos - data.tool[0].pos;
+    let v1 = motion_of(&data.jw[0], qd1);
+    data.object_twist = shift(&v1, &r);
+    let w = data.object_twist.ang;
+    let b1 = data.jw_dot_qd[0];
+    data.object_bias = Motion::new(b1.lin + b1.ang.cross(&r) + w.cross(&w.cross(&r)), b1.ang);
+    let d = data.tool[1].pos - data.object.pos;
     let ob = data.object_bias;
     let rhs = Motion::new(ob.lin + ob.ang.cross(&d) + w.cross(&w.cross(&d)), ob.ang) - data.jw_dot_qd[1];
     data.gamma = rhs.to_vector();
@@ -224,7 +250,14 @@ pub fn evaluate(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64
 /// `S = Z^T Z` (`data.s_chol`). A controller samples the state before it chooses the
 /// torques; the step that follows at that state needs only [`solve`].
 pub fn prepare(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64]) -> Result<()> {
-    chain_kinematics(model, data, q, qd, Terms::Dynamics);
+    chain_poses(model, data, q);
+    prepare_after_poses(model, data, qd)
+}
+
+/// [`prepare`] when `data` already holds [`chain_poses`] at the configuration (what the
+/// projection at the end of a step leaves): the rates' part and the KKT blocks at `qd`.
+pub(crate) fn prepare_after_poses(model: &DualArmModel, data: &mut PlantData, qd: &[f64]) -> Result<()> {
+    chain_rates(model, data, qd, Terms::Dynamics);
     let n1 = model.arms[0].dof();
     for i in 0..2 {
         // chain_kinematics ran each arm's mass-and-bias pass just above.

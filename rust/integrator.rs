@@ -9,7 +9,7 @@
 use nalgebra::DVector;
 
 use crate::closed_chain::DualArmModel;
-use crate::constrained_dynamics::{evaluate, solve, PlantData};
+use crate::constrained_dynamics::{evaluate, prepare_after_poses, solve, PlantData};
 use crate::error::Result;
 
 /// One fixed step of the joint ODE. `step` writes `(new_q, new_qd)` from `(q, qd)`
@@ -49,6 +49,10 @@ impl Clone for Box<dyn Integrator> {
 pub enum Start {
     /// Nothing of use: the first stage evaluates in full.
     Fresh,
+    /// The configuration's part of the chain kinematics
+    /// ([`crate::constrained_dynamics::chain_poses`]) at `q`, left by the projection that
+    /// ended the previous step: the first stage starts from them.
+    Posed,
     /// The torque-independent terms ([`crate::constrained_dynamics::prepare`]), left by
     /// the controller's sample of the state: the first stage needs only [`solve`].
     Prepared,
@@ -61,6 +65,11 @@ impl Start {
     pub fn complete(self, model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64], tau: &[f64]) -> Result<()> {
         match self {
             Start::Fresh => evaluate(model, data, q, qd, tau),
+            Start::Posed => {
+                prepare_after_poses(model, data, qd)?;
+                solve(model, data, tau);
+                Ok(())
+            }
             Start::Prepared => {
                 solve(model, data, tau);
                 Ok(())

@@ -14,7 +14,7 @@ use crate::integrator::{Integrator, Rk4, Start};
 use crate::kinematics::{self, ArmData};
 
 // The evaluator's types and functions, where the plant's users have always found them.
-pub(crate) use crate::constrained_dynamics::{chain_kinematics, grasp_error, plate_world_inertia, Terms};
+pub(crate) use crate::constrained_dynamics::{chain_kinematics, grasp_error, plate_world_inertia, prepare_after_poses, Terms};
 pub use crate::constrained_dynamics::{
     evaluate, grasp_wrenches, internal_wrench, kinematics_at, object_acceleration, object_coordinates, prepare, solve, PlantData,
 };
@@ -200,10 +200,10 @@ impl Plant {
         // state is the start of the step's first evaluation, so it is used, not repeated.
         let start = match self.ready_at_state() {
             Start::Evaluated if self.ready_tau.as_slice() == tau => Start::Evaluated,
+            Start::Evaluated | Start::Prepared => Start::Prepared,
             Start::Fresh => Start::Fresh,
-            _ => Start::Prepared,
+            Start::Posed => Start::Posed,
         };
-        // The projection leaves `data` at the new configuration with zero rates.
         self.ready = Start::Fresh;
         let model = &self.model;
         let data = &mut self.data;
@@ -232,6 +232,9 @@ impl Plant {
         self.state.t += dt;
         self.steps += 1;
         self.last_tau.copy_from_slice(tau);
+        // The projection's last pass was at the new configuration: the next sample or
+        // step starts from its poses instead of recomputing them.
+        self.mark_ready(Start::Posed);
         Ok(())
     }
 
@@ -250,11 +253,17 @@ impl Plant {
     /// is one ([`Plant::sample_object_state`]): only the torque-dependent rest is solved.
     fn evaluate_reusing(&mut self, tau: &[f64]) -> Result<()> {
         check_vector("tau", tau, self.joint_count())?;
-        if self.ready_at_state() == Start::Fresh {
-            self.ready = Start::Fresh;
-            evaluate(&self.model, &mut self.data, self.state.q.as_slice(), self.state.qd.as_slice(), tau)?;
-        } else {
-            solve(&self.model, &mut self.data, tau);
+        match self.ready_at_state() {
+            Start::Fresh => {
+                self.ready = Start::Fresh;
+                evaluate(&self.model, &mut self.data, self.state.q.as_slice(), self.state.qd.as_slice(), tau)?;
+            }
+            Start::Posed => {
+                self.ready = Start::Fresh;
+                prepare_after_poses(&self.model, &mut self.data, self.state.qd.as_slice())?;
+                solve(&self.model, &mut self.data, tau);
+            }
+            Start::Prepared | Start::Evaluated => solve(&self.model, &mut self.data, tau),
         }
         self.mark_ready(Start::Evaluated);
         self.ready_tau.copy_from_slice(tau);
@@ -312,12 +321,17 @@ impl Plant {
     /// step: [`Plant::object_state`], from [`prepare`] at the state, which the step that
     /// follows then needs only to [`solve`] (one evaluation a step fewer in a closed loop).
     pub fn sample_object_state(&mut self) -> Result<(Vector6<f64>, Vector6<f64>)> {
-        if self.ready_at_state() == Start::Fresh {
+        let ready = self.ready_at_state();
+        if matches!(ready, Start::Fresh | Start::Posed) {
             self.ready = Start::Fresh;
             // Reported as the step would have: the chain cannot be driven from here.
             let (t, step) = (self.state.t, self.steps);
-            prepare(&self.model, &mut self.data, self.state.q.as_slice(), self.state.qd.as_slice())
-                .map_err(|e| Error::Diverged { t, step, detail: e.to_string() })?;
+            let (q, qd) = (self.state.q.as_slice(), self.state.qd.as_slice());
+            match ready {
+                Start::Posed => prepare_after_poses(&self.model, &mut self.data, qd),
+                _ => prepare(&self.model, &mut self.data, q, qd),
+            }
+            .map_err(|e| Error::Diverged { t, step, detail: e.to_string() })?;
             self.mark_ready(Start::Prepared);
         }
         object_coordinates(&self.data)
@@ -834,6 +848,40 @@ mod tests {
         a.step(&tau, 1e-3).unwrap();
         b.step(&tau, 1e-3).unwrap();
         assert_ne!(a.state, b.state);
+    }
+
+    /// A step leaves the projection's poses at the new configuration, and what follows
+    /// (a sample, a log row, the next step) starts from them: the same bits as a plant
+    /// that forgot them, over a run of samples, observations and steps; spoiling the kept
+    /// poses changes the result (the reuse is real); changing the state drops them.
+    #[test]
+    fn the_projection_poses_start_the_next_step_without_changing_it() {
+        let (mut a, tau) = state_with_torques();
+        for k in 0..20 {
+            let mut b = a.clone();
+            b.ready = Start::Fresh;
+            match k % 3 {
+                0 => assert_eq!(a.sample_object_state().unwrap(), b.sample_object_state().unwrap()),
+                1 => assert_eq!(a.observe(&tau).unwrap(), b.observe(&tau).unwrap()),
+                _ => {}
+            }
+            a.step(&tau, 1e-3).unwrap();
+            b.step(&tau, 1e-3).unwrap();
+            assert_eq!(a.state, b.state, "step {k}");
+            assert_eq!(a.ready, Start::Posed);
+        }
+        let mut b = a.clone();
+        b.data.arm[1].frame[3].pos.x += 1e-6;
+        a.step(&tau, 1e-3).unwrap();
+        b.step(&tau, 1e-3).unwrap();
+        assert_ne!(a.state, b.state);
+        let mut b = a.clone();
+        b.state.q[7] += 1e-5;
+        let mut c = b.clone();
+        c.ready = Start::Fresh;
+        b.step(&tau, 1e-3).unwrap();
+        c.step(&tau, 1e-3).unwrap();
+        assert_eq!(b.state, c.state);
     }
 
     #[test]
