@@ -321,11 +321,7 @@ pub(crate) fn prepare_after_poses(model: &DualArmModel, data: &mut PlantData, qd
         }
     }
     // S = sum over the rows z_c of Z of z_c z_c^T.
-    let mut s = Matrix6::zeros();
-    for zc in data.zt.as_slice().chunks_exact(6) {
-        let zc = Vector6::from_column_slice(zc);
-        s.ger(1.0, &zc, &zc, 1.0);
-    }
+    let s = linalg::gram_lower6(data.zt.as_slice());
     let chol = s.cholesky().ok_or_else(|| Error::Singular {
         during: "plant dynamics",
         detail: "the grasp constraints are singular (an arm is at a singular configuration)".into(),

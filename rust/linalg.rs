@@ -1,7 +1,7 @@
 //! Small dense kernels that work in caller-owned storage, so that the hot loop does not
 //! allocate (nalgebra's decompositions take ownership and allocate their results).
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Matrix6};
 
 /// Overwrites the lower triangle of `a` (n x n, symmetric positive definite) with its
 /// Cholesky factor `L` (`a = L L^T`); the strict upper triangle is left untouched.
@@ -55,6 +55,22 @@ fn cholesky_body(a: &mut [f64], n: usize) -> Result<(), usize> {
         }
     }
     Ok(())
+}
+
+/// `S = sum_c z_c z_c^T` over the 6-vectors `cols` (contiguous, `6 x N` column-major),
+/// lower triangle only: what a Cholesky factorisation reads (nalgebra's reads the lower
+/// triangle; the strict upper part is left zero). 21 products a column instead of a
+/// full outer product's 36.
+pub fn gram_lower6(cols: &[f64]) -> Matrix6<f64> {
+    let mut s = Matrix6::zeros();
+    for z in cols.chunks_exact(6) {
+        for c in 0..6 {
+            for r in c..6 {
+                s[(r, c)] += z[r] * z[c];
+            }
+        }
+    }
+    s
 }
 
 /// Solves `L y = b` in place (`b` becomes `y`), `L` the factor of [`cholesky_in_place`].
@@ -206,6 +222,31 @@ pub fn lu_solve_in_place(lu: &DMatrix<f64>, perm: &[usize], b: &mut [f64], work:
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The lower triangle of `Z Z^T` against nalgebra's dense product, and nalgebra's
+    /// Cholesky factor of it (the strict upper part zero) against the factor of the full
+    /// symmetric matrix: the same factor, which is what the evaluator relies on.
+    #[test]
+    fn gram_lower6_is_the_lower_half_of_z_z_transpose() {
+        let mut rng = crate::kinematics::tests::Rng(42);
+        for n in [6, 10, 12] {
+            let z = nalgebra::Matrix6xX::<f64>::from_iterator(n, (0..6 * n).map(|_| rng.uniform(-1.0, 1.0)));
+            let s = gram_lower6(z.as_slice());
+            let full = &z * z.transpose();
+            for c in 0..6 {
+                for r in 0..6 {
+                    if r >= c {
+                        assert!((s[(r, c)] - full[(r, c)]).abs() < 1e-14, "n = {n} ({r}, {c})");
+                    } else {
+                        assert_eq!(s[(r, c)], 0.0);
+                    }
+                }
+            }
+            let l_lower = s.cholesky().unwrap().unpack();
+            let l_full = full.cholesky().unwrap().unpack();
+            assert!((l_lower - l_full).norm() < 1e-13, "n = {n}");
+        }
+    }
 
     #[test]
     fn cholesky_solves_a_spd_system() {

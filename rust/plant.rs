@@ -5,7 +5,7 @@
 //! the velocity constraint), so the grasp error stays at round-off level. The queries
 //! (object state, energy, violation, grasp wrenches) read the evaluator's workspace.
 
-use nalgebra::{DVector, Matrix6, Matrix6xX, Vector6};
+use nalgebra::{DVector, Matrix6xX, Vector6};
 
 use crate::closed_chain::DualArmModel;
 use crate::dynamics;
@@ -455,12 +455,7 @@ fn phi_column(data: &PlantData, c: usize) -> Vector6<f64> {
 
 fn solve_phi_phit(data: &PlantData, rhs: &Vector6<f64>) -> Result<Vector6<f64>> {
     // Phi Phi^T as a sum of the columns' outer products (one pass over contiguous columns).
-    let mut s = Matrix6::zeros();
-    for col in data.phi.as_slice().chunks_exact(6) {
-        let col = Vector6::from_column_slice(col);
-        s.ger(1.0, &col, &col, 1.0);
-    }
-    let ch = s.cholesky().ok_or_else(|| Error::Singular {
+    let ch = crate::linalg::gram_lower6(data.phi.as_slice()).cholesky().ok_or_else(|| Error::Singular {
         during: "manifold projection",
         detail: "the grasp constraint Jacobian lost rank".into(),
     })?;
