@@ -1025,6 +1025,9 @@ pub fn check_path(plant: &mut Plant, trajectory: &Trajectory, duration: f64) -> 
             crate::kinematics::forward_kinematics(arm, &mut data[i], &joints[i]);
             crate::kinematics::jacobian(arm, &mut data[i]);
             data[i].world_jacobian(arm, &mut jw[i]);
+            if clearly_regular(&jw[i]) {
+                continue;
+            }
             let sv = jw[i].clone().singular_values();
             let (smin, smax) = (sv.min(), sv.max());
             if !(smin > PATH_SINGULAR_RATIO * smax) {
@@ -1041,6 +1044,34 @@ pub fn check_path(plant: &mut Plant, trajectory: &Trajectory, duration: f64) -> 
         seeds = joints;
     }
     Ok(())
+}
+
+/// A sufficient test that `j` (6 x n, n <= 6) is not singular in [`check_path`]'s sense,
+/// a twentieth of an SVD's cost: with `G = J^T J`, `smin > r smax` is
+/// `lambda_min(G) > r^2 lambda_max(G)`, and `lambda_max <= trace G`, so a Cholesky
+/// factorisation of `G - t 1` with `t` a little above `r^2 trace G` that succeeds proves
+/// it (the margin covers the factorisation's rounding, about `n eps |G|`). When it fails
+/// the SVD decides, and reports.
+fn clearly_regular(j: &nalgebra::Matrix6xX<f64>) -> bool {
+    let n = j.ncols();
+    if n > 6 {
+        return false;
+    }
+    let mut g = nalgebra::Matrix6::<f64>::identity();
+    let mut trace = 0.0;
+    for c in 0..n {
+        for r in c..n {
+            let v = j.column(r).dot(&j.column(c));
+            g[(r, c)] = v;
+        }
+        trace += g[(c, c)];
+    }
+    let t = 1.01 * PATH_SINGULAR_RATIO * PATH_SINGULAR_RATIO * trace;
+    for c in 0..n {
+        g[(c, c)] -= t;
+    }
+    // The unused rows and columns beyond n stay the identity's.
+    g.cholesky().is_some()
 }
 
 fn pose_text(x0: &Vector6<f64>) -> String {
@@ -1126,6 +1157,38 @@ mod tests {
     use crate::closed_chain::{PAPER_FINAL_POSE, PAPER_INITIAL_POSE};
     use crate::control::{Pd, PdGains};
     use crate::object_model::{self, ObjectModelData};
+
+    /// `clearly_regular` against the SVD on Jacobians built with prescribed singular
+    /// values (random orthogonal factors): it never passes one whose ratio is below the
+    /// threshold, passes the clearly regular ones, and says nothing of a 7-column one.
+    #[test]
+    fn the_path_checks_sufficient_regularity_test_never_passes_a_singular_jacobian() {
+        let mut rng = crate::kinematics::tests::Rng(7);
+        let mut orthogonal = |n: usize| {
+            let a = nalgebra::DMatrix::<f64>::from_fn(n, n, |_, _| rng.uniform(-1.0, 1.0));
+            a.qr().q()
+        };
+        for n in [5usize, 6] {
+            for ratio in [0.5, 1e-2, 2e-4, 1.02e-4, 1.0e-4, 0.99e-4, 1e-6, 0.0] {
+                let (u, v) = (orthogonal(6), orthogonal(n));
+                let mut s = nalgebra::DMatrix::<f64>::zeros(6, n);
+                for k in 0..n {
+                    // Singular values from 3.0 down to 3.0 * ratio.
+                    s[(k, k)] = 3.0 * (1.0 - (1.0 - ratio) * k as f64 / (n - 1) as f64);
+                }
+                let j = nalgebra::Matrix6xX::from_column_slice((u * s * v.transpose()).as_slice());
+                let sv = j.clone().singular_values();
+                let singular = !(sv.min() > PATH_SINGULAR_RATIO * sv.max());
+                if singular {
+                    assert!(!clearly_regular(&j), "n = {n}, ratio {ratio}: passed a singular Jacobian");
+                }
+                if ratio >= 2e-4 {
+                    assert!(clearly_regular(&j), "n = {n}, ratio {ratio}: a clearly regular Jacobian not passed");
+                }
+            }
+        }
+        assert!(!clearly_regular(&nalgebra::Matrix6xX::<f64>::identity(7)));
+    }
 
     fn paper_plant(offset: [f64; 6]) -> Plant {
         let model = DualArmModel::paper().unwrap();
