@@ -74,24 +74,25 @@ pub struct ObjectModelData {
     inertias: [Vec<SpatialInertia>; 2],
 }
 
-/// Factors of `[J; S] Gamma = [0; I]` by blocks (DESIGN.md §3.1): per arm an LU
-/// factorisation with row pivoting `P_i J_i = [L_i; L2_i] U_i` of its 6 x n_i world
-/// Jacobian. Forward elimination of `P_i b` gives `L_i^-1 (P_i b)_1` on the first n_i
-/// rows and, on the last `6 - n_i`, the part of `b` the arm's tool cannot follow: those
-/// rows of `J_i q_i_dot = R_0i x0_dot` fix the dependent object rates (a `6 - k` square
-/// system), then `U_i q_i_dot` is the rest. O(n^2) per arm instead of the dense LU of the
-/// N x N system (eq. 10's structure: the arms couple only through `x0`).
+/// Factors of `[J; S] Gamma = [0; I]` by blocks (DESIGN.md §3.1): per arm, Gaussian
+/// elimination with row pivoting on the columns of its 6 x n_i world Jacobian, carried
+/// along the rate map: `P_i [J_i | R_0i] = [L_i; L2_i] [U_i | G_i]` with
+/// `G_i = L_i^-1 P_i R_0i` (6 x 6). The last `6 - n_i` rows of `G_i` are the part of
+/// `R_0i x0_dot` the arm's tool cannot follow: they fix the dependent object rates (a
+/// `6 - k` square system), then `U_i q_i_dot` is the rest. O(n^2) per arm instead of the
+/// dense LU of the N x N system (eq. 10's structure: the arms couple only through `x0`).
+/// The rate map's columns are reduced with the Jacobian's, row by row (one pass, rows
+/// contiguous), rather than by forward elimination after it.
 #[derive(Debug, Clone)]
 struct Tangent {
     /// Whether the factors belong to the current pose (else the dense LU of
     /// `closed_chain::tangent_map` holds `Gamma`, e.g. near a singularity).
     valid: bool,
-    /// Per arm: `L` (unit, below the diagonal) and `U` by columns, and the row
-    /// interchanges.
-    lu_arm: [[[f64; 6]; 6]; 2],
+    /// Per arm, by rows: `U_i` on and above the diagonal of the first n_i columns, the
+    /// multipliers of `L_i` (unit) below it, `G_i` in the next six columns; and the row
+    /// interchanges (applied to whole rows, in order).
+    arm: [[[f64; 12]; 6]; 2],
     perm_arm: [[usize; 6]; 2],
-    /// Per arm: the columns of `R_0i` after the row interchanges and forward elimination.
-    g: [[[f64; 6]; 6]; 2],
     /// LU factors (by columns, m x m, m dependent coordinates) and row interchanges.
     lu: [[f64; 6]; 6],
     pivots: [usize; 6],
@@ -101,9 +102,8 @@ impl Tangent {
     fn new() -> Tangent {
         Tangent {
             valid: false,
-            lu_arm: [[[0.0; 6]; 6]; 2],
+            arm: [[[0.0; 12]; 6]; 2],
             perm_arm: [[0; 6]; 2],
-            g: [[[0.0; 6]; 6]; 2],
             lu: [[0.0; 6]; 6],
             pivots: [0; 6],
         }
@@ -112,14 +112,14 @@ impl Tangent {
     /// `b <- L_i^-1 P_i b` over all six rows (the last `6 - n_i` become the residual).
     #[inline(always)]
     fn eliminate(&self, i: usize, n: usize, b: &mut [f64; 6]) {
-        let (lu, perm) = (&self.lu_arm[i], &self.perm_arm[i]);
+        let (a, perm) = (&self.arm[i], &self.perm_arm[i]);
         match n {
-            1 => eliminate_n::<1>(lu, perm, b),
-            2 => eliminate_n::<2>(lu, perm, b),
-            3 => eliminate_n::<3>(lu, perm, b),
-            4 => eliminate_n::<4>(lu, perm, b),
-            5 => eliminate_n::<5>(lu, perm, b),
-            _ => eliminate_n::<6>(lu, perm, b),
+            1 => eliminate_n::<1>(a, perm, b),
+            2 => eliminate_n::<2>(a, perm, b),
+            3 => eliminate_n::<3>(a, perm, b),
+            4 => eliminate_n::<4>(a, perm, b),
+            5 => eliminate_n::<5>(a, perm, b),
+            _ => eliminate_n::<6>(a, perm, b),
         }
     }
 
@@ -144,15 +144,21 @@ impl Tangent {
     /// `x <- U_i^-1 x` on the first n_i rows.
     #[inline(always)]
     fn back_substitute(&self, i: usize, n: usize, x: &mut [f64; 6]) {
-        let u = &self.lu_arm[i];
+        let a = &self.arm[i];
         match n {
-            1 => back_substitute_n::<1>(u, x),
-            2 => back_substitute_n::<2>(u, x),
-            3 => back_substitute_n::<3>(u, x),
-            4 => back_substitute_n::<4>(u, x),
-            5 => back_substitute_n::<5>(u, x),
-            _ => back_substitute_n::<6>(u, x),
+            1 => back_substitute_n::<1>(a, x),
+            2 => back_substitute_n::<2>(a, x),
+            3 => back_substitute_n::<3>(a, x),
+            4 => back_substitute_n::<4>(a, x),
+            5 => back_substitute_n::<5>(a, x),
+            _ => back_substitute_n::<6>(a, x),
         }
+    }
+
+    /// Row `r` of column `col` of `G_i` for an arm of `n` joints.
+    #[inline(always)]
+    fn g(&self, i: usize, n: usize, r: usize, col: usize) -> f64 {
+        self.arm[i][r][n + col]
     }
 }
 
@@ -298,7 +304,7 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
     data.object_rate = e;
     data.tangent.valid = factor_tangent(model, &data.chain, &mut data.tangent);
     if data.tangent.valid {
-        gamma_by_blocks(model, &data.tangent, &mut data.chain.gamma);
+        gamma_by_blocks(model, &data.tangent, &mut data.chain.gamma, &mut data.b);
     } else {
         if !by_lu {
             closed_chain::system_jacobian(model, &mut data.chain);
@@ -316,8 +322,8 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
             }
             return Err(e);
         }
+        fill_input_map(model, data);
     }
-    fill_input_map(model, data);
     Ok(())
 }
 
@@ -384,7 +390,7 @@ fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut P
     false
 }
 
-/// `b = Gamma_q^T`.
+/// `b = Gamma_q^T` (where the dense tangent map gave `Gamma`).
 fn fill_input_map(model: &DualArmModel, data: &mut ObjectModelData) {
     let k = model.free.free.len();
     let nq = model.joint_count();
@@ -424,60 +430,72 @@ const BLOCK_PIVOT_TOLERANCE: f64 = 1e-4;
 
 /// [`Tangent::eliminate`] for an arm of N joints (fixed size: the loops unroll).
 #[inline(always)]
-fn eliminate_n<const N: usize>(lu: &[[f64; 6]; 6], perm: &[usize; 6], b: &mut [f64; 6]) {
+fn eliminate_n<const N: usize>(a: &[[f64; 12]; 6], perm: &[usize; 6], b: &mut [f64; 6]) {
     for c in 0..N {
         b.swap(c, perm[c]);
+    }
+    for c in 0..N {
         let x = b[c];
         for r in c + 1..6 {
-            b[r] -= lu[c][r] * x;
+            b[r] -= a[r][c] * x;
         }
     }
 }
 
 /// [`Tangent::back_substitute`] for an arm of N joints.
 #[inline(always)]
-fn back_substitute_n<const N: usize>(u: &[[f64; 6]; 6], x: &mut [f64; 6]) {
+fn back_substitute_n<const N: usize>(a: &[[f64; 12]; 6], x: &mut [f64; 6]) {
     for c in (0..N).rev() {
-        x[c] /= u[c][c];
+        x[c] /= a[c][c];
         let xc = x[c];
         for r in 0..c {
-            x[r] -= u[c][r] * xc;
+            x[r] -= a[r][c] * xc;
         }
     }
 }
 
-/// LU with row pivoting of the 6 x N world Jacobian `j` (by columns) into `a`, `perm`;
-/// `false` at a pivot below `BLOCK_PIVOT_TOLERANCE` of the largest entry.
-fn factor_arm<const N: usize>(j: &[f64], a: &mut [[f64; 6]; 6], perm: &mut [usize; 6]) -> bool {
-    for (c, col) in j.chunks_exact(6).take(N).enumerate() {
-        a[c].copy_from_slice(col);
-    }
-    let scale = a[..N].iter().flatten().fold(0.0_f64, |s, x| s.max(x.abs()));
-    for c in 0..N {
-        let mut p = c;
-        for r in c + 1..6 {
-            if a[c][r].abs() > a[c][p].abs() {
-                p = r;
+/// Elimination with row pivoting of `[J | R]` (6 x N world Jacobian `j` and 6 x 6 rate
+/// map `rate`, both by columns) into `a`, `perm` ([`Tangent`]); `false` at a pivot below
+/// `BLOCK_PIVOT_TOLERANCE` of the Jacobian's largest entry.
+#[inline(always)]
+fn factor_arm<const N: usize>(j: &[f64], rate: &[f64], a: &mut [[f64; 12]; 6], perm: &mut [usize; 6]) -> bool {
+    let (j, rate) = (&j[..6 * N], &rate[..36]);
+    // The largest |entry| by comparisons (a NaN entry is passed over, as by f64::max).
+    let mut scale = 0.0_f64;
+    for r in 0..6 {
+        for c in 0..N {
+            a[r][c] = j[6 * c + r];
+            let v = j[6 * c + r].abs();
+            if v > scale {
+                scale = v;
             }
         }
-        if !(a[c][p].abs() > BLOCK_PIVOT_TOLERANCE * scale) {
+        for c in 0..6 {
+            a[r][N + c] = rate[6 * c + r];
+        }
+    }
+    for c in 0..N {
+        let mut p = c;
+        let mut big = a[c][c].abs();
+        for r in c + 1..6 {
+            if a[r][c].abs() > big {
+                p = r;
+                big = a[r][c].abs();
+            }
+        }
+        if !(big > BLOCK_PIVOT_TOLERANCE * scale) {
             return false;
         }
         perm[c] = p;
-        // Rows are swapped in the columns still to eliminate only: the interchanges are
-        // applied one by one, interleaved with the elimination ([`eliminate_n`]).
-        for col in a[c..N].iter_mut() {
-            col.swap(c, p);
+        if p != c {
+            a.swap(c, p);
         }
-        let d = a[c][c];
-        for r in c + 1..6 {
-            a[c][r] /= d;
-        }
-        let pivot_col = a[c];
-        for col in a[c + 1..N].iter_mut() {
-            let x = col[c];
-            for r in c + 1..6 {
-                col[r] -= pivot_col[r] * x;
+        let pivot = a[c];
+        for row in a[c + 1..].iter_mut() {
+            let l = row[c] / pivot[c];
+            row[c] = l;
+            for col in c + 1..N + 6 {
+                row[col] -= l * pivot[col];
             }
         }
     }
@@ -496,23 +514,18 @@ fn factor_tangent(model: &DualArmModel, chain: &DualArmData, t: &mut Tangent) ->
             return false;
         }
         rows += 6 - n;
-        let (j, a, perm) = (chain.world_jacobian[i].as_slice(), &mut t.lu_arm[i], &mut t.perm_arm[i]);
+        let (j, rate) = (chain.world_jacobian[i].as_slice(), chain.rate_map[i].as_slice());
+        let (a, perm) = (&mut t.arm[i], &mut t.perm_arm[i]);
         let factored = match n {
-            1 => factor_arm::<1>(j, a, perm),
-            2 => factor_arm::<2>(j, a, perm),
-            3 => factor_arm::<3>(j, a, perm),
-            4 => factor_arm::<4>(j, a, perm),
-            5 => factor_arm::<5>(j, a, perm),
-            _ => factor_arm::<6>(j, a, perm),
+            1 => factor_arm::<1>(j, rate, a, perm),
+            2 => factor_arm::<2>(j, rate, a, perm),
+            3 => factor_arm::<3>(j, rate, a, perm),
+            4 => factor_arm::<4>(j, rate, a, perm),
+            5 => factor_arm::<5>(j, rate, a, perm),
+            _ => factor_arm::<6>(j, rate, a, perm),
         };
         if !factored {
             return false;
-        }
-        for col in 0..6 {
-            let mut b = [0.0; 6];
-            b.copy_from_slice(&chain.rate_map[i].as_slice()[6 * col..6 * col + 6]);
-            t.eliminate(i, n, &mut b);
-            t.g[i][col] = b;
         }
     }
     if rows != m {
@@ -521,9 +534,10 @@ fn factor_tangent(model: &DualArmModel, chain: &DualArmData, t: &mut Tangent) ->
     // The dependent-coordinate system: the residual rows of the rate maps' columns.
     let mut row = 0;
     for i in 0..2 {
-        for r in model.arms[i].dof()..6 {
+        let n = model.arms[i].dof();
+        for r in n..6 {
             for (c, &d) in dep.iter().enumerate() {
-                t.lu[c][row] = t.g[i][d][r];
+                t.lu[c][row] = t.g(i, n, r, d);
             }
             row += 1;
         }
@@ -554,45 +568,88 @@ fn factor_tangent(model: &DualArmModel, chain: &DualArmData, t: &mut Tangent) ->
     true
 }
 
-/// `Gamma` from the factors of [`factor_tangent`]: [`solve_tangent`] for the k columns
-/// `f = e_j` at once (the dependent rates of every column from one pass over the
-/// dependent system's factors).
-fn gamma_by_blocks(model: &DualArmModel, t: &Tangent, gamma: &mut DMatrix<f64>) {
+/// `Gamma` and `b = Gamma_q^T` from the factors of [`factor_tangent`]: [`solve_tangent`]
+/// for the k columns `f = e_j` at once: the dependent rates of every column from the
+/// dependent system's factors, which gives the object rows `W = Gamma_o`; then per arm
+/// `U_i^-1 G_i W` on all k columns (padded to six, so that the loops have fixed bounds).
+fn gamma_by_blocks(model: &DualArmModel, t: &Tangent, gamma: &mut DMatrix<f64>, b: &mut DMatrix<f64>) {
     let free = &model.free.free;
     let dep = &model.free.dependent;
+    let k = free.len();
     let nq = model.joint_count();
     let nn = nq + 6;
-    let gm = gamma.as_mut_slice();
+    // w[c][j]: row c of Gamma_o, column j.
+    let mut w = [[0.0; 6]; 6];
     for (j, &fi) in free.iter().enumerate() {
         let mut y = [0.0; 6];
         let mut row = 0;
         for i in 0..2 {
-            for r in model.arms[i].dof()..6 {
-                y[row] = -t.g[i][fi][r];
+            let n = model.arms[i].dof();
+            for r in n..6 {
+                y[row] = -t.g(i, n, r, fi);
                 row += 1;
             }
         }
         t.solve_dependent(dep.len(), &mut y);
-        let col = &mut gm[j * nn..(j + 1) * nn];
-        let mut off = 0;
-        for i in 0..2 {
-            let n = model.arms[i].dof();
-            let mut x = t.g[i][fi];
-            for (d, &yd) in dep.iter().zip(&y) {
-                let g = &t.g[i][*d];
-                for r in 0..6 {
-                    x[r] += g[r] * yd;
-                }
-            }
-            t.back_substitute(i, n, &mut x);
-            col[off..off + n].copy_from_slice(&x[..n]);
-            off += n;
-        }
-        let w_o = &mut col[nq..nn];
-        w_o.fill(0.0);
-        w_o[fi] = 1.0;
+        w[fi][j] = 1.0;
         for (&d, &yd) in dep.iter().zip(&y) {
-            w_o[d] = yd;
+            w[d][j] = yd;
+        }
+    }
+    let (gm, bm) = (gamma.as_mut_slice(), b.as_mut_slice());
+    let mut off = 0;
+    for i in 0..2 {
+        let n = model.arms[i].dof();
+        let mut x = [[0.0; 6]; 6];
+        let a = &t.arm[i];
+        match n {
+            1 => arm_columns::<1>(a, &w, &mut x),
+            2 => arm_columns::<2>(a, &w, &mut x),
+            3 => arm_columns::<3>(a, &w, &mut x),
+            4 => arm_columns::<4>(a, &w, &mut x),
+            5 => arm_columns::<5>(a, &w, &mut x),
+            _ => arm_columns::<6>(a, &w, &mut x),
+        }
+        for (r, xr) in x[..n].iter().enumerate() {
+            bm[(off + r) * k..(off + r + 1) * k].copy_from_slice(&xr[..k]);
+            for (j, &v) in xr[..k].iter().enumerate() {
+                gm[j * nn + off + r] = v;
+            }
+        }
+        off += n;
+    }
+    for j in 0..k {
+        for (c, wc) in w.iter().enumerate() {
+            gm[j * nn + nq + c] = wc[j];
+        }
+    }
+}
+
+/// The joint rows `x = U^-1 G W` of `Gamma` for an arm of N joints (`x[r]` the row of
+/// joint r, six columns of which the first k are `Gamma`'s).
+#[inline(always)]
+fn arm_columns<const N: usize>(a: &[[f64; 12]; 6], w: &[[f64; 6]; 6], x: &mut [[f64; 6]; 6]) {
+    for r in 0..N {
+        let mut v = [0.0; 6];
+        for c in 0..6 {
+            let g = a[r][N + c];
+            for j in 0..6 {
+                v[j] += g * w[c][j];
+            }
+        }
+        x[r] = v;
+    }
+    for c in (0..N).rev() {
+        let d = a[c][c];
+        for v in x[c].iter_mut() {
+            *v /= d;
+        }
+        let xc = x[c];
+        for r in 0..c {
+            let u = a[r][c];
+            for j in 0..6 {
+                x[r][j] -= u * xc[j];
+            }
         }
     }
 }
@@ -608,15 +665,15 @@ fn solve_tangent(model: &DualArmModel, t: &Tangent, f: &[f64; 6], c: Option<&[[f
     // h_i = L_i^-1 P_i (R_0i f + c_i)
     let mut h = [[0.0; 6]; 2];
     for i in 0..2 {
+        let n = model.arms[i].dof();
         if let Some(c) = c {
             h[i] = c[i];
-            t.eliminate(i, model.arms[i].dof(), &mut h[i]);
+            t.eliminate(i, n, &mut h[i]);
         }
         for (col, &fc) in f.iter().enumerate() {
             if fc != 0.0 {
-                let g = &t.g[i][col];
                 for r in 0..6 {
-                    h[i][r] += g[r] * fc;
+                    h[i][r] += t.g(i, n, r, col) * fc;
                 }
             }
         }
@@ -634,15 +691,13 @@ fn solve_tangent(model: &DualArmModel, t: &Tangent, f: &[f64; 6], c: Option<&[[f
     let mut off = 0;
     for i in 0..2 {
         let n = model.arms[i].dof();
-        let mut rhs = h[i];
+        let mut x = h[i];
         for (j, &d) in dep.iter().enumerate() {
             w_o[d] = y[j];
-            let g = &t.g[i][d];
             for r in 0..6 {
-                rhs[r] += g[r] * y[j];
+                x[r] += t.g(i, n, r, d) * y[j];
             }
         }
-        let mut x = rhs;
         t.back_substitute(i, n, &mut x);
         out[off..off + n].copy_from_slice(&x[..n]);
         off += n;
