@@ -70,6 +70,9 @@ pub struct ObjectModelData {
     object_rate: Mat3,
     /// (N) `Gamma s` for [`regressor_products`].
     weights: DVector<f64>,
+    /// (N) the rows of `Gamma` padded with zeros to six columns (k <= 6), so that the
+    /// products with them in [`object_inertia`] have fixed bounds.
+    gamma_rows: Vec<[f64; 6]>,
     /// Per arm: the links' spatial inertias of a parameter vector ([`regressor_products`]).
     inertias: [Vec<SpatialInertia>; 2],
 }
@@ -141,6 +144,35 @@ impl Tangent {
         }
     }
 
+    /// [`Tangent::solve_dependent`] on W right-hand sides at once (`y[row][j]`).
+    #[inline(always)]
+    fn solve_dependent_rows<const W: usize>(&self, m: usize, y: &mut [[f64; W]; 6]) {
+        let lu = &self.lu;
+        for c in 0..m {
+            y.swap(c, self.pivots[c]);
+            let yc = y[c];
+            for r in c + 1..m {
+                let l = lu[c][r];
+                for j in 0..W {
+                    y[r][j] -= l * yc[j];
+                }
+            }
+        }
+        for c in (0..m).rev() {
+            let d = lu[c][c];
+            for v in y[c].iter_mut() {
+                *v /= d;
+            }
+            let yc = y[c];
+            for r in 0..c {
+                let l = lu[c][r];
+                for j in 0..W {
+                    y[r][j] -= l * yc[j];
+                }
+            }
+        }
+    }
+
     /// `x <- U_i^-1 x` on the first n_i rows.
     #[inline(always)]
     fn back_substitute(&self, i: usize, n: usize, x: &mut [f64; 6]) {
@@ -189,6 +221,7 @@ impl ObjectModelData {
             object_rot: Mat3::identity(),
             object_rate: Mat3::identity(),
             weights: DVector::zeros(nn),
+            gamma_rows: vec![[0.0; 6]; nn],
             inertias: [model.arms[0].inertia.clone(), model.arms[1].inertia.clone()],
         }
     }
@@ -304,7 +337,7 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
     data.object_rate = e;
     data.tangent.valid = factor_tangent(model, &data.chain, &mut data.tangent);
     if data.tangent.valid {
-        gamma_by_blocks(model, &data.tangent, &mut data.chain.gamma, &mut data.b);
+        gamma_by_blocks(model, &data.tangent, &mut data.chain.gamma, &mut data.b, &mut data.gamma_rows);
     } else {
         if !by_lu {
             closed_chain::system_jacobian(model, &mut data.chain);
@@ -322,7 +355,7 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
             }
             return Err(e);
         }
-        fill_input_map(model, data);
+        fill_from_gamma(model, data);
     }
     Ok(())
 }
@@ -390,8 +423,8 @@ fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut P
     false
 }
 
-/// `b = Gamma_q^T` (where the dense tangent map gave `Gamma`).
-fn fill_input_map(model: &DualArmModel, data: &mut ObjectModelData) {
+/// `b = Gamma_q^T` and the padded rows of `Gamma` (where the dense tangent map gave it).
+fn fill_from_gamma(model: &DualArmModel, data: &mut ObjectModelData) {
     let k = model.free.free.len();
     let nq = model.joint_count();
     let nn = nq + 6;
@@ -400,6 +433,12 @@ fn fill_input_map(model: &DualArmModel, data: &mut ObjectModelData) {
     for r in 0..k {
         for c in 0..nq {
             bs[c * k + r] = gs[r * nn + c];
+        }
+    }
+    for (c, row) in data.gamma_rows.iter_mut().enumerate() {
+        *row = [0.0; 6];
+        for r in 0..k {
+            row[r] = gs[r * nn + c];
         }
     }
 }
@@ -569,71 +608,88 @@ fn factor_tangent(model: &DualArmModel, chain: &DualArmData, t: &mut Tangent) ->
 }
 
 /// `Gamma` and `b = Gamma_q^T` from the factors of [`factor_tangent`]: [`solve_tangent`]
-/// for the k columns `f = e_j` at once: the dependent rates of every column from the
-/// dependent system's factors, which gives the object rows `W = Gamma_o`; then per arm
-/// `U_i^-1 G_i W` on all k columns (padded to six, so that the loops have fixed bounds).
-fn gamma_by_blocks(model: &DualArmModel, t: &Tangent, gamma: &mut DMatrix<f64>, b: &mut DMatrix<f64>) {
+/// for the k columns `f = e_j` at once: the dependent rates of every column from one
+/// pass over the dependent system's factors, which gives the object rows `W = Gamma_o`;
+/// then per arm `U_i^-1 G_i W` on all k columns. The columns are padded to four (k <= 4)
+/// or six, so that the loops have fixed bounds; `rows` receives them, padded.
+fn gamma_by_blocks(model: &DualArmModel, t: &Tangent, gamma: &mut DMatrix<f64>, b: &mut DMatrix<f64>, rows: &mut [[f64; 6]]) {
+    if model.free.free.len() <= 4 {
+        gamma_by_blocks_w::<4>(model, t, gamma, b, rows)
+    } else {
+        gamma_by_blocks_w::<6>(model, t, gamma, b, rows)
+    }
+}
+
+/// [`gamma_by_blocks`] on W padded columns.
+#[inline(always)]
+fn gamma_by_blocks_w<const W: usize>(model: &DualArmModel, t: &Tangent, gamma: &mut DMatrix<f64>, b: &mut DMatrix<f64>, rows: &mut [[f64; 6]]) {
     let free = &model.free.free;
     let dep = &model.free.dependent;
-    let k = free.len();
+    let (k, m) = (free.len(), dep.len());
     let nq = model.joint_count();
     let nn = nq + 6;
-    // w[c][j]: row c of Gamma_o, column j.
-    let mut w = [[0.0; 6]; 6];
-    for (j, &fi) in free.iter().enumerate() {
-        let mut y = [0.0; 6];
-        let mut row = 0;
-        for i in 0..2 {
-            let n = model.arms[i].dof();
-            for r in n..6 {
-                y[row] = -t.g(i, n, r, fi);
-                row += 1;
+    // y[row][j]: the dependent system's right-hand sides (the residual rows of the free
+    // columns, negated), then its solutions.
+    let mut y = [[0.0; W]; 6];
+    let mut row = 0;
+    for i in 0..2 {
+        let n = model.arms[i].dof();
+        for r in n..6 {
+            for (j, &fi) in free.iter().enumerate() {
+                y[row][j] = -t.g(i, n, r, fi);
             }
+            row += 1;
         }
-        t.solve_dependent(dep.len(), &mut y);
+    }
+    t.solve_dependent_rows(m, &mut y);
+    // w[c][j]: row c of Gamma_o.
+    let mut w = [[0.0; W]; 6];
+    for (j, &fi) in free.iter().enumerate() {
         w[fi][j] = 1.0;
-        for (&d, &yd) in dep.iter().zip(&y) {
-            w[d][j] = yd;
-        }
+    }
+    for (&d, yd) in dep.iter().zip(&y) {
+        w[d] = *yd;
     }
     let (gm, bm) = (gamma.as_mut_slice(), b.as_mut_slice());
     let mut off = 0;
     for i in 0..2 {
         let n = model.arms[i].dof();
-        let mut x = [[0.0; 6]; 6];
+        let mut x = [[0.0; W]; 6];
         let a = &t.arm[i];
         match n {
-            1 => arm_columns::<1>(a, &w, &mut x),
-            2 => arm_columns::<2>(a, &w, &mut x),
-            3 => arm_columns::<3>(a, &w, &mut x),
-            4 => arm_columns::<4>(a, &w, &mut x),
-            5 => arm_columns::<5>(a, &w, &mut x),
-            _ => arm_columns::<6>(a, &w, &mut x),
+            1 => arm_columns::<1, W>(a, &w, &mut x),
+            2 => arm_columns::<2, W>(a, &w, &mut x),
+            3 => arm_columns::<3, W>(a, &w, &mut x),
+            4 => arm_columns::<4, W>(a, &w, &mut x),
+            5 => arm_columns::<5, W>(a, &w, &mut x),
+            _ => arm_columns::<6, W>(a, &w, &mut x),
         }
         for (r, xr) in x[..n].iter().enumerate() {
             bm[(off + r) * k..(off + r + 1) * k].copy_from_slice(&xr[..k]);
             for (j, &v) in xr[..k].iter().enumerate() {
                 gm[j * nn + off + r] = v;
             }
+            rows[off + r][..W].copy_from_slice(xr);
         }
         off += n;
     }
-    for j in 0..k {
-        for (c, wc) in w.iter().enumerate() {
-            gm[j * nn + nq + c] = wc[j];
+    for (c, wc) in w.iter().enumerate() {
+        for (j, &v) in wc[..k].iter().enumerate() {
+            gm[j * nn + nq + c] = v;
         }
+        rows[nq + c][..W].copy_from_slice(wc);
     }
 }
 
 /// The joint rows `x = U^-1 G W` of `Gamma` for an arm of N joints (`x[r]` the row of
-/// joint r, six columns of which the first k are `Gamma`'s).
+/// joint r on W padded columns).
 #[inline(always)]
-fn arm_columns<const N: usize>(a: &[[f64; 12]; 6], w: &[[f64; 6]; 6], x: &mut [[f64; 6]; 6]) {
+fn arm_columns<const N: usize, const W: usize>(a: &[[f64; 12]; 6], w: &[[f64; W]; 6], x: &mut [[f64; W]; 6]) {
     for r in 0..N {
-        let mut v = [0.0; 6];
+        let mut v = [0.0; W];
         for c in 0..6 {
             let g = a[r][N + c];
-            for j in 0..6 {
+            for j in 0..W {
                 v[j] += g * w[c][j];
             }
         }
@@ -647,7 +703,7 @@ fn arm_columns<const N: usize>(a: &[[f64; 12]; 6], w: &[[f64; 6]; 6], x: &mut [[
         let xc = x[c];
         for r in 0..c {
             let u = a[r][c];
-            for j in 0..6 {
+            for j in 0..W {
                 x[r][j] -= u * xc[j];
             }
         }
@@ -710,25 +766,39 @@ fn solve_tangent(model: &DualArmModel, t: &Tangent, f: &[f64; 6], c: Option<&[[f
 /// `velocity` and `Gamma_dot` are left as they were. No allocation.
 pub fn object_inertia(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f64]) -> Result<()> {
     object_kinematics(model, data, xi)?;
+    inertia_after_kinematics(model, data);
+    Ok(())
+}
+
+/// The `m_bar` of [`object_inertia`] on the sample's kinematics and `Gamma`.
+fn inertia_after_kinematics(model: &DualArmModel, data: &mut ObjectModelData) {
     let k = model.free.free.len();
     let nq = model.joint_count();
-    let nn = nq + 6;
     let n1 = model.arms[0].dof();
     let offsets = [0, n1];
-    let gs = data.chain.gamma.as_slice();
-    let mb = data.m_bar.as_mut_slice();
     // M_bar = sum over the blocks of diag(M1, M2, H_o) of Gamma_b^T M_b Gamma_b: the
-    // block-diagonal structure makes this O(n^2 k) instead of the dense O(N^2 k). The
-    // upper triangle is formed and mirrored (M_bar is symmetric).
-    mb.fill(0.0);
-    let mut project = |mass: &[f64], nb: usize, off: usize| match nb {
-        1 => project_block::<1>(mass, gs, nn, off, k, mb),
-        2 => project_block::<2>(mass, gs, nn, off, k, mb),
-        3 => project_block::<3>(mass, gs, nn, off, k, mb),
-        4 => project_block::<4>(mass, gs, nn, off, k, mb),
-        5 => project_block::<5>(mass, gs, nn, off, k, mb),
-        6 => project_block::<6>(mass, gs, nn, off, k, mb),
-        _ => project_block_dyn(mass, nb, gs, nn, off, k, mb),
+    // block-diagonal structure makes this O(n^2 k) instead of the dense O(N^2 k). On the
+    // rows of Gamma padded to four columns (k <= 4) or six, with fixed bounds; the upper
+    // triangle is kept and mirrored (M_bar is symmetric to the last bit).
+    let mut acc = [[0.0; 6]; 6];
+    let rows = &data.gamma_rows;
+    let mut project = |mass: &[f64], nb: usize, off: usize| {
+        let rows = &rows[off..off + nb];
+        match (nb, k <= 4) {
+            (1, true) => project_block::<1, 4>(mass, rows, &mut acc),
+            (2, true) => project_block::<2, 4>(mass, rows, &mut acc),
+            (3, true) => project_block::<3, 4>(mass, rows, &mut acc),
+            (4, true) => project_block::<4, 4>(mass, rows, &mut acc),
+            (5, true) => project_block::<5, 4>(mass, rows, &mut acc),
+            (6, true) => project_block::<6, 4>(mass, rows, &mut acc),
+            (1, false) => project_block::<1, 6>(mass, rows, &mut acc),
+            (2, false) => project_block::<2, 6>(mass, rows, &mut acc),
+            (3, false) => project_block::<3, 6>(mass, rows, &mut acc),
+            (4, false) => project_block::<4, 6>(mass, rows, &mut acc),
+            (5, false) => project_block::<5, 6>(mass, rows, &mut acc),
+            (6, false) => project_block::<6, 6>(mass, rows, &mut acc),
+            _ => project_block_dyn(mass, rows, &mut acc),
+        }
     };
     for i in 0..2 {
         let arm = &model.arms[i];
@@ -738,44 +808,56 @@ pub fn object_inertia(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f6
     }
     let h = payload::mass_matrix_at(&model.payload, &data.object_rot, &data.object_rate);
     project(h.as_slice(), 6, nq);
-    for c in 0..k {
-        for r in c + 1..k {
-            mb[c * k + r] = mb[r * k + c];
-        }
-    }
-    Ok(())
-}
-
-/// Adds `G_b^T M_b G_b` (upper triangle) to `mb` (k x k, by columns) for the block `M_b`
-/// (N x N, by columns) and the rows `off..off + N` of `Gamma` (`gs`, nn rows), in fixed
-/// size (the arms have at most six joints, the payload six coordinates).
-fn project_block<const N: usize>(mass: &[f64], gs: &[f64], nn: usize, off: usize, k: usize, mb: &mut [f64]) {
-    let m = nalgebra::SMatrix::<f64, N, N>::from_column_slice(mass);
-    let mut g = [nalgebra::SVector::<f64, N>::zeros(); 6];
-    let mut t = [nalgebra::SVector::<f64, N>::zeros(); 6];
-    for c in 0..k {
-        g[c] = nalgebra::SVector::<f64, N>::from_column_slice(&gs[c * nn + off..c * nn + off + N]);
-        t[c] = m * g[c];
-    }
+    let mb = data.m_bar.as_mut_slice();
     for c in 0..k {
         for r in 0..=c {
-            mb[c * k + r] += g[r].dot(&t[c]);
+            mb[c * k + r] = acc[r][c];
+            mb[r * k + c] = acc[r][c];
+        }
+    }
+}
+
+/// Adds `X^T M_b X` to `acc` for the block `M_b` (N x N, by columns) and its rows `x` of
+/// `Gamma` (the first W columns; the rest are zero), in fixed size (the arms have at
+/// most six joints, the payload six coordinates).
+#[inline(always)]
+fn project_block<const N: usize, const W: usize>(mass: &[f64], x: &[[f64; 6]], acc: &mut [[f64; 6]; 6]) {
+    let (mass, x) = (&mass[..N * N], &x[..N]);
+    // t = M_b X, by rows.
+    let mut t = [[0.0; W]; N];
+    for (r, tr) in t.iter_mut().enumerate() {
+        for (c, xc) in x.iter().enumerate() {
+            let m = mass[c * N + r];
+            for j in 0..W {
+                tr[j] += m * xc[j];
+            }
+        }
+    }
+    for (xr, tr) in x.iter().zip(&t) {
+        for i in 0..W {
+            let v = xr[i];
+            for j in 0..W {
+                acc[i][j] += v * tr[j];
+            }
         }
     }
 }
 
 /// [`project_block`] for a block of any size.
-fn project_block_dyn(mass: &[f64], nb: usize, gs: &[f64], nn: usize, off: usize, k: usize, mb: &mut [f64]) {
-    for c in 0..k {
-        let gc = &gs[c * nn + off..c * nn + off + nb];
-        for r in 0..=c {
-            let gr = &gs[r * nn + off..r * nn + off + nb];
-            let mut v = 0.0;
-            for (j, mcol) in mass.chunks_exact(nb).enumerate() {
-                let mg: f64 = mcol.iter().zip(gr).map(|(m, g)| m * g).sum();
-                v += mg * gc[j];
+fn project_block_dyn(mass: &[f64], x: &[[f64; 6]], acc: &mut [[f64; 6]; 6]) {
+    let nb = x.len();
+    for r in 0..nb {
+        let mut tr = [0.0; 6];
+        for (c, xc) in x.iter().enumerate() {
+            let m = mass[c * nb + r];
+            for j in 0..6 {
+                tr[j] += m * xc[j];
             }
-            mb[c * k + r] += v;
+        }
+        for i in 0..6 {
+            for j in 0..6 {
+                acc[i][j] += x[r][i] * tr[j];
+            }
         }
     }
 }
@@ -1608,6 +1690,36 @@ mod tests {
                 let mut got = vec![0.0; 10 * n];
                 dynamics::regressor_transpose_after_slotine_li(&arm, &staged, &u, &mut got);
                 assert!(misfit(&got, want.as_slice()) < 1e-12, "{}: Y^T u", arm.name);
+            }
+        }
+    }
+
+    /// `M_bar` by blocks on the padded rows of `Gamma` equals the dense
+    /// `Gamma^T M Gamma` of [`object_model`] (full N x N products), for the paper pair
+    /// (k = 4, four padded columns) and two 6-DOF arms (k = 6), both from the block
+    /// factors and from the dense tangent map's `Gamma` (the fallback near a
+    /// singularity); and it is symmetric to the last bit.
+    #[test]
+    fn inertia_by_blocks_equals_the_dense_projection() {
+        for model in [DualArmModel::paper().unwrap(), puma_pair()] {
+            let k = model.free.free.len();
+            let mut full = ObjectModelData::new(&model);
+            let mut staged = ObjectModelData::new(&model);
+            for (xi, xi_dot, _, _) in states_of(&model) {
+                object_model(&model, &mut full, &xi, &xi_dot).unwrap();
+                object_inertia(&model, &mut staged, &xi).unwrap();
+                assert!(staged.tangent.valid);
+                for pass in ["block factors", "dense tangent map"] {
+                    let e = misfit(staged.m_bar.as_slice(), full.m_bar.as_slice());
+                    assert!(e < 1e-12, "{}, {pass}: M_bar off by {e:.2e}", model.arms[0].name);
+                    assert_eq!(staged.m_bar, staged.m_bar.transpose(), "{pass}: M_bar not symmetric");
+                    assert_eq!(staged.m_bar.shape(), (k, k));
+                    closed_chain::system_jacobian(&model, &mut staged.chain);
+                    closed_chain::tangent_map(&model, &mut staged.chain).unwrap();
+                    fill_from_gamma(&model, &mut staged);
+                    staged.m_bar.fill(f64::NAN);
+                    inertia_after_kinematics(&model, &mut staged);
+                }
             }
         }
     }
