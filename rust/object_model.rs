@@ -380,7 +380,7 @@ fn jacobians_and_rate_maps(model: &DualArmModel, chain: &mut DualArmData, po: &P
 /// Newton's method of `closed_chain::complete` on the grasp constraints from the pose
 /// in `data.chain` (forward kinematics done, `po` its object pose): the same steps
 /// `[J_q, J_dep] [dq; dy] = r` for the same residual `r`, each solved with the block
-/// factors of [`factor_tangent`] (the step is [`solve_tangent`] with `c = r`, `f = 0`)
+/// factors of [`factor_tangent`] (the step is [`solve_tangent`] with `c = r`)
 /// instead of a 12 x 12 LU. Measured states sit off the manifold by the plant's
 /// tolerance, so a closed loop takes a step or two at every sample. `false` (the
 /// pose then half-updated) where a factor is refused, the residual is not finite or the
@@ -398,7 +398,7 @@ fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut P
         }
         let mut r = [[0.0; 6]; 2];
         grasp_residual(model, &data.chain, po, Some(&mut r));
-        solve_tangent(model, &data.tangent, &[0.0; 6], Some(&r), &mut w[..nq + 6]);
+        solve_tangent(model, &data.tangent, &r, &mut w[..nq + 6]);
         for c in 0..n1 {
             data.chain.q[0][c] -= w[c];
         }
@@ -650,7 +650,6 @@ fn gamma_by_blocks_w<const W: usize>(model: &DualArmModel, t: &Tangent, gamma: &
     for (&d, yd) in dep.iter().zip(&y) {
         w[d] = *yd;
     }
-    let (gm, bm) = (gamma.as_mut_slice(), b.as_mut_slice());
     let mut off = 0;
     for i in 0..2 {
         let n = model.arms[i].dof();
@@ -664,20 +663,24 @@ fn gamma_by_blocks_w<const W: usize>(model: &DualArmModel, t: &Tangent, gamma: &
             5 => arm_columns::<5, W>(a, &w, &mut x),
             _ => arm_columns::<6, W>(a, &w, &mut x),
         }
-        for (r, xr) in x[..n].iter().enumerate() {
-            bm[(off + r) * k..(off + r + 1) * k].copy_from_slice(&xr[..k]);
-            for (j, &v) in xr[..k].iter().enumerate() {
-                gm[j * nn + off + r] = v;
-            }
-            rows[off + r][..W].copy_from_slice(xr);
+        for (row, xr) in rows[off..off + n].iter_mut().zip(&x) {
+            row[..W].copy_from_slice(xr);
         }
         off += n;
     }
-    for (c, wc) in w.iter().enumerate() {
-        for (j, &v) in wc[..k].iter().enumerate() {
-            gm[j * nn + nq + c] = v;
+    for (row, wc) in rows[nq..nn].iter_mut().zip(&w) {
+        row[..W].copy_from_slice(wc);
+    }
+    // Gamma and B = Gamma_q^T by columns from the rows.
+    for (j, col) in gamma.as_mut_slice().chunks_exact_mut(nn).enumerate() {
+        for (g, row) in col.iter_mut().zip(rows.iter()) {
+            *g = row[j];
         }
-        rows[nq + c][..W].copy_from_slice(wc);
+    }
+    for (col, row) in b.as_mut_slice().chunks_exact_mut(k).zip(rows.iter()) {
+        for (v, &x) in col.iter_mut().zip(row) {
+            *v = x;
+        }
     }
 }
 
@@ -710,29 +713,18 @@ fn arm_columns<const N: usize, const W: usize>(a: &[[f64; 12]; 6], w: &[[f64; W]
     }
 }
 
-/// The `w = [w_q1; w_q2; w_o]` (N) with `J_i w_qi - R_0i w_o = c_i` (or 0) for both arms
-/// and `w_o = f + D y` (`f` on the free coordinates, `y` on the dependent ones), by the
-/// factors of [`factor_tangent`]: the columns of `Gamma` (`f = e_j`, `c = 0`) and
-/// `Gamma_dot zeta` (`f = 0`, `c_i = -(Jdot_i u_qi - Rdot_0i u_o)`).
-fn solve_tangent(model: &DualArmModel, t: &Tangent, f: &[f64; 6], c: Option<&[[f64; 6]; 2]>, out: &mut [f64]) {
+/// The `w = [w_q1; w_q2; w_o]` (N) with `J_i w_qi - R_0i w_o = c_i` for both arms and
+/// `w_o = D y` (zero on the free coordinates), by the factors of [`factor_tangent`]:
+/// Newton's steps (`c` the grasp residual) and `Gamma_dot zeta`
+/// (`c_i = -(Jdot_i u_qi - Rdot_0i u_o)`).
+fn solve_tangent(model: &DualArmModel, t: &Tangent, c: &[[f64; 6]; 2], out: &mut [f64]) {
     let dep = &model.free.dependent;
     let m = dep.len();
     let nq = model.joint_count();
-    // h_i = L_i^-1 P_i (R_0i f + c_i)
-    let mut h = [[0.0; 6]; 2];
+    // h_i = L_i^-1 P_i c_i
+    let mut h = *c;
     for i in 0..2 {
-        let n = model.arms[i].dof();
-        if let Some(c) = c {
-            h[i] = c[i];
-            t.eliminate(i, n, &mut h[i]);
-        }
-        for (col, &fc) in f.iter().enumerate() {
-            if fc != 0.0 {
-                for r in 0..6 {
-                    h[i][r] += t.g(i, n, r, col) * fc;
-                }
-            }
-        }
+        t.eliminate(i, model.arms[i].dof(), &mut h[i]);
     }
     let mut y = [0.0; 6];
     let mut row = 0;
@@ -743,7 +735,7 @@ fn solve_tangent(model: &DualArmModel, t: &Tangent, f: &[f64; 6], c: Option<&[[f
         }
     }
     t.solve_dependent(m, &mut y);
-    let mut w_o = *f;
+    let mut w_o = [0.0; 6];
     let mut off = 0;
     for i in 0..2 {
         let n = model.arms[i].dof();
@@ -1020,7 +1012,7 @@ fn staged_reference_rates(
         }
     }
     let mut w = [0.0; 18];
-    solve_tangent(model, &data.tangent, &[0.0; 6], Some(&c), &mut w[..nn]);
+    solve_tangent(model, &data.tangent, &c, &mut w[..nn]);
     for r in 0..nn {
         ar[r] += w[r];
     }
@@ -1143,7 +1135,7 @@ fn rates_and_gamma_dot(model: &DualArmModel, data: &mut ObjectModelData, xi_dot:
                 c[i][r] = v;
             }
         }
-        solve_tangent(model, &data.tangent, &[0.0; 6], Some(&c), &mut w[..nn]);
+        solve_tangent(model, &data.tangent, &c, &mut w[..nn]);
         data.chain.gamma_dot.column_mut(j).copy_from_slice(&w[..nn]);
     }
     x0_dot
