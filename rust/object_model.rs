@@ -65,9 +65,11 @@ pub struct ObjectModelData {
     /// The joints before the Newton steps of the last [`object_kinematics`] (restored
     /// when it fails).
     q_backup: [DVector<f64>; 2],
-    /// Rotation and `E(rpy)` of the object pose of the last [`object_kinematics`].
+    /// Rotation and `E(rpy)` of the object pose of the last [`object_kinematics`], and
+    /// `d/dt E(rpy)` along the rates of the last [`staged_reference_rates`].
     object_rot: Mat3,
     object_rate: Mat3,
+    object_rate_dot: Mat3,
     /// (N) `Gamma s` for [`regressor_products`].
     weights: DVector<f64>,
     /// (N) the rows of `Gamma` padded with zeros to six columns (k <= 6), so that the
@@ -220,6 +222,7 @@ impl ObjectModelData {
             q_backup: [DVector::zeros(model.arms[0].dof()), DVector::zeros(model.arms[1].dof())],
             object_rot: Mat3::identity(),
             object_rate: Mat3::identity(),
+            object_rate_dot: Mat3::zeros(),
             weights: DVector::zeros(nn),
             gamma_rows: vec![[0.0; 6]; nn],
             inertias: [model.arms[0].inertia.clone(), model.arms[1].inertia.clone()],
@@ -870,20 +873,31 @@ pub fn object_gravity(model: &DualArmModel, data: &mut ObjectModelData) {
     // payload::gravity is for standard gravity; it is linear in g.
     let go = payload::gravity(&model.payload, &data.chain.x0) * (model.gravity() / crate::spatial::GRAVITY);
     data.g_full.as_mut_slice()[nq..nq + 6].copy_from_slice(go.as_slice());
-    gamma_transpose_times(&data.chain.gamma, data.g_full.as_slice(), data.g_bar.as_mut_slice());
+    gamma_transpose_times(&data.gamma_rows, data.g_full.as_slice(), data.g_bar.as_mut_slice());
 }
 
-/// `out = Gamma^T x` (k) on the column-major storage (the order of the sums of
-/// `DMatrix::tr_mul`).
+/// `out = Gamma^T x` (k) on the padded rows of `Gamma`, all six columns at once (each
+/// entry summed over the rows in order, as `DMatrix::tr_mul` does).
 #[inline]
-fn gamma_transpose_times(gamma: &DMatrix<f64>, x: &[f64], out: &mut [f64]) {
-    let nn = gamma.nrows();
-    let gs = gamma.as_slice();
-    for (j, o) in out.iter_mut().enumerate() {
-        let col = &gs[j * nn..(j + 1) * nn];
+fn gamma_transpose_times(rows: &[[f64; 6]], x: &[f64], out: &mut [f64]) {
+    let mut acc = [0.0; 6];
+    for (row, &xr) in rows.iter().zip(x) {
+        for j in 0..6 {
+            acc[j] += row[j] * xr;
+        }
+    }
+    out.copy_from_slice(&acc[..out.len()]);
+}
+
+/// `Gamma u` (N) for u (k) on the padded rows of `Gamma`.
+#[inline]
+fn gamma_times(rows: &[[f64; 6]], u: &[f64], out: &mut [f64]) {
+    let mut u6 = [0.0; 6];
+    u6[..u.len()].copy_from_slice(u);
+    for (o, row) in out.iter_mut().zip(rows) {
         let mut v = 0.0;
-        for r in 0..nn {
-            v += col[r] * x[r];
+        for j in 0..6 {
+            v += row[j] * u6[j];
         }
         *o = v;
     }
@@ -932,9 +946,9 @@ pub fn object_force(
         data.body_force.as_mut_slice()[off..off + ni].copy_from_slice(ad.tau.as_slice());
     }
     let (xd_r, xdd_r) = payload_reference(model, data);
-    let wo = payload::slotine_li(&model.payload, &data.chain.x0, &x0_dot, &xd_r, &xdd_r);
+    let wo = payload::slotine_li_at(&model.payload, &data.object_pose_rates(), &x0_dot, &xd_r, &xdd_r);
     data.body_force.as_mut_slice()[nq..nq + 6].copy_from_slice(wo.as_slice());
-    gamma_transpose_times(&data.chain.gamma, data.body_force.as_slice(), out);
+    gamma_transpose_times(&data.gamma_rows, data.body_force.as_slice(), out);
     Ok(())
 }
 
@@ -969,26 +983,17 @@ fn staged_reference_rates(
     }
     let nq = model.joint_count();
     let nn = nq + 6;
-    let gs = data.chain.gamma.as_slice();
     let (vel, vr, ar) = (data.velocity.as_mut_slice(), data.reference_velocity.as_mut_slice(), data.reference_acceleration.as_mut_slice());
-    for r in 0..nn {
-        let (mut v, mut u, mut a) = (0.0, 0.0, 0.0);
-        for j in 0..xi_dot.len() {
-            let g = gs[j * nn + r];
-            v += g * xi_dot[j];
-            u += g * zeta[j];
-            a += g * zeta_dot[j];
-        }
-        vel[r] = v;
-        vr[r] = u;
-        ar[r] = a;
-    }
+    gamma_times(&data.gamma_rows, xi_dot, vel);
+    gamma_times(&data.gamma_rows, zeta, vr);
+    gamma_times(&data.gamma_rows, zeta_dot, ar);
     let x0_dot = Vector6::from_column_slice(&vel[nq..nn]);
     // d/dt R_0i u_o = [-(rd x E u) - r x (Edot u); Edot u] for the angular part u of
     // u_o, rd = omega x r (closed_chain::rate_map_dot applied to a vector, with E(rpy)
     // and Edot shared by both grasps).
     let x0 = &data.chain.x0;
     let e_dot = rpy_rate_matrix_dot(&Vec3::new(x0[3], x0[4], x0[5]), &Vec3::new(x0_dot[3], x0_dot[4], x0_dot[5]));
+    data.object_rate_dot = e_dot;
     let u_ang = Vec3::new(vr[nq + 3], vr[nq + 4], vr[nq + 5]);
     let (e_u, e_dot_u) = (data.object_rate * u_ang, e_dot * u_ang);
     let omega = data.object_rate * Vec3::new(x0_dot[3], x0_dot[4], x0_dot[5]);
@@ -1052,17 +1057,7 @@ pub fn regressor_products(
     check_vector("yt_s", yt_s, p)?;
     let x0_dot = staged_reference_rates(model, data, xi_dot, zeta, zeta_dot);
     let nn = nq + 6;
-    {
-        let gs = data.chain.gamma.as_slice();
-        let ws = data.weights.as_mut_slice();
-        for r in 0..nn {
-            let mut v = 0.0;
-            for j in 0..k {
-                v += gs[j * nn + r] * s[j];
-            }
-            ws[r] = v;
-        }
-    }
+    gamma_times(&data.gamma_rows, s, data.weights.as_mut_slice());
     let n1 = model.arms[0].dof();
     let offsets = [0, n1];
     for i in 0..2 {
@@ -1087,10 +1082,10 @@ pub fn regressor_products(
     let (xd_r, xdd_r) = payload_reference(model, data);
     let i_b = SpatialInertia::from_parameters(&rho[10 * nq..p]);
     let u_o = Vector6::from_column_slice(&data.weights.as_slice()[nq..nn]);
-    let (wo, yt_o) = payload::slotine_li_and_regressor_transpose(&i_b, &data.chain.x0, &x0_dot, &xd_r, &xdd_r, &u_o);
+    let (wo, yt_o) = payload::slotine_li_and_regressor_transpose(&i_b, &data.object_pose_rates(), &x0_dot, &xd_r, &xdd_r, &u_o);
     data.body_force.as_mut_slice()[nq..nn].copy_from_slice(wo.as_slice());
     yt_s[10 * nq..p].copy_from_slice(&yt_o);
-    gamma_transpose_times(&data.chain.gamma, data.body_force.as_slice(), y_rho);
+    gamma_transpose_times(&data.gamma_rows, data.body_force.as_slice(), y_rho);
     Ok(())
 }
 
@@ -1109,6 +1104,8 @@ fn rates_and_gamma_dot(model: &DualArmModel, data: &mut ObjectModelData, xi_dot:
         data.velocity[r] = v;
     }
     let x0_dot = Vector6::from_fn(|r, _| data.velocity[nq + r]);
+    let x0 = &data.chain.x0;
+    data.object_rate_dot = rpy_rate_matrix_dot(&Vec3::new(x0[3], x0[4], x0[5]), &Vec3::new(x0_dot[3], x0_dot[4], x0_dot[5]));
     closed_chain::system_jacobian_dot(model, &mut data.chain, &data.velocity.as_slice()[..nq], &x0_dot);
     if !data.tangent.valid {
         closed_chain::tangent_map_dot(model, &mut data.chain);
@@ -1370,6 +1367,12 @@ fn distribute_fixed<const K: usize>(bs: &[f64], tau_bar: &[f64], out: &mut [f64]
 }
 
 impl ObjectModelData {
+    /// The object pose's trigonometry of the sample, after [`staged_reference_rates`] or
+    /// [`rates_and_gamma_dot`].
+    fn object_pose_rates(&self) -> payload::PoseRates {
+        payload::PoseRates { rot: self.object_rot, e: self.object_rate, e_dot: self.object_rate_dot }
+    }
+
     /// The Cholesky factor of `B W^-1 B^T` left by the last [`distribute`].
     pub fn bbt_factor(&self) -> &DMatrix<f64> {
         &self.bbt

@@ -166,17 +166,39 @@ fn ang(x: &Vector6<f64>) -> Vec3 {
     Vec3::new(x[3], x[4], x[5])
 }
 
+/// The trigonometry of a pose moving at `x0_dot`: its rotation, `E(rpy)` and
+/// `d/dt E(rpy)`, for callers that hold them already ([`slotine_li_at`]).
+#[derive(Debug, Clone, Copy)]
+pub struct PoseRates {
+    pub rot: Mat3,
+    pub e: Mat3,
+    pub e_dot: Mat3,
+}
+
+impl PoseRates {
+    pub fn new(x0: &Vector6<f64>, x0_dot: &Vector6<f64>) -> PoseRates {
+        let (rpy, rpy_dot) = (ang(x0), ang(x0_dot));
+        PoseRates {
+            rot: rot_from_rpy(&rpy),
+            e: rpy_rate_matrix(&rpy),
+            e_dot: rpy_rate_matrix_dot(&rpy, &rpy_dot),
+        }
+    }
+}
+
 impl Kin {
     #[inline]
     fn new(x0: &Vector6<f64>, x0_dot: &Vector6<f64>) -> Kin {
-        let rpy = ang(x0);
-        let rpy_dot = ang(x0_dot);
-        let rot = rot_from_rpy(&rpy);
-        let e = rpy_rate_matrix(&rpy);
-        let omega = e * rpy_dot;
+        Kin::at(&PoseRates::new(x0, x0_dot), x0_dot)
+    }
+
+    #[inline]
+    fn at(pose: &PoseRates, x0_dot: &Vector6<f64>) -> Kin {
+        let (rot, e) = (pose.rot, pose.e);
+        let omega = e * ang(x0_dot);
         let rt = rot.transpose();
         let rot_t_dot = -(rt * skew(&omega));
-        let rte_dot = rot_t_dot * e + rt * rpy_rate_matrix_dot(&rpy, &rpy_dot);
+        let rte_dot = rot_t_dot * e + rt * pose.e_dot;
         Kin {
             rot,
             e,
@@ -309,7 +331,16 @@ pub fn slotine_li(
     xd_r: &Vector6<f64>,
     xdd_r: &Vector6<f64>,
 ) -> Vector6<f64> {
-    let k = Kin::new(x0, x0_dot);
+    slotine_li_of(p, &Kin::new(x0, x0_dot), xd_r, xdd_r)
+}
+
+/// [`slotine_li`] with the pose's trigonometry given.
+pub fn slotine_li_at(p: &Payload, pose: &PoseRates, x0_dot: &Vector6<f64>, xd_r: &Vector6<f64>, xdd_r: &Vector6<f64>) -> Vector6<f64> {
+    slotine_li_of(p, &Kin::at(pose, x0_dot), xd_r, xdd_r)
+}
+
+#[inline]
+fn slotine_li_of(p: &Payload, k: &Kin, xd_r: &Vector6<f64>, xdd_r: &Vector6<f64>) -> Vector6<f64> {
     let (v_r, a_r) = k.reference(xd_r, xdd_r, true);
     k.jac_t(&body_wrench(&p.spatial, &k.v, &v_r, &a_r))
 }
@@ -352,17 +383,17 @@ pub fn regressor(
 /// [`slotine_li`] for the body-frame spatial inertia `i_b` (e.g. an adaptive estimate,
 /// which need not be a physical body), and with it `Y_o^T u` (10) of [`regressor`] for
 /// generalised weights `u` (6): `(J_b u) . Phi e_k`, the pairing of
-/// [`crate::dynamics::body_regressor_transpose`], without forming `Y_o`. One evaluation
-/// of the trigonometry for both (the adaptive law needs both at the same state).
+/// [`crate::dynamics::body_regressor_transpose`], without forming `Y_o`, at a pose whose
+/// trigonometry the caller holds (the adaptive law needs both at the sample's state).
 pub fn slotine_li_and_regressor_transpose(
     i_b: &SpatialInertia,
-    x0: &Vector6<f64>,
+    pose: &PoseRates,
     x0_dot: &Vector6<f64>,
     xd_r: &Vector6<f64>,
     xdd_r: &Vector6<f64>,
     u: &Vector6<f64>,
 ) -> (Vector6<f64>, [f64; N_PARAMETERS]) {
-    let k = Kin::new(x0, x0_dot);
+    let k = Kin::at(pose, x0_dot);
     let (v_r, a_r) = k.reference(xd_r, xdd_r, true);
     let force = k.jac_t(&body_wrench(i_b, &k.v, &v_r, &a_r));
     let yt_u = crate::dynamics::body_regressor_transpose(&k.v, &v_r, &a_r, &k.jac(u));
