@@ -19,7 +19,7 @@ use crate::error::{check_vector, Error, Result};
 use crate::linalg;
 use crate::kinematics;
 use crate::payload;
-use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew, Mat3, Pose, SpatialInertia, Vec3};
+use crate::spatial::{rot_and_rate_from_rpy, rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew, Mat3, Pose, SpatialInertia, Vec3};
 
 /// Workspace of the object-space model. Every field is written by [`object_model`]; the
 /// staged evaluations ([`object_kinematics`], [`object_inertia`], [`object_gravity`],
@@ -313,7 +313,11 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
     for i in 0..2 {
         kinematics::forward_kinematics(&model.arms[i], &mut data.chain.arm[i], data.chain.q[i].as_slice());
     }
-    let mut po = closed_chain::object_pose(&data.chain.x0);
+    // closed_chain::object_pose, with E(rpy) from the same trigonometry (kept where the
+    // pose stays).
+    let x0 = &data.chain.x0;
+    let (rot, mut e) = rot_and_rate_from_rpy(&Vec3::new(x0[3], x0[4], x0[5]));
+    let mut po = Pose::new(rot, Vec3::new(x0[0], x0[1], x0[2]));
     let on_manifold = grasp_residual(model, &data.chain, &po, None) < closed_chain::NEWTON_TOL;
     // closed_chain::complete (its own Newton's method and LU) only where the block
     // factors cannot take its steps; it leaves the Jacobians and rate maps evaluated.
@@ -331,8 +335,10 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
         closed_chain::complete(model, &mut data.chain, xi)?;
         po = closed_chain::object_pose(&data.chain.x0);
     }
-    let x0 = &data.chain.x0;
-    let e = rpy_rate_matrix(&Vec3::new(x0[3], x0[4], x0[5]));
+    if !on_manifold {
+        let x0 = &data.chain.x0;
+        e = rpy_rate_matrix(&Vec3::new(x0[3], x0[4], x0[5]));
+    }
     if !by_lu {
         jacobians_and_rate_maps(model, &mut data.chain, &po, &e);
     }

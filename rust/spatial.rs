@@ -423,9 +423,17 @@ pub fn body_regressor(v: &Motion, w: &Motion, a: &Motion) -> [Force; 10] {
 
 /// Rotation `Rz(yaw) Ry(pitch) Rx(roll)`.
 pub fn rot_from_rpy(rpy: &Vec3) -> Mat3 {
-    let (sr, cr) = rpy.x.sin_cos();
-    let (sp, cp) = rpy.y.sin_cos();
-    let (sy, cy) = rpy.z.sin_cos();
+    rot_from_sin_cos(rpy.x.sin_cos(), rpy.y.sin_cos(), rpy.z.sin_cos())
+}
+
+/// [`rot_from_rpy`] and [`rpy_rate_matrix`] from one evaluation of the trigonometry.
+pub fn rot_and_rate_from_rpy(rpy: &Vec3) -> (Mat3, Mat3) {
+    let (p, y) = (rpy.y.sin_cos(), rpy.z.sin_cos());
+    (rot_from_sin_cos(rpy.x.sin_cos(), p, y), rate_from_sin_cos(p, y))
+}
+
+#[inline]
+fn rot_from_sin_cos((sr, cr): (f64, f64), (sp, cp): (f64, f64), (sy, cy): (f64, f64)) -> Mat3 {
     Mat3::new(
         cy * cp,
         cy * sp * sr - sy * cr,
@@ -449,8 +457,11 @@ pub fn rpy_from_rot(r: &Mat3) -> Vec3 {
 
 /// `E(rpy)` with `omega = E(rpy) rpy_dot` (world-frame angular velocity), DESIGN.md §2.
 pub fn rpy_rate_matrix(rpy: &Vec3) -> Mat3 {
-    let (sp, cp) = rpy.y.sin_cos();
-    let (sy, cy) = rpy.z.sin_cos();
+    rate_from_sin_cos(rpy.y.sin_cos(), rpy.z.sin_cos())
+}
+
+#[inline]
+fn rate_from_sin_cos((sp, cp): (f64, f64), (sy, cy): (f64, f64)) -> Mat3 {
     Mat3::new(cy * cp, -sy, 0.0, sy * cp, cy, 0.0, -sp, 0.0, 1.0)
 }
 
@@ -482,6 +493,12 @@ pub fn rotation_vector(r: &Mat3) -> Vec3 {
     ) * 0.5;
     let s = w.norm();
     let c = 0.5 * (r.trace() - 1.0);
+    // Below 1e-8 with c > 1/2, theta < 2e-8 and the factor 1 + theta^2/6 below rounds to
+    // 1 exactly: the result is w, without the arc tangent (the grasp residual's check of a
+    // pose on the manifold, at every control sample).
+    if s < 1e-8 && c > 0.5 {
+        return w;
+    }
     let theta = s.atan2(c);
     if c > -0.99 {
         // theta / sin(theta) is smooth here; its series covers s -> 0.
@@ -507,6 +524,27 @@ pub fn rotation_vector(r: &Mat3) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `rotation_vector` inverts Rodrigues' formula `R = I + sin(t) [a] + (1 - cos(t)) [a]^2`
+    /// from 1e-12 rad (where it returns the skew part of R without the arc tangent) through
+    /// the series, the general branch and the branch near pi; and `rot_and_rate_from_rpy`
+    /// is `rot_from_rpy` and `rpy_rate_matrix` to the last bit.
+    #[test]
+    fn rotation_vector_inverts_rodrigues_at_every_angle() {
+        let axes = [Vec3::new(0.3, -0.5, 0.8), Vec3::new(-1.0, 0.2, 0.1), Vec3::new(0.0, 0.0, 1.0)];
+        for a in axes.map(|a| a.normalize()) {
+            for t in [1e-12_f64, 3e-9, 9.9e-9, 2e-8, 1e-5, 0.3, 2.0, 3.0, 3.14] {
+                let k = skew(&a);
+                let r = Mat3::identity() + k * t.sin() + k * k * (1.0 - t.cos());
+                let v = rotation_vector(&r);
+                // R's entries carry rounding of 1e-16; near pi the axis of the symmetric part.
+                let tol = if t > 3.0 { 1e-7 } else { 1e-15 * (1.0 + t) };
+                assert!((v - a * t).norm() < tol, "angle {t}: {v:?} for {:?}", a * t);
+            }
+        }
+        let rpy = Vec3::new(0.3, -0.4, 1.1);
+        assert_eq!(rot_and_rate_from_rpy(&rpy), (rot_from_rpy(&rpy), rpy_rate_matrix(&rpy)));
+    }
 
     #[test]
     fn rpy_round_trip_and_rate_matrix_matches_finite_differences() {
