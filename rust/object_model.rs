@@ -19,7 +19,7 @@ use crate::error::{check_vector, Error, Result};
 use crate::linalg;
 use crate::kinematics;
 use crate::payload;
-use crate::spatial::{rot_and_rate_from_rpy, rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew, Mat3, Pose, SpatialInertia, Vec3};
+use crate::spatial::{rotation_vector, skew, Mat3, Pose, RpyTrig, SpatialInertia, Vec3};
 
 /// Workspace of the object-space model. Every field is written by [`object_model`]; the
 /// staged evaluations ([`object_kinematics`], [`object_inertia`], [`object_gravity`],
@@ -65,10 +65,12 @@ pub struct ObjectModelData {
     /// The joints before the Newton steps of the last [`object_kinematics`] (restored
     /// when it fails).
     q_backup: [DVector<f64>; 2],
-    /// Rotation and `E(rpy)` of the object pose of the last [`object_kinematics`], and
-    /// `d/dt E(rpy)` along the rates of the last [`staged_reference_rates`].
+    /// Rotation, `E(rpy)` and their trigonometry at the object pose of the last
+    /// [`object_kinematics`], and `d/dt E(rpy)` along the rates of the last
+    /// [`staged_reference_rates`].
     object_rot: Mat3,
     object_rate: Mat3,
+    object_trig: RpyTrig,
     object_rate_dot: Mat3,
     /// (N) `Gamma s` for [`regressor_products`].
     weights: DVector<f64>,
@@ -222,6 +224,7 @@ impl ObjectModelData {
             q_backup: [DVector::zeros(model.arms[0].dof()), DVector::zeros(model.arms[1].dof())],
             object_rot: Mat3::identity(),
             object_rate: Mat3::identity(),
+            object_trig: RpyTrig::new(&Vec3::zeros()),
             object_rate_dot: Mat3::zeros(),
             weights: DVector::zeros(nn),
             gamma_rows: vec![[0.0; 6]; nn],
@@ -313,11 +316,7 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
     for i in 0..2 {
         kinematics::forward_kinematics(&model.arms[i], &mut data.chain.arm[i], data.chain.q[i].as_slice());
     }
-    // closed_chain::object_pose, with E(rpy) from the same trigonometry (kept where the
-    // pose stays).
-    let x0 = &data.chain.x0;
-    let (rot, mut e) = rot_and_rate_from_rpy(&Vec3::new(x0[3], x0[4], x0[5]));
-    let mut po = Pose::new(rot, Vec3::new(x0[0], x0[1], x0[2]));
+    let (mut po, mut trig) = object_pose(&data.chain.x0);
     let on_manifold = grasp_residual(model, &data.chain, &po, None) < closed_chain::NEWTON_TOL;
     // closed_chain::complete (its own Newton's method and LU) only where the block
     // factors cannot take its steps; it leaves the Jacobians and rate maps evaluated.
@@ -326,24 +325,22 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
             data.q_backup[i].copy_from(&data.chain.q[i]);
         }
     }
-    let by_lu = !on_manifold && !newton_by_blocks(model, data, &mut po);
+    let by_lu = !on_manifold && !newton_by_blocks(model, data, &mut po, &mut trig);
     if by_lu {
         data.chain.x0 = x0_before;
         for i in 0..2 {
             data.chain.q[i].copy_from(&data.q_backup[i]);
         }
         closed_chain::complete(model, &mut data.chain, xi)?;
-        po = closed_chain::object_pose(&data.chain.x0);
+        (po, trig) = object_pose(&data.chain.x0);
     }
-    if !on_manifold {
-        let x0 = &data.chain.x0;
-        e = rpy_rate_matrix(&Vec3::new(x0[3], x0[4], x0[5]));
-    }
+    let e = trig.rate();
     if !by_lu {
         jacobians_and_rate_maps(model, &mut data.chain, &po, &e);
     }
     data.object_rot = po.rot;
     data.object_rate = e;
+    data.object_trig = trig;
     data.tangent.valid = factor_tangent(model, &data.chain, &mut data.tangent);
     if data.tangent.valid {
         gamma_by_blocks(model, &data.tangent, &mut data.chain.gamma, &mut data.b, &mut data.gamma_rows);
@@ -367,6 +364,13 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
         fill_from_gamma(model, data);
     }
     Ok(())
+}
+
+/// `closed_chain::object_pose` of `x0`, with its trigonometry (for `E(rpy)` and its rate
+/// at the same pose).
+fn object_pose(x0: &Vector6<f64>) -> (Pose, RpyTrig) {
+    let trig = RpyTrig::new(&Vec3::new(x0[3], x0[4], x0[5]));
+    (Pose::new(trig.rot(), Vec3::new(x0[0], x0[1], x0[2])), trig)
 }
 
 /// What `closed_chain::system_jacobian` leaves but its 12 x N matrix (the block factors
@@ -394,14 +398,12 @@ fn jacobians_and_rate_maps(model: &DualArmModel, chain: &mut DualArmData, po: &P
 /// tolerance, so a closed loop takes a step or two at every sample. `false` (the
 /// pose then half-updated) where a factor is refused, the residual is not finite or the
 /// iterations run out: the caller falls back to `closed_chain::complete`.
-fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut Pose) -> bool {
+fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut Pose, trig: &mut RpyTrig) -> bool {
     let nq = model.joint_count();
     let n1 = model.arms[0].dof();
     let mut w = [0.0; 18];
     for _ in 0..closed_chain::NEWTON_ITERATIONS {
-        let x0 = &data.chain.x0;
-        let e = rpy_rate_matrix(&Vec3::new(x0[3], x0[4], x0[5]));
-        jacobians_and_rate_maps(model, &mut data.chain, po, &e);
+        jacobians_and_rate_maps(model, &mut data.chain, po, &trig.rate());
         if !factor_tangent(model, &data.chain, &mut data.tangent) {
             return false;
         }
@@ -420,7 +422,7 @@ fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut P
         for i in 0..2 {
             kinematics::forward_kinematics(&model.arms[i], &mut data.chain.arm[i], data.chain.q[i].as_slice());
         }
-        *po = closed_chain::object_pose(&data.chain.x0);
+        (*po, *trig) = object_pose(&data.chain.x0);
         let residual = grasp_residual(model, &data.chain, po, None);
         if !residual.is_finite() {
             return false;
@@ -997,8 +999,7 @@ fn staged_reference_rates(
     // d/dt R_0i u_o = [-(rd x E u) - r x (Edot u); Edot u] for the angular part u of
     // u_o, rd = omega x r (closed_chain::rate_map_dot applied to a vector, with E(rpy)
     // and Edot shared by both grasps).
-    let x0 = &data.chain.x0;
-    let e_dot = rpy_rate_matrix_dot(&Vec3::new(x0[3], x0[4], x0[5]), &Vec3::new(x0_dot[3], x0_dot[4], x0_dot[5]));
+    let e_dot = data.object_trig.rate_dot(&Vec3::new(x0_dot[3], x0_dot[4], x0_dot[5]));
     data.object_rate_dot = e_dot;
     let u_ang = Vec3::new(vr[nq + 3], vr[nq + 4], vr[nq + 5]);
     let (e_u, e_dot_u) = (data.object_rate * u_ang, e_dot * u_ang);
@@ -1110,8 +1111,7 @@ fn rates_and_gamma_dot(model: &DualArmModel, data: &mut ObjectModelData, xi_dot:
         data.velocity[r] = v;
     }
     let x0_dot = Vector6::from_fn(|r, _| data.velocity[nq + r]);
-    let x0 = &data.chain.x0;
-    data.object_rate_dot = rpy_rate_matrix_dot(&Vec3::new(x0[3], x0[4], x0[5]), &Vec3::new(x0_dot[3], x0_dot[4], x0_dot[5]));
+    data.object_rate_dot = data.object_trig.rate_dot(&Vec3::new(x0_dot[3], x0_dot[4], x0_dot[5]));
     closed_chain::system_jacobian_dot(model, &mut data.chain, &data.velocity.as_slice()[..nq], &x0_dot);
     if !data.tangent.valid {
         closed_chain::tangent_map_dot(model, &mut data.chain);

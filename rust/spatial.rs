@@ -426,10 +426,36 @@ pub fn rot_from_rpy(rpy: &Vec3) -> Mat3 {
     rot_from_sin_cos(rpy.x.sin_cos(), rpy.y.sin_cos(), rpy.z.sin_cos())
 }
 
-/// [`rot_from_rpy`] and [`rpy_rate_matrix`] from one evaluation of the trigonometry.
-pub fn rot_and_rate_from_rpy(rpy: &Vec3) -> (Mat3, Mat3) {
-    let (p, y) = (rpy.y.sin_cos(), rpy.z.sin_cos());
-    (rot_from_sin_cos(rpy.x.sin_cos(), p, y), rate_from_sin_cos(p, y))
+/// The sines and cosines of roll, pitch and yaw: one evaluation of the trigonometry for
+/// [`rot_from_rpy`], [`rpy_rate_matrix`] and [`rpy_rate_matrix_dot`] at the same angles
+/// (the same operations, so the same bits).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RpyTrig {
+    roll: (f64, f64),
+    pitch: (f64, f64),
+    yaw: (f64, f64),
+}
+
+impl RpyTrig {
+    pub fn new(rpy: &Vec3) -> RpyTrig {
+        RpyTrig {
+            roll: rpy.x.sin_cos(),
+            pitch: rpy.y.sin_cos(),
+            yaw: rpy.z.sin_cos(),
+        }
+    }
+
+    pub fn rot(&self) -> Mat3 {
+        rot_from_sin_cos(self.roll, self.pitch, self.yaw)
+    }
+
+    pub fn rate(&self) -> Mat3 {
+        rate_from_sin_cos(self.pitch, self.yaw)
+    }
+
+    pub fn rate_dot(&self, rpy_dot: &Vec3) -> Mat3 {
+        rate_dot_from_sin_cos(self.pitch, self.yaw, rpy_dot)
+    }
 }
 
 #[inline]
@@ -467,8 +493,11 @@ fn rate_from_sin_cos((sp, cp): (f64, f64), (sy, cy): (f64, f64)) -> Mat3 {
 
 /// `d/dt E(rpy)` along `rpy_dot`.
 pub fn rpy_rate_matrix_dot(rpy: &Vec3, rpy_dot: &Vec3) -> Mat3 {
-    let (sp, cp) = rpy.y.sin_cos();
-    let (sy, cy) = rpy.z.sin_cos();
+    rate_dot_from_sin_cos(rpy.y.sin_cos(), rpy.z.sin_cos(), rpy_dot)
+}
+
+#[inline]
+fn rate_dot_from_sin_cos((sp, cp): (f64, f64), (sy, cy): (f64, f64), rpy_dot: &Vec3) -> Mat3 {
     let (pd, yd) = (rpy_dot.y, rpy_dot.z);
     Mat3::new(
         -sy * yd * cp - cy * sp * pd,
@@ -527,8 +556,8 @@ mod tests {
 
     /// `rotation_vector` inverts Rodrigues' formula `R = I + sin(t) [a] + (1 - cos(t)) [a]^2`
     /// from 1e-12 rad (where it returns the skew part of R without the arc tangent) through
-    /// the series, the general branch and the branch near pi; and `rot_and_rate_from_rpy`
-    /// is `rot_from_rpy` and `rpy_rate_matrix` to the last bit.
+    /// the series, the general branch and the branch near pi; and `RpyTrig` gives
+    /// `rot_from_rpy`, `rpy_rate_matrix` and `rpy_rate_matrix_dot` to the last bit.
     #[test]
     fn rotation_vector_inverts_rodrigues_at_every_angle() {
         let axes = [Vec3::new(0.3, -0.5, 0.8), Vec3::new(-1.0, 0.2, 0.1), Vec3::new(0.0, 0.0, 1.0)];
@@ -542,8 +571,10 @@ mod tests {
                 assert!((v - a * t).norm() < tol, "angle {t}: {v:?} for {:?}", a * t);
             }
         }
-        let rpy = Vec3::new(0.3, -0.4, 1.1);
-        assert_eq!(rot_and_rate_from_rpy(&rpy), (rot_from_rpy(&rpy), rpy_rate_matrix(&rpy)));
+        let (rpy, rpy_dot) = (Vec3::new(0.3, -0.4, 1.1), Vec3::new(-0.2, 0.7, 0.5));
+        let trig = RpyTrig::new(&rpy);
+        assert_eq!((trig.rot(), trig.rate()), (rot_from_rpy(&rpy), rpy_rate_matrix(&rpy)));
+        assert_eq!(trig.rate_dot(&rpy_dot), rpy_rate_matrix_dot(&rpy, &rpy_dot));
     }
 
     #[test]
