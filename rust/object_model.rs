@@ -317,7 +317,8 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
         kinematics::forward_kinematics(&model.arms[i], &mut data.chain.arm[i], data.chain.q[i].as_slice());
     }
     let (mut po, mut trig) = object_pose(&data.chain.x0);
-    let on_manifold = grasp_residual(model, &data.chain, &po, None) < closed_chain::NEWTON_TOL;
+    let mut r = [[0.0; 6]; 2];
+    let on_manifold = grasp_residual(model, &data.chain, &po, &mut r) < closed_chain::NEWTON_TOL;
     // closed_chain::complete (its own Newton's method and LU) only where the block
     // factors cannot take its steps; it leaves the Jacobians and rate maps evaluated.
     if !on_manifold {
@@ -325,7 +326,7 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
             data.q_backup[i].copy_from(&data.chain.q[i]);
         }
     }
-    let by_lu = !on_manifold && !newton_by_blocks(model, data, &mut po, &mut trig);
+    let by_lu = !on_manifold && !newton_by_blocks(model, data, &mut po, &mut trig, r);
     if by_lu {
         data.chain.x0 = x0_before;
         for i in 0..2 {
@@ -391,14 +392,15 @@ fn jacobians_and_rate_maps(model: &DualArmModel, chain: &mut DualArmData, po: &P
 }
 
 /// Newton's method of `closed_chain::complete` on the grasp constraints from the pose
-/// in `data.chain` (forward kinematics done, `po` its object pose): the same steps
-/// `[J_q, J_dep] [dq; dy] = r` for the same residual `r`, each solved with the block
+/// in `data.chain` (forward kinematics done, `po` its object pose, `r` its grasp
+/// residual): the same steps `[J_q, J_dep] [dq; dy] = r` for the same residual `r` (each
+/// evaluated once, for the test and the next step), each solved with the block
 /// factors of [`factor_tangent`] (the step is [`solve_tangent`] with `c = r`)
 /// instead of a 12 x 12 LU. Measured states sit off the manifold by the plant's
 /// tolerance, so a closed loop takes a step or two at every sample. `false` (the
 /// pose then half-updated) where a factor is refused, the residual is not finite or the
 /// iterations run out: the caller falls back to `closed_chain::complete`.
-fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut Pose, trig: &mut RpyTrig) -> bool {
+fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut Pose, trig: &mut RpyTrig, mut r: [[f64; 6]; 2]) -> bool {
     let nq = model.joint_count();
     let n1 = model.arms[0].dof();
     let mut w = [0.0; 18];
@@ -407,8 +409,6 @@ fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut P
         if !factor_tangent(model, &data.chain, &mut data.tangent) {
             return false;
         }
-        let mut r = [[0.0; 6]; 2];
-        grasp_residual(model, &data.chain, po, Some(&mut r));
         solve_tangent(model, &data.tangent, &r, &mut w[..nq + 6]);
         for c in 0..n1 {
             data.chain.q[0][c] -= w[c];
@@ -423,7 +423,7 @@ fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut P
             kinematics::forward_kinematics(&model.arms[i], &mut data.chain.arm[i], data.chain.q[i].as_slice());
         }
         (*po, *trig) = object_pose(&data.chain.x0);
-        let residual = grasp_residual(model, &data.chain, po, None);
+        let residual = grasp_residual(model, &data.chain, po, &mut r);
         if !residual.is_finite() {
             return false;
         }
@@ -455,19 +455,17 @@ fn fill_from_gamma(model: &DualArmModel, data: &mut ObjectModelData) {
 }
 
 /// The grasp residual of `closed_chain::complete` (the same operations) for the object
-/// pose `po` of `chain.x0`: its norm, and per arm `[dp; dr]` into `out` if given.
-fn grasp_residual(model: &DualArmModel, chain: &DualArmData, po: &Pose, mut out: Option<&mut [[f64; 6]; 2]>) -> f64 {
+/// pose `po` of `chain.x0`: per arm `[dp; dr]` into `out`, and its norm.
+fn grasp_residual(model: &DualArmModel, chain: &DualArmData, po: &Pose, out: &mut [[f64; 6]; 2]) -> f64 {
     let mut norm2: f64 = 0.0;
     for i in 0..2 {
         let tool = chain.arm[i].tool_world(&model.arms[i]);
         let target = po.compose(&model.grasps[i]);
         let dp = tool.pos - target.pos;
         let dr = rotation_vector(&(tool.rot * target.rot.transpose()));
-        if let Some(out) = out.as_deref_mut() {
-            for k in 0..3 {
-                out[i][k] = dp[k];
-                out[i][k + 3] = dr[k];
-            }
+        for k in 0..3 {
+            out[i][k] = dp[k];
+            out[i][k + 3] = dr[k];
         }
         norm2 += dp.norm_squared() + dr.norm_squared();
     }
@@ -884,30 +882,45 @@ pub fn object_gravity(model: &DualArmModel, data: &mut ObjectModelData) {
     gamma_transpose_times(&data.gamma_rows, data.g_full.as_slice(), data.g_bar.as_mut_slice());
 }
 
-/// `out = Gamma^T x` (k) on the padded rows of `Gamma`, all six columns at once (each
-/// entry summed over the rows in order, as `DMatrix::tr_mul` does).
+/// `out = Gamma^T x` (k) on the rows of `Gamma` padded to four columns (k <= 4) or six,
+/// all columns at once (each entry summed over the rows in order, as `DMatrix::tr_mul`
+/// does).
 #[inline]
 fn gamma_transpose_times(rows: &[[f64; 6]], x: &[f64], out: &mut [f64]) {
-    let mut acc = [0.0; 6];
-    for (row, &xr) in rows.iter().zip(x) {
-        for j in 0..6 {
-            acc[j] += row[j] * xr;
+    fn padded<const W: usize>(rows: &[[f64; 6]], x: &[f64], out: &mut [f64]) {
+        let mut acc = [0.0; W];
+        for (row, &xr) in rows.iter().zip(x) {
+            for j in 0..W {
+                acc[j] += row[j] * xr;
+            }
         }
+        out.copy_from_slice(&acc[..out.len()]);
     }
-    out.copy_from_slice(&acc[..out.len()]);
+    if out.len() <= 4 {
+        padded::<4>(rows, x, out)
+    } else {
+        padded::<6>(rows, x, out)
+    }
 }
 
-/// `Gamma u` (N) for u (k) on the padded rows of `Gamma`.
+/// `Gamma u` (N) for u (k) on the rows of `Gamma` padded to four or six columns.
 #[inline]
 fn gamma_times(rows: &[[f64; 6]], u: &[f64], out: &mut [f64]) {
-    let mut u6 = [0.0; 6];
-    u6[..u.len()].copy_from_slice(u);
-    for (o, row) in out.iter_mut().zip(rows) {
-        let mut v = 0.0;
-        for j in 0..6 {
-            v += row[j] * u6[j];
+    fn padded<const W: usize>(rows: &[[f64; 6]], u: &[f64], out: &mut [f64]) {
+        let mut uw = [0.0; W];
+        uw[..u.len()].copy_from_slice(u);
+        for (o, row) in out.iter_mut().zip(rows) {
+            let mut v = 0.0;
+            for j in 0..W {
+                v += row[j] * uw[j];
+            }
+            *o = v;
         }
-        *o = v;
+    }
+    if u.len() <= 4 {
+        padded::<4>(rows, u, out)
+    } else {
+        padded::<6>(rows, u, out)
     }
 }
 
