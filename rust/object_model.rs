@@ -662,18 +662,14 @@ fn gamma_by_blocks_w<const W: usize>(model: &DualArmModel, t: &Tangent, gamma: &
     let mut off = 0;
     for i in 0..2 {
         let n = model.arms[i].dof();
-        let mut x = [[0.0; W]; 6];
-        let a = &t.arm[i];
+        let (a, x) = (&t.arm[i], &mut rows[off..off + n]);
         match n {
-            1 => arm_columns::<1, W>(a, &w, &mut x),
-            2 => arm_columns::<2, W>(a, &w, &mut x),
-            3 => arm_columns::<3, W>(a, &w, &mut x),
-            4 => arm_columns::<4, W>(a, &w, &mut x),
-            5 => arm_columns::<5, W>(a, &w, &mut x),
-            _ => arm_columns::<6, W>(a, &w, &mut x),
-        }
-        for (row, xr) in rows[off..off + n].iter_mut().zip(&x) {
-            row[..W].copy_from_slice(xr);
+            1 => arm_columns::<1, W>(a, &w, x),
+            2 => arm_columns::<2, W>(a, &w, x),
+            3 => arm_columns::<3, W>(a, &w, x),
+            4 => arm_columns::<4, W>(a, &w, x),
+            5 => arm_columns::<5, W>(a, &w, x),
+            _ => arm_columns::<6, W>(a, &w, x),
         }
         off += n;
     }
@@ -694,9 +690,10 @@ fn gamma_by_blocks_w<const W: usize>(model: &DualArmModel, t: &Tangent, gamma: &
 }
 
 /// The joint rows `x = U^-1 G W` of `Gamma` for an arm of N joints (`x[r]` the row of
-/// joint r on W padded columns).
+/// joint r, its first W columns written).
 #[inline(always)]
-fn arm_columns<const N: usize, const W: usize>(a: &[[f64; 12]; 6], w: &[[f64; W]; 6], x: &mut [[f64; W]; 6]) {
+fn arm_columns<const N: usize, const W: usize>(a: &[[f64; 12]; 6], w: &[[f64; W]; 6], x: &mut [[f64; 6]]) {
+    let x: &mut [[f64; 6]; N] = x.try_into().unwrap();
     for r in 0..N {
         let mut v = [0.0; W];
         for c in 0..6 {
@@ -705,11 +702,11 @@ fn arm_columns<const N: usize, const W: usize>(a: &[[f64; 12]; 6], w: &[[f64; W]
                 v[j] += g * w[c][j];
             }
         }
-        x[r] = v;
+        x[r][..W].copy_from_slice(&v);
     }
     for c in (0..N).rev() {
         let d = a[c][c];
-        for v in x[c].iter_mut() {
+        for v in x[c][..W].iter_mut() {
             *v /= d;
         }
         let xc = x[c];
