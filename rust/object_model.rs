@@ -75,7 +75,7 @@ pub struct ObjectModelData {
     /// (N) `Gamma s` for [`regressor_products`].
     weights: DVector<f64>,
     /// (N) the rows of `Gamma` padded with zeros to six columns (k <= 6), so that the
-    /// products with them in [`object_inertia`] have fixed bounds.
+    /// products with `Gamma` (`M_bar`, `Gamma u`, `Gamma^T x`) have fixed bounds.
     gamma_rows: Vec<[f64; 6]>,
     /// Per arm: the links' spatial inertias of a parameter vector ([`regressor_products`]).
     inertias: [Vec<SpatialInertia>; 2],
@@ -130,27 +130,10 @@ impl Tangent {
         }
     }
 
-    /// `y <- A^-1 y` for the dependent-coordinate system (m x m).
-    #[inline]
-    fn solve_dependent(&self, m: usize, y: &mut [f64; 6]) {
-        let lu = &self.lu;
-        for c in 0..m {
-            y.swap(c, self.pivots[c]);
-            for r in c + 1..m {
-                y[r] -= lu[c][r] * y[c];
-            }
-        }
-        for c in (0..m).rev() {
-            y[c] /= lu[c][c];
-            for r in 0..c {
-                y[r] -= lu[c][r] * y[c];
-            }
-        }
-    }
-
-    /// [`Tangent::solve_dependent`] on W right-hand sides at once (`y[row][j]`).
+    /// `y <- A^-1 y` for the dependent-coordinate system (m x m), on W right-hand sides
+    /// at once (`y[row][j]`).
     #[inline(always)]
-    fn solve_dependent_rows<const W: usize>(&self, m: usize, y: &mut [[f64; W]; 6]) {
+    fn solve_dependent<const W: usize>(&self, m: usize, y: &mut [[f64; W]; 6]) {
         let lu = &self.lu;
         for c in 0..m {
             y.swap(c, self.pivots[c]);
@@ -650,7 +633,7 @@ fn gamma_by_blocks_w<const W: usize>(model: &DualArmModel, t: &Tangent, gamma: &
             row += 1;
         }
     }
-    t.solve_dependent_rows(m, &mut y);
+    t.solve_dependent(m, &mut y);
     // w[c][j]: row c of Gamma_o.
     let mut w = [[0.0; W]; 6];
     for (j, &fi) in free.iter().enumerate() {
@@ -732,11 +715,11 @@ fn solve_tangent(model: &DualArmModel, t: &Tangent, c: &[[f64; 6]; 2], out: &mut
     for i in 0..2 {
         t.eliminate(i, model.arms[i].dof(), &mut h[i]);
     }
-    let mut y = [0.0; 6];
+    let mut y = [[0.0; 1]; 6];
     let mut row = 0;
     for i in 0..2 {
         for r in model.arms[i].dof()..6 {
-            y[row] = -h[i][r];
+            y[row][0] = -h[i][r];
             row += 1;
         }
     }
@@ -747,9 +730,9 @@ fn solve_tangent(model: &DualArmModel, t: &Tangent, c: &[[f64; 6]; 2], out: &mut
         let n = model.arms[i].dof();
         let mut x = h[i];
         for (j, &d) in dep.iter().enumerate() {
-            w_o[d] = y[j];
+            w_o[d] = y[j][0];
             for r in 0..6 {
-                x[r] += t.g(i, n, r, d) * y[j];
+                x[r] += t.g(i, n, r, d) * y[j][0];
             }
         }
         t.back_substitute(i, n, &mut x);

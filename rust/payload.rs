@@ -29,8 +29,8 @@ use nalgebra::{Matrix6, SMatrix, Vector6};
 
 use crate::error::{Error, Result};
 use crate::spatial::{
-    coriolis_wrench, rot_from_rpy, rpy_rate_matrix, rpy_rate_matrix_dot, skew, Force, Mat3,
-    Motion, SpatialInertia, Vec3, GRAVITY,
+    coriolis_wrench, rot_from_rpy, rpy_rate_matrix, skew, Force, Mat3, Motion, RpyTrig,
+    SpatialInertia, Vec3, GRAVITY,
 };
 
 /// The ten standard inertial parameters of one rigid body (DESIGN.md §3.10).
@@ -177,11 +177,11 @@ pub struct PoseRates {
 
 impl PoseRates {
     pub fn new(x0: &Vector6<f64>, x0_dot: &Vector6<f64>) -> PoseRates {
-        let (rpy, rpy_dot) = (ang(x0), ang(x0_dot));
+        let trig = RpyTrig::new(&ang(x0));
         PoseRates {
-            rot: rot_from_rpy(&rpy),
-            e: rpy_rate_matrix(&rpy),
-            e_dot: rpy_rate_matrix_dot(&rpy, &rpy_dot),
+            rot: trig.rot(),
+            e: trig.rate(),
+            e_dot: trig.rate_dot(&ang(x0_dot)),
         }
     }
 }
