@@ -1511,6 +1511,41 @@ mod tests {
     /// six object coordinates are free and no coordinate is dependent.
     use crate::closed_chain::tests::puma_pair;
 
+    /// A PUMA 560 and the paper's 5-DOF arm holding the plate: five free object
+    /// coordinates and one dependent (Gamma's columns padded beyond k, a 1 x 1 dependent
+    /// system). Robot 2's base is placed so that its tool meets the grasp at the paper
+    /// arm's reference joints.
+    fn mixed_pair() -> DualArmModel {
+        use crate::closed_chain::{pose_coordinates, tests::PUMA_PAIR_JOINTS, DualArmSpec};
+        use crate::kinematics::ArmData;
+        use crate::model::ArmModel;
+        use crate::spatial::rot_from_rpy;
+        let paper = DualArmModel::paper().unwrap();
+        let (q1, q2) = (PUMA_PAIR_JOINTS[0], paper.reference_joints[0].clone());
+        let arm1 = ArmModel::puma560();
+        let g1 = Pose::new(rot_from_rpy(&Vec3::new(0.0, std::f64::consts::FRAC_PI_2, 0.0)), Vec3::new(-0.15, 0.0, 0.0));
+        let g2 = paper.grasps[0];
+        let mut d1 = ArmData::new(&arm1);
+        kinematics::forward_kinematics(&arm1, &mut d1, &q1);
+        let obj = d1.tool_world(&arm1).compose(&g1.inverse());
+        let arm2_local = ArmModel::paper();
+        let mut d2 = ArmData::new(&arm2_local);
+        kinematics::forward_kinematics(&arm2_local, &mut d2, &q2);
+        let base2 = obj.compose(&g2).compose(&d2.tool().inverse());
+        let arm2 = arm2_local.with_base(base2).unwrap();
+        let x0 = pose_coordinates(&obj);
+        let m = DualArmModel::new(DualArmSpec {
+            arms: [arm1, arm2],
+            payload: crate::payload::Payload::paper(),
+            grasps: [g1, g2],
+            home: [q1.to_vec(), q2],
+            reference_pose: [x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]],
+        })
+        .unwrap();
+        assert_eq!((m.free.free.len(), m.free.dependent.len()), (5, 1));
+        m
+    }
+
     /// States `(xi, xi_dot, zeta, zeta_dot)` of `model` near its reference pose.
     fn states_of(model: &DualArmModel) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> {
         if model.free.free.len() == 4 {
@@ -1539,7 +1574,7 @@ mod tests {
     /// dependent coordinates) and two 6-DOF arms (none); and `J Gamma = 0`.
     #[test]
     fn block_tangent_map_equals_the_dense_lu() {
-        for model in [DualArmModel::paper().unwrap(), puma_pair()] {
+        for model in [DualArmModel::paper().unwrap(), puma_pair(), mixed_pair()] {
             let mut fast = ObjectModelData::new(&model);
             for (xi, xi_dot, _, _) in states_of(&model) {
                 let mut pose = None;
@@ -1580,7 +1615,7 @@ mod tests {
     /// so does the fallback that runs where the dense LU holds `Gamma` (no block factors).
     #[test]
     fn staged_reference_rates_equal_the_dense_gamma_dot() {
-        for model in [DualArmModel::paper().unwrap(), puma_pair()] {
+        for model in [DualArmModel::paper().unwrap(), puma_pair(), mixed_pair()] {
             let nn = model.joint_count() + 6;
             let mut fast = ObjectModelData::new(&model);
             for (xi, xi_dot, zeta, zeta_dot) in states_of(&model) {
@@ -1621,7 +1656,7 @@ mod tests {
     /// two 6-DOF arms.
     #[test]
     fn regressor_products_equal_the_dense_regressor() {
-        let models = [DualArmModel::paper().unwrap(), DualArmModel::paper().unwrap().with_gravity(3.7).unwrap(), puma_pair()];
+        let models = [DualArmModel::paper().unwrap(), DualArmModel::paper().unwrap().with_gravity(3.7).unwrap(), puma_pair(), mixed_pair()];
         for model in models {
             let mut full = ObjectModelData::new(&model);
             let mut fast = ObjectModelData::new(&model);
@@ -1690,12 +1725,12 @@ mod tests {
 
     /// `M_bar` by blocks on the padded rows of `Gamma` equals the dense
     /// `Gamma^T M Gamma` of [`object_model`] (full N x N products), for the paper pair
-    /// (k = 4, four padded columns) and two 6-DOF arms (k = 6), both from the block
-    /// factors and from the dense tangent map's `Gamma` (the fallback near a
-    /// singularity); and it is symmetric to the last bit.
+    /// (k = 4), two 6-DOF arms (k = 6) and a 6- and a 5-DOF arm (k = 5, one padded
+    /// column), both from the block factors and from the dense tangent map's `Gamma` (the
+    /// fallback near a singularity); and it is symmetric to the last bit.
     #[test]
     fn inertia_by_blocks_equals_the_dense_projection() {
-        for model in [DualArmModel::paper().unwrap(), puma_pair()] {
+        for model in [DualArmModel::paper().unwrap(), puma_pair(), mixed_pair()] {
             let k = model.free.free.len();
             let mut full = ObjectModelData::new(&model);
             let mut staged = ObjectModelData::new(&model);
@@ -1724,7 +1759,7 @@ mod tests {
     /// produce `tau_bar` (`B tau = tau_bar`).
     #[test]
     fn fixed_size_distribution_equals_the_weighted_path() {
-        for model in [DualArmModel::paper().unwrap(), puma_pair()] {
+        for model in [DualArmModel::paper().unwrap(), puma_pair(), mixed_pair()] {
             let nq = model.joint_count();
             let mut data = ObjectModelData::new(&model);
             for (xi, _, zeta, _) in states_of(&model) {
