@@ -19,7 +19,7 @@ use crate::error::{check_vector, Error, Result};
 use crate::linalg;
 use crate::kinematics;
 use crate::payload;
-use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew, Mat3, Pose, SpatialInertia, Vec3};
+use crate::spatial::{rotation_vector, skew, Mat3, Pose, RpyTrig, SpatialInertia, Vec3};
 
 /// Workspace of the object-space model. Every field is written by [`object_model`]; the
 /// staged evaluations ([`object_kinematics`], [`object_inertia`], [`object_gravity`],
@@ -65,33 +65,41 @@ pub struct ObjectModelData {
     /// The joints before the Newton steps of the last [`object_kinematics`] (restored
     /// when it fails).
     q_backup: [DVector<f64>; 2],
-    /// Rotation and `E(rpy)` of the object pose of the last [`object_kinematics`].
+    /// Rotation, `E(rpy)` and their trigonometry at the object pose of the last
+    /// [`object_kinematics`], and `d/dt E(rpy)` along the rates of the last
+    /// [`staged_reference_rates`].
     object_rot: Mat3,
     object_rate: Mat3,
+    object_trig: RpyTrig,
+    object_rate_dot: Mat3,
     /// (N) `Gamma s` for [`regressor_products`].
     weights: DVector<f64>,
+    /// (N) the rows of `Gamma` padded with zeros to six columns (k <= 6), so that the
+    /// products with `Gamma` (`M_bar`, `Gamma u`, `Gamma^T x`) have fixed bounds.
+    gamma_rows: Vec<[f64; 6]>,
     /// Per arm: the links' spatial inertias of a parameter vector ([`regressor_products`]).
     inertias: [Vec<SpatialInertia>; 2],
 }
 
-/// Factors of `[J; S] Gamma = [0; I]` by blocks (DESIGN.md §3.1): per arm an LU
-/// factorisation with row pivoting `P_i J_i = [L_i; L2_i] U_i` of its 6 x n_i world
-/// Jacobian. Forward elimination of `P_i b` gives `L_i^-1 (P_i b)_1` on the first n_i
-/// rows and, on the last `6 - n_i`, the part of `b` the arm's tool cannot follow: those
-/// rows of `J_i q_i_dot = R_0i x0_dot` fix the dependent object rates (a `6 - k` square
-/// system), then `U_i q_i_dot` is the rest. O(n^2) per arm instead of the dense LU of the
-/// N x N system (eq. 10's structure: the arms couple only through `x0`).
+/// Factors of `[J; S] Gamma = [0; I]` by blocks (DESIGN.md §3.1): per arm, Gaussian
+/// elimination with row pivoting on the columns of its 6 x n_i world Jacobian, carried
+/// along the rate map: `P_i [J_i | R_0i] = [L_i; L2_i] [U_i | G_i]` with
+/// `G_i = L_i^-1 P_i R_0i` (6 x 6). The last `6 - n_i` rows of `G_i` are the part of
+/// `R_0i x0_dot` the arm's tool cannot follow: they fix the dependent object rates (a
+/// `6 - k` square system), then `U_i q_i_dot` is the rest. O(n^2) per arm instead of the
+/// dense LU of the N x N system (eq. 10's structure: the arms couple only through `x0`).
+/// The rate map's columns are reduced with the Jacobian's, row by row (one pass, rows
+/// contiguous), rather than by forward elimination after it.
 #[derive(Debug, Clone)]
 struct Tangent {
     /// Whether the factors belong to the current pose (else the dense LU of
     /// `closed_chain::tangent_map` holds `Gamma`, e.g. near a singularity).
     valid: bool,
-    /// Per arm: `L` (unit, below the diagonal) and `U` by columns, and the row
-    /// interchanges.
-    lu_arm: [[[f64; 6]; 6]; 2],
+    /// Per arm, by rows: `U_i` on and above the diagonal of the first n_i columns, the
+    /// multipliers of `L_i` (unit) below it, `G_i` in the next six columns; and the row
+    /// interchanges (applied to whole rows, in order).
+    arm: [[[f64; 12]; 6]; 2],
     perm_arm: [[usize; 6]; 2],
-    /// Per arm: the columns of `R_0i` after the row interchanges and forward elimination.
-    g: [[[f64; 6]; 6]; 2],
     /// LU factors (by columns, m x m, m dependent coordinates) and row interchanges.
     lu: [[f64; 6]; 6],
     pivots: [usize; 6],
@@ -101,9 +109,8 @@ impl Tangent {
     fn new() -> Tangent {
         Tangent {
             valid: false,
-            lu_arm: [[[0.0; 6]; 6]; 2],
+            arm: [[[0.0; 12]; 6]; 2],
             perm_arm: [[0; 6]; 2],
-            g: [[[0.0; 6]; 6]; 2],
             lu: [[0.0; 6]; 6],
             pivots: [0; 6],
         }
@@ -112,31 +119,43 @@ impl Tangent {
     /// `b <- L_i^-1 P_i b` over all six rows (the last `6 - n_i` become the residual).
     #[inline(always)]
     fn eliminate(&self, i: usize, n: usize, b: &mut [f64; 6]) {
-        let (lu, perm) = (&self.lu_arm[i], &self.perm_arm[i]);
+        let (a, perm) = (&self.arm[i], &self.perm_arm[i]);
         match n {
-            1 => eliminate_n::<1>(lu, perm, b),
-            2 => eliminate_n::<2>(lu, perm, b),
-            3 => eliminate_n::<3>(lu, perm, b),
-            4 => eliminate_n::<4>(lu, perm, b),
-            5 => eliminate_n::<5>(lu, perm, b),
-            _ => eliminate_n::<6>(lu, perm, b),
+            1 => eliminate_n::<1>(a, perm, b),
+            2 => eliminate_n::<2>(a, perm, b),
+            3 => eliminate_n::<3>(a, perm, b),
+            4 => eliminate_n::<4>(a, perm, b),
+            5 => eliminate_n::<5>(a, perm, b),
+            _ => eliminate_n::<6>(a, perm, b),
         }
     }
 
-    /// `y <- A^-1 y` for the dependent-coordinate system (m x m).
-    #[inline]
-    fn solve_dependent(&self, m: usize, y: &mut [f64; 6]) {
+    /// `y <- A^-1 y` for the dependent-coordinate system (m x m), on W right-hand sides
+    /// at once (`y[row][j]`).
+    #[inline(always)]
+    fn solve_dependent<const W: usize>(&self, m: usize, y: &mut [[f64; W]; 6]) {
         let lu = &self.lu;
         for c in 0..m {
             y.swap(c, self.pivots[c]);
+            let yc = y[c];
             for r in c + 1..m {
-                y[r] -= lu[c][r] * y[c];
+                let l = lu[c][r];
+                for j in 0..W {
+                    y[r][j] -= l * yc[j];
+                }
             }
         }
         for c in (0..m).rev() {
-            y[c] /= lu[c][c];
+            let d = lu[c][c];
+            for v in y[c].iter_mut() {
+                *v /= d;
+            }
+            let yc = y[c];
             for r in 0..c {
-                y[r] -= lu[c][r] * y[c];
+                let l = lu[c][r];
+                for j in 0..W {
+                    y[r][j] -= l * yc[j];
+                }
             }
         }
     }
@@ -144,15 +163,21 @@ impl Tangent {
     /// `x <- U_i^-1 x` on the first n_i rows.
     #[inline(always)]
     fn back_substitute(&self, i: usize, n: usize, x: &mut [f64; 6]) {
-        let u = &self.lu_arm[i];
+        let a = &self.arm[i];
         match n {
-            1 => back_substitute_n::<1>(u, x),
-            2 => back_substitute_n::<2>(u, x),
-            3 => back_substitute_n::<3>(u, x),
-            4 => back_substitute_n::<4>(u, x),
-            5 => back_substitute_n::<5>(u, x),
-            _ => back_substitute_n::<6>(u, x),
+            1 => back_substitute_n::<1>(a, x),
+            2 => back_substitute_n::<2>(a, x),
+            3 => back_substitute_n::<3>(a, x),
+            4 => back_substitute_n::<4>(a, x),
+            5 => back_substitute_n::<5>(a, x),
+            _ => back_substitute_n::<6>(a, x),
         }
+    }
+
+    /// Row `r` of column `col` of `G_i` for an arm of `n` joints.
+    #[inline(always)]
+    fn g(&self, i: usize, n: usize, r: usize, col: usize) -> f64 {
+        self.arm[i][r][n + col]
     }
 }
 
@@ -182,7 +207,10 @@ impl ObjectModelData {
             q_backup: [DVector::zeros(model.arms[0].dof()), DVector::zeros(model.arms[1].dof())],
             object_rot: Mat3::identity(),
             object_rate: Mat3::identity(),
+            object_trig: RpyTrig::new(&Vec3::zeros()),
+            object_rate_dot: Mat3::zeros(),
             weights: DVector::zeros(nn),
+            gamma_rows: vec![[0.0; 6]; nn],
             inertias: [model.arms[0].inertia.clone(), model.arms[1].inertia.clone()],
         }
     }
@@ -271,8 +299,9 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
     for i in 0..2 {
         kinematics::forward_kinematics(&model.arms[i], &mut data.chain.arm[i], data.chain.q[i].as_slice());
     }
-    let mut po = closed_chain::object_pose(&data.chain.x0);
-    let on_manifold = grasp_residual(model, &data.chain, &po, None) < closed_chain::NEWTON_TOL;
+    let (mut po, mut trig) = object_pose(&data.chain.x0);
+    let mut r = [[0.0; 6]; 2];
+    let on_manifold = grasp_residual(model, &data.chain, &po, &mut r) < closed_chain::NEWTON_TOL;
     // closed_chain::complete (its own Newton's method and LU) only where the block
     // factors cannot take its steps; it leaves the Jacobians and rate maps evaluated.
     if !on_manifold {
@@ -280,25 +309,25 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
             data.q_backup[i].copy_from(&data.chain.q[i]);
         }
     }
-    let by_lu = !on_manifold && !newton_by_blocks(model, data, &mut po);
+    let by_lu = !on_manifold && !newton_by_blocks(model, data, &mut po, &mut trig, r);
     if by_lu {
         data.chain.x0 = x0_before;
         for i in 0..2 {
             data.chain.q[i].copy_from(&data.q_backup[i]);
         }
         closed_chain::complete(model, &mut data.chain, xi)?;
-        po = closed_chain::object_pose(&data.chain.x0);
+        (po, trig) = object_pose(&data.chain.x0);
     }
-    let x0 = &data.chain.x0;
-    let e = rpy_rate_matrix(&Vec3::new(x0[3], x0[4], x0[5]));
+    let e = trig.rate();
     if !by_lu {
         jacobians_and_rate_maps(model, &mut data.chain, &po, &e);
     }
     data.object_rot = po.rot;
     data.object_rate = e;
+    data.object_trig = trig;
     data.tangent.valid = factor_tangent(model, &data.chain, &mut data.tangent);
     if data.tangent.valid {
-        gamma_by_blocks(model, &data.tangent, &mut data.chain.gamma);
+        gamma_by_blocks(model, &data.tangent, &mut data.chain.gamma, &mut data.b, &mut data.gamma_rows);
     } else {
         if !by_lu {
             closed_chain::system_jacobian(model, &mut data.chain);
@@ -316,9 +345,16 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
             }
             return Err(e);
         }
+        fill_from_gamma(model, data);
     }
-    fill_input_map(model, data);
     Ok(())
+}
+
+/// `closed_chain::object_pose` of `x0`, with its trigonometry (for `E(rpy)` and its rate
+/// at the same pose).
+fn object_pose(x0: &Vector6<f64>) -> (Pose, RpyTrig) {
+    let trig = RpyTrig::new(&Vec3::new(x0[3], x0[4], x0[5]));
+    (Pose::new(trig.rot(), Vec3::new(x0[0], x0[1], x0[2])), trig)
 }
 
 /// What `closed_chain::system_jacobian` leaves but its 12 x N matrix (the block factors
@@ -339,27 +375,24 @@ fn jacobians_and_rate_maps(model: &DualArmModel, chain: &mut DualArmData, po: &P
 }
 
 /// Newton's method of `closed_chain::complete` on the grasp constraints from the pose
-/// in `data.chain` (forward kinematics done, `po` its object pose): the same steps
-/// `[J_q, J_dep] [dq; dy] = r` for the same residual `r`, each solved with the block
-/// factors of [`factor_tangent`] (the step is [`solve_tangent`] with `c = r`, `f = 0`)
+/// in `data.chain` (forward kinematics done, `po` its object pose, `r` its grasp
+/// residual): the same steps `[J_q, J_dep] [dq; dy] = r` for the same residual `r` (each
+/// evaluated once, for the test and the next step), each solved with the block
+/// factors of [`factor_tangent`] (the step is [`solve_tangent`] with `c = r`)
 /// instead of a 12 x 12 LU. Measured states sit off the manifold by the plant's
 /// tolerance, so a closed loop takes a step or two at every sample. `false` (the
 /// pose then half-updated) where a factor is refused, the residual is not finite or the
 /// iterations run out: the caller falls back to `closed_chain::complete`.
-fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut Pose) -> bool {
+fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut Pose, trig: &mut RpyTrig, mut r: [[f64; 6]; 2]) -> bool {
     let nq = model.joint_count();
     let n1 = model.arms[0].dof();
     let mut w = [0.0; 18];
     for _ in 0..closed_chain::NEWTON_ITERATIONS {
-        let x0 = &data.chain.x0;
-        let e = rpy_rate_matrix(&Vec3::new(x0[3], x0[4], x0[5]));
-        jacobians_and_rate_maps(model, &mut data.chain, po, &e);
+        jacobians_and_rate_maps(model, &mut data.chain, po, &trig.rate());
         if !factor_tangent(model, &data.chain, &mut data.tangent) {
             return false;
         }
-        let mut r = [[0.0; 6]; 2];
-        grasp_residual(model, &data.chain, po, Some(&mut r));
-        solve_tangent(model, &data.tangent, &[0.0; 6], Some(&r), &mut w[..nq + 6]);
+        solve_tangent(model, &data.tangent, &r, &mut w[..nq + 6]);
         for c in 0..n1 {
             data.chain.q[0][c] -= w[c];
         }
@@ -372,8 +405,8 @@ fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut P
         for i in 0..2 {
             kinematics::forward_kinematics(&model.arms[i], &mut data.chain.arm[i], data.chain.q[i].as_slice());
         }
-        *po = closed_chain::object_pose(&data.chain.x0);
-        let residual = grasp_residual(model, &data.chain, po, None);
+        (*po, *trig) = object_pose(&data.chain.x0);
+        let residual = grasp_residual(model, &data.chain, po, &mut r);
         if !residual.is_finite() {
             return false;
         }
@@ -384,8 +417,8 @@ fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut P
     false
 }
 
-/// `b = Gamma_q^T`.
-fn fill_input_map(model: &DualArmModel, data: &mut ObjectModelData) {
+/// `b = Gamma_q^T` and the padded rows of `Gamma` (where the dense tangent map gave it).
+fn fill_from_gamma(model: &DualArmModel, data: &mut ObjectModelData) {
     let k = model.free.free.len();
     let nq = model.joint_count();
     let nn = nq + 6;
@@ -396,22 +429,26 @@ fn fill_input_map(model: &DualArmModel, data: &mut ObjectModelData) {
             bs[c * k + r] = gs[r * nn + c];
         }
     }
+    for (c, row) in data.gamma_rows.iter_mut().enumerate() {
+        *row = [0.0; 6];
+        for r in 0..k {
+            row[r] = gs[r * nn + c];
+        }
+    }
 }
 
 /// The grasp residual of `closed_chain::complete` (the same operations) for the object
-/// pose `po` of `chain.x0`: its norm, and per arm `[dp; dr]` into `out` if given.
-fn grasp_residual(model: &DualArmModel, chain: &DualArmData, po: &Pose, mut out: Option<&mut [[f64; 6]; 2]>) -> f64 {
+/// pose `po` of `chain.x0`: per arm `[dp; dr]` into `out`, and its norm.
+fn grasp_residual(model: &DualArmModel, chain: &DualArmData, po: &Pose, out: &mut [[f64; 6]; 2]) -> f64 {
     let mut norm2: f64 = 0.0;
     for i in 0..2 {
         let tool = chain.arm[i].tool_world(&model.arms[i]);
         let target = po.compose(&model.grasps[i]);
         let dp = tool.pos - target.pos;
         let dr = rotation_vector(&(tool.rot * target.rot.transpose()));
-        if let Some(out) = out.as_deref_mut() {
-            for k in 0..3 {
-                out[i][k] = dp[k];
-                out[i][k + 3] = dr[k];
-            }
+        for k in 0..3 {
+            out[i][k] = dp[k];
+            out[i][k + 3] = dr[k];
         }
         norm2 += dp.norm_squared() + dr.norm_squared();
     }
@@ -424,60 +461,72 @@ const BLOCK_PIVOT_TOLERANCE: f64 = 1e-4;
 
 /// [`Tangent::eliminate`] for an arm of N joints (fixed size: the loops unroll).
 #[inline(always)]
-fn eliminate_n<const N: usize>(lu: &[[f64; 6]; 6], perm: &[usize; 6], b: &mut [f64; 6]) {
+fn eliminate_n<const N: usize>(a: &[[f64; 12]; 6], perm: &[usize; 6], b: &mut [f64; 6]) {
     for c in 0..N {
         b.swap(c, perm[c]);
+    }
+    for c in 0..N {
         let x = b[c];
         for r in c + 1..6 {
-            b[r] -= lu[c][r] * x;
+            b[r] -= a[r][c] * x;
         }
     }
 }
 
 /// [`Tangent::back_substitute`] for an arm of N joints.
 #[inline(always)]
-fn back_substitute_n<const N: usize>(u: &[[f64; 6]; 6], x: &mut [f64; 6]) {
+fn back_substitute_n<const N: usize>(a: &[[f64; 12]; 6], x: &mut [f64; 6]) {
     for c in (0..N).rev() {
-        x[c] /= u[c][c];
+        x[c] /= a[c][c];
         let xc = x[c];
         for r in 0..c {
-            x[r] -= u[c][r] * xc;
+            x[r] -= a[r][c] * xc;
         }
     }
 }
 
-/// LU with row pivoting of the 6 x N world Jacobian `j` (by columns) into `a`, `perm`;
-/// `false` at a pivot below `BLOCK_PIVOT_TOLERANCE` of the largest entry.
-fn factor_arm<const N: usize>(j: &[f64], a: &mut [[f64; 6]; 6], perm: &mut [usize; 6]) -> bool {
-    for (c, col) in j.chunks_exact(6).take(N).enumerate() {
-        a[c].copy_from_slice(col);
-    }
-    let scale = a[..N].iter().flatten().fold(0.0_f64, |s, x| s.max(x.abs()));
-    for c in 0..N {
-        let mut p = c;
-        for r in c + 1..6 {
-            if a[c][r].abs() > a[c][p].abs() {
-                p = r;
+/// Elimination with row pivoting of `[J | R]` (6 x N world Jacobian `j` and 6 x 6 rate
+/// map `rate`, both by columns) into `a`, `perm` ([`Tangent`]); `false` at a pivot below
+/// `BLOCK_PIVOT_TOLERANCE` of the Jacobian's largest entry.
+#[inline(always)]
+fn factor_arm<const N: usize>(j: &[f64], rate: &[f64], a: &mut [[f64; 12]; 6], perm: &mut [usize; 6]) -> bool {
+    let (j, rate) = (&j[..6 * N], &rate[..36]);
+    // The largest |entry| by comparisons (a NaN entry is passed over, as by f64::max).
+    let mut scale = 0.0_f64;
+    for r in 0..6 {
+        for c in 0..N {
+            a[r][c] = j[6 * c + r];
+            let v = j[6 * c + r].abs();
+            if v > scale {
+                scale = v;
             }
         }
-        if !(a[c][p].abs() > BLOCK_PIVOT_TOLERANCE * scale) {
+        for c in 0..6 {
+            a[r][N + c] = rate[6 * c + r];
+        }
+    }
+    for c in 0..N {
+        let mut p = c;
+        let mut big = a[c][c].abs();
+        for r in c + 1..6 {
+            if a[r][c].abs() > big {
+                p = r;
+                big = a[r][c].abs();
+            }
+        }
+        if !(big > BLOCK_PIVOT_TOLERANCE * scale) {
             return false;
         }
         perm[c] = p;
-        // Rows are swapped in the columns still to eliminate only: the interchanges are
-        // applied one by one, interleaved with the elimination ([`eliminate_n`]).
-        for col in a[c..N].iter_mut() {
-            col.swap(c, p);
+        if p != c {
+            a.swap(c, p);
         }
-        let d = a[c][c];
-        for r in c + 1..6 {
-            a[c][r] /= d;
-        }
-        let pivot_col = a[c];
-        for col in a[c + 1..N].iter_mut() {
-            let x = col[c];
-            for r in c + 1..6 {
-                col[r] -= pivot_col[r] * x;
+        let pivot = a[c];
+        for row in a[c + 1..].iter_mut() {
+            let l = row[c] / pivot[c];
+            row[c] = l;
+            for col in c + 1..N + 6 {
+                row[col] -= l * pivot[col];
             }
         }
     }
@@ -496,23 +545,18 @@ fn factor_tangent(model: &DualArmModel, chain: &DualArmData, t: &mut Tangent) ->
             return false;
         }
         rows += 6 - n;
-        let (j, a, perm) = (chain.world_jacobian[i].as_slice(), &mut t.lu_arm[i], &mut t.perm_arm[i]);
+        let (j, rate) = (chain.world_jacobian[i].as_slice(), chain.rate_map[i].as_slice());
+        let (a, perm) = (&mut t.arm[i], &mut t.perm_arm[i]);
         let factored = match n {
-            1 => factor_arm::<1>(j, a, perm),
-            2 => factor_arm::<2>(j, a, perm),
-            3 => factor_arm::<3>(j, a, perm),
-            4 => factor_arm::<4>(j, a, perm),
-            5 => factor_arm::<5>(j, a, perm),
-            _ => factor_arm::<6>(j, a, perm),
+            1 => factor_arm::<1>(j, rate, a, perm),
+            2 => factor_arm::<2>(j, rate, a, perm),
+            3 => factor_arm::<3>(j, rate, a, perm),
+            4 => factor_arm::<4>(j, rate, a, perm),
+            5 => factor_arm::<5>(j, rate, a, perm),
+            _ => factor_arm::<6>(j, rate, a, perm),
         };
         if !factored {
             return false;
-        }
-        for col in 0..6 {
-            let mut b = [0.0; 6];
-            b.copy_from_slice(&chain.rate_map[i].as_slice()[6 * col..6 * col + 6]);
-            t.eliminate(i, n, &mut b);
-            t.g[i][col] = b;
         }
     }
     if rows != m {
@@ -521,9 +565,10 @@ fn factor_tangent(model: &DualArmModel, chain: &DualArmData, t: &mut Tangent) ->
     // The dependent-coordinate system: the residual rows of the rate maps' columns.
     let mut row = 0;
     for i in 0..2 {
-        for r in model.arms[i].dof()..6 {
+        let n = model.arms[i].dof();
+        for r in n..6 {
             for (c, &d) in dep.iter().enumerate() {
-                t.lu[c][row] = t.g[i][d][r];
+                t.lu[c][row] = t.g(i, n, r, d);
             }
             row += 1;
         }
@@ -554,95 +599,142 @@ fn factor_tangent(model: &DualArmModel, chain: &DualArmData, t: &mut Tangent) ->
     true
 }
 
-/// `Gamma` from the factors of [`factor_tangent`]: [`solve_tangent`] for the k columns
-/// `f = e_j` at once (the dependent rates of every column from one pass over the
-/// dependent system's factors).
-fn gamma_by_blocks(model: &DualArmModel, t: &Tangent, gamma: &mut DMatrix<f64>) {
-    let free = &model.free.free;
-    let dep = &model.free.dependent;
-    let nq = model.joint_count();
-    let nn = nq + 6;
-    let gm = gamma.as_mut_slice();
-    for (j, &fi) in free.iter().enumerate() {
-        let mut y = [0.0; 6];
-        let mut row = 0;
-        for i in 0..2 {
-            for r in model.arms[i].dof()..6 {
-                y[row] = -t.g[i][fi][r];
-                row += 1;
-            }
-        }
-        t.solve_dependent(dep.len(), &mut y);
-        let col = &mut gm[j * nn..(j + 1) * nn];
-        let mut off = 0;
-        for i in 0..2 {
-            let n = model.arms[i].dof();
-            let mut x = t.g[i][fi];
-            for (d, &yd) in dep.iter().zip(&y) {
-                let g = &t.g[i][*d];
-                for r in 0..6 {
-                    x[r] += g[r] * yd;
-                }
-            }
-            t.back_substitute(i, n, &mut x);
-            col[off..off + n].copy_from_slice(&x[..n]);
-            off += n;
-        }
-        let w_o = &mut col[nq..nn];
-        w_o.fill(0.0);
-        w_o[fi] = 1.0;
-        for (&d, &yd) in dep.iter().zip(&y) {
-            w_o[d] = yd;
-        }
+/// `Gamma` and `b = Gamma_q^T` from the factors of [`factor_tangent`]: [`solve_tangent`]
+/// for the k columns `f = e_j` at once: the dependent rates of every column from one
+/// pass over the dependent system's factors, which gives the object rows `W = Gamma_o`;
+/// then per arm `U_i^-1 G_i W` on all k columns. The columns are padded to four (k <= 4)
+/// or six, so that the loops have fixed bounds; `rows` receives them, padded.
+fn gamma_by_blocks(model: &DualArmModel, t: &Tangent, gamma: &mut DMatrix<f64>, b: &mut DMatrix<f64>, rows: &mut [[f64; 6]]) {
+    if model.free.free.len() <= 4 {
+        gamma_by_blocks_w::<4>(model, t, gamma, b, rows)
+    } else {
+        gamma_by_blocks_w::<6>(model, t, gamma, b, rows)
     }
 }
 
-/// The `w = [w_q1; w_q2; w_o]` (N) with `J_i w_qi - R_0i w_o = c_i` (or 0) for both arms
-/// and `w_o = f + D y` (`f` on the free coordinates, `y` on the dependent ones), by the
-/// factors of [`factor_tangent`]: the columns of `Gamma` (`f = e_j`, `c = 0`) and
-/// `Gamma_dot zeta` (`f = 0`, `c_i = -(Jdot_i u_qi - Rdot_0i u_o)`).
-fn solve_tangent(model: &DualArmModel, t: &Tangent, f: &[f64; 6], c: Option<&[[f64; 6]; 2]>, out: &mut [f64]) {
+/// [`gamma_by_blocks`] on W padded columns.
+#[inline(always)]
+fn gamma_by_blocks_w<const W: usize>(model: &DualArmModel, t: &Tangent, gamma: &mut DMatrix<f64>, b: &mut DMatrix<f64>, rows: &mut [[f64; 6]]) {
+    let free = &model.free.free;
     let dep = &model.free.dependent;
-    let m = dep.len();
+    let (k, m) = (free.len(), dep.len());
     let nq = model.joint_count();
-    // h_i = L_i^-1 P_i (R_0i f + c_i)
-    let mut h = [[0.0; 6]; 2];
-    for i in 0..2 {
-        if let Some(c) = c {
-            h[i] = c[i];
-            t.eliminate(i, model.arms[i].dof(), &mut h[i]);
-        }
-        for (col, &fc) in f.iter().enumerate() {
-            if fc != 0.0 {
-                let g = &t.g[i][col];
-                for r in 0..6 {
-                    h[i][r] += g[r] * fc;
-                }
-            }
-        }
-    }
-    let mut y = [0.0; 6];
+    let nn = nq + 6;
+    // y[row][j]: the dependent system's right-hand sides (the residual rows of the free
+    // columns, negated), then its solutions.
+    let mut y = [[0.0; W]; 6];
     let mut row = 0;
     for i in 0..2 {
-        for r in model.arms[i].dof()..6 {
-            y[row] = -h[i][r];
+        let n = model.arms[i].dof();
+        for r in n..6 {
+            for (j, &fi) in free.iter().enumerate() {
+                y[row][j] = -t.g(i, n, r, fi);
+            }
             row += 1;
         }
     }
     t.solve_dependent(m, &mut y);
-    let mut w_o = *f;
+    // w[c][j]: row c of Gamma_o.
+    let mut w = [[0.0; W]; 6];
+    for (j, &fi) in free.iter().enumerate() {
+        w[fi][j] = 1.0;
+    }
+    for (&d, yd) in dep.iter().zip(&y) {
+        w[d] = *yd;
+    }
     let mut off = 0;
     for i in 0..2 {
         let n = model.arms[i].dof();
-        let mut rhs = h[i];
-        for (j, &d) in dep.iter().enumerate() {
-            w_o[d] = y[j];
-            let g = &t.g[i][d];
-            for r in 0..6 {
-                rhs[r] += g[r] * y[j];
+        let (a, x) = (&t.arm[i], &mut rows[off..off + n]);
+        match n {
+            1 => arm_columns::<1, W>(a, &w, x),
+            2 => arm_columns::<2, W>(a, &w, x),
+            3 => arm_columns::<3, W>(a, &w, x),
+            4 => arm_columns::<4, W>(a, &w, x),
+            5 => arm_columns::<5, W>(a, &w, x),
+            _ => arm_columns::<6, W>(a, &w, x),
+        }
+        off += n;
+    }
+    for (row, wc) in rows[nq..nn].iter_mut().zip(&w) {
+        row[..W].copy_from_slice(wc);
+    }
+    // Gamma and B = Gamma_q^T by columns from the rows.
+    for (j, col) in gamma.as_mut_slice().chunks_exact_mut(nn).enumerate() {
+        for (g, row) in col.iter_mut().zip(rows.iter()) {
+            *g = row[j];
+        }
+    }
+    for (col, row) in b.as_mut_slice().chunks_exact_mut(k).zip(rows.iter()) {
+        for (v, &x) in col.iter_mut().zip(row) {
+            *v = x;
+        }
+    }
+}
+
+/// The joint rows `x = U^-1 G W` of `Gamma` for an arm of N joints (`x[r]` the row of
+/// joint r, its first W columns written).
+#[inline(always)]
+fn arm_columns<const N: usize, const W: usize>(a: &[[f64; 12]; 6], w: &[[f64; W]; 6], x: &mut [[f64; 6]]) {
+    let x: &mut [[f64; 6]; N] = x.try_into().unwrap();
+    for r in 0..N {
+        let mut v = [0.0; W];
+        for c in 0..6 {
+            let g = a[r][N + c];
+            for j in 0..W {
+                v[j] += g * w[c][j];
             }
         }
-        let mut x = rhs;
+        x[r][..W].copy_from_slice(&v);
+    }
+    for c in (0..N).rev() {
+        let d = a[c][c];
+        for v in x[c][..W].iter_mut() {
+            *v /= d;
+        }
+        let xc = x[c];
+        for r in 0..c {
+            let u = a[r][c];
+            for j in 0..W {
+                x[r][j] -= u * xc[j];
+            }
+        }
+    }
+}
+
+/// The `w = [w_q1; w_q2; w_o]` (N) with `J_i w_qi - R_0i w_o = c_i` for both arms and
+/// `w_o = D y` (zero on the free coordinates), by the factors of [`factor_tangent`]:
+/// Newton's steps (`c` the grasp residual) and `Gamma_dot zeta`
+/// (`c_i = -(Jdot_i u_qi - Rdot_0i u_o)`).
+fn solve_tangent(model: &DualArmModel, t: &Tangent, c: &[[f64; 6]; 2], out: &mut [f64]) {
+    let dep = &model.free.dependent;
+    let m = dep.len();
+    let nq = model.joint_count();
+    // h_i = L_i^-1 P_i c_i
+    let mut h = *c;
+    for i in 0..2 {
+        t.eliminate(i, model.arms[i].dof(), &mut h[i]);
+    }
+    let mut y = [[0.0; 1]; 6];
+    let mut row = 0;
+    for i in 0..2 {
+        for r in model.arms[i].dof()..6 {
+            y[row][0] = -h[i][r];
+            row += 1;
+        }
+    }
+    t.solve_dependent(m, &mut y);
+    let mut w_o = [0.0; 6];
+    let mut off = 0;
+    for i in 0..2 {
+        let n = model.arms[i].dof();
+        let mut x = h[i];
+        for (j, &d) in dep.iter().enumerate() {
+            w_o[d] = y[j][0];
+            for r in 0..6 {
+                x[r] += t.g(i, n, r, d) * y[j][0];
+            }
+        }
         t.back_substitute(i, n, &mut x);
         out[off..off + n].copy_from_slice(&x[..n]);
         off += n;
@@ -655,25 +747,39 @@ fn solve_tangent(model: &DualArmModel, t: &Tangent, f: &[f64; 6], c: Option<&[[f
 /// `velocity` and `Gamma_dot` are left as they were. No allocation.
 pub fn object_inertia(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f64]) -> Result<()> {
     object_kinematics(model, data, xi)?;
+    inertia_after_kinematics(model, data);
+    Ok(())
+}
+
+/// The `m_bar` of [`object_inertia`] on the sample's kinematics and `Gamma`.
+fn inertia_after_kinematics(model: &DualArmModel, data: &mut ObjectModelData) {
     let k = model.free.free.len();
     let nq = model.joint_count();
-    let nn = nq + 6;
     let n1 = model.arms[0].dof();
     let offsets = [0, n1];
-    let gs = data.chain.gamma.as_slice();
-    let mb = data.m_bar.as_mut_slice();
     // M_bar = sum over the blocks of diag(M1, M2, H_o) of Gamma_b^T M_b Gamma_b: the
-    // block-diagonal structure makes this O(n^2 k) instead of the dense O(N^2 k). The
-    // upper triangle is formed and mirrored (M_bar is symmetric).
-    mb.fill(0.0);
-    let mut project = |mass: &[f64], nb: usize, off: usize| match nb {
-        1 => project_block::<1>(mass, gs, nn, off, k, mb),
-        2 => project_block::<2>(mass, gs, nn, off, k, mb),
-        3 => project_block::<3>(mass, gs, nn, off, k, mb),
-        4 => project_block::<4>(mass, gs, nn, off, k, mb),
-        5 => project_block::<5>(mass, gs, nn, off, k, mb),
-        6 => project_block::<6>(mass, gs, nn, off, k, mb),
-        _ => project_block_dyn(mass, nb, gs, nn, off, k, mb),
+    // block-diagonal structure makes this O(n^2 k) instead of the dense O(N^2 k). On the
+    // rows of Gamma padded to four columns (k <= 4) or six, with fixed bounds; the upper
+    // triangle is kept and mirrored (M_bar is symmetric to the last bit).
+    let mut acc = [[0.0; 6]; 6];
+    let rows = &data.gamma_rows;
+    let mut project = |mass: &[f64], nb: usize, off: usize| {
+        let rows = &rows[off..off + nb];
+        match (nb, k <= 4) {
+            (1, true) => project_block::<1, 4>(mass, rows, &mut acc),
+            (2, true) => project_block::<2, 4>(mass, rows, &mut acc),
+            (3, true) => project_block::<3, 4>(mass, rows, &mut acc),
+            (4, true) => project_block::<4, 4>(mass, rows, &mut acc),
+            (5, true) => project_block::<5, 4>(mass, rows, &mut acc),
+            (6, true) => project_block::<6, 4>(mass, rows, &mut acc),
+            (1, false) => project_block::<1, 6>(mass, rows, &mut acc),
+            (2, false) => project_block::<2, 6>(mass, rows, &mut acc),
+            (3, false) => project_block::<3, 6>(mass, rows, &mut acc),
+            (4, false) => project_block::<4, 6>(mass, rows, &mut acc),
+            (5, false) => project_block::<5, 6>(mass, rows, &mut acc),
+            (6, false) => project_block::<6, 6>(mass, rows, &mut acc),
+            _ => project_block_dyn(mass, rows, &mut acc),
+        }
     };
     for i in 0..2 {
         let arm = &model.arms[i];
@@ -683,44 +789,56 @@ pub fn object_inertia(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f6
     }
     let h = payload::mass_matrix_at(&model.payload, &data.object_rot, &data.object_rate);
     project(h.as_slice(), 6, nq);
-    for c in 0..k {
-        for r in c + 1..k {
-            mb[c * k + r] = mb[r * k + c];
-        }
-    }
-    Ok(())
-}
-
-/// Adds `G_b^T M_b G_b` (upper triangle) to `mb` (k x k, by columns) for the block `M_b`
-/// (N x N, by columns) and the rows `off..off + N` of `Gamma` (`gs`, nn rows), in fixed
-/// size (the arms have at most six joints, the payload six coordinates).
-fn project_block<const N: usize>(mass: &[f64], gs: &[f64], nn: usize, off: usize, k: usize, mb: &mut [f64]) {
-    let m = nalgebra::SMatrix::<f64, N, N>::from_column_slice(mass);
-    let mut g = [nalgebra::SVector::<f64, N>::zeros(); 6];
-    let mut t = [nalgebra::SVector::<f64, N>::zeros(); 6];
-    for c in 0..k {
-        g[c] = nalgebra::SVector::<f64, N>::from_column_slice(&gs[c * nn + off..c * nn + off + N]);
-        t[c] = m * g[c];
-    }
+    let mb = data.m_bar.as_mut_slice();
     for c in 0..k {
         for r in 0..=c {
-            mb[c * k + r] += g[r].dot(&t[c]);
+            mb[c * k + r] = acc[r][c];
+            mb[r * k + c] = acc[r][c];
+        }
+    }
+}
+
+/// Adds `X^T M_b X` to `acc` for the block `M_b` (N x N, by columns) and its rows `x` of
+/// `Gamma` (the first W columns; the rest are zero), in fixed size (the arms have at
+/// most six joints, the payload six coordinates).
+#[inline(always)]
+fn project_block<const N: usize, const W: usize>(mass: &[f64], x: &[[f64; 6]], acc: &mut [[f64; 6]; 6]) {
+    let (mass, x) = (&mass[..N * N], &x[..N]);
+    // t = M_b X, by rows.
+    let mut t = [[0.0; W]; N];
+    for (r, tr) in t.iter_mut().enumerate() {
+        for (c, xc) in x.iter().enumerate() {
+            let m = mass[c * N + r];
+            for j in 0..W {
+                tr[j] += m * xc[j];
+            }
+        }
+    }
+    for (xr, tr) in x.iter().zip(&t) {
+        for i in 0..W {
+            let v = xr[i];
+            for j in 0..W {
+                acc[i][j] += v * tr[j];
+            }
         }
     }
 }
 
 /// [`project_block`] for a block of any size.
-fn project_block_dyn(mass: &[f64], nb: usize, gs: &[f64], nn: usize, off: usize, k: usize, mb: &mut [f64]) {
-    for c in 0..k {
-        let gc = &gs[c * nn + off..c * nn + off + nb];
-        for r in 0..=c {
-            let gr = &gs[r * nn + off..r * nn + off + nb];
-            let mut v = 0.0;
-            for (j, mcol) in mass.chunks_exact(nb).enumerate() {
-                let mg: f64 = mcol.iter().zip(gr).map(|(m, g)| m * g).sum();
-                v += mg * gc[j];
+fn project_block_dyn(mass: &[f64], x: &[[f64; 6]], acc: &mut [[f64; 6]; 6]) {
+    let nb = x.len();
+    for r in 0..nb {
+        let mut tr = [0.0; 6];
+        for (c, xc) in x.iter().enumerate() {
+            let m = mass[c * nb + r];
+            for j in 0..6 {
+                tr[j] += m * xc[j];
             }
-            mb[c * k + r] += v;
+        }
+        for i in 0..6 {
+            for j in 0..6 {
+                acc[i][j] += x[r][i] * tr[j];
+            }
         }
     }
 }
@@ -741,22 +859,48 @@ pub fn object_gravity(model: &DualArmModel, data: &mut ObjectModelData) {
     // payload::gravity is for standard gravity; it is linear in g.
     let go = payload::gravity(&model.payload, &data.chain.x0) * (model.gravity() / crate::spatial::GRAVITY);
     data.g_full.as_mut_slice()[nq..nq + 6].copy_from_slice(go.as_slice());
-    gamma_transpose_times(&data.chain.gamma, data.g_full.as_slice(), data.g_bar.as_mut_slice());
+    gamma_transpose_times(&data.gamma_rows, data.g_full.as_slice(), data.g_bar.as_mut_slice());
 }
 
-/// `out = Gamma^T x` (k) on the column-major storage (the order of the sums of
-/// `DMatrix::tr_mul`).
+/// `out = Gamma^T x` (k) on the rows of `Gamma` padded to four columns (k <= 4) or six,
+/// all columns at once (each entry summed over the rows in order, as `DMatrix::tr_mul`
+/// does).
 #[inline]
-fn gamma_transpose_times(gamma: &DMatrix<f64>, x: &[f64], out: &mut [f64]) {
-    let nn = gamma.nrows();
-    let gs = gamma.as_slice();
-    for (j, o) in out.iter_mut().enumerate() {
-        let col = &gs[j * nn..(j + 1) * nn];
-        let mut v = 0.0;
-        for r in 0..nn {
-            v += col[r] * x[r];
+fn gamma_transpose_times(rows: &[[f64; 6]], x: &[f64], out: &mut [f64]) {
+    fn padded<const W: usize>(rows: &[[f64; 6]], x: &[f64], out: &mut [f64]) {
+        let mut acc = [0.0; W];
+        for (row, &xr) in rows.iter().zip(x) {
+            for j in 0..W {
+                acc[j] += row[j] * xr;
+            }
         }
-        *o = v;
+        out.copy_from_slice(&acc[..out.len()]);
+    }
+    if out.len() <= 4 {
+        padded::<4>(rows, x, out)
+    } else {
+        padded::<6>(rows, x, out)
+    }
+}
+
+/// `Gamma u` (N) for u (k) on the rows of `Gamma` padded to four or six columns.
+#[inline]
+fn gamma_times(rows: &[[f64; 6]], u: &[f64], out: &mut [f64]) {
+    fn padded<const W: usize>(rows: &[[f64; 6]], u: &[f64], out: &mut [f64]) {
+        let mut uw = [0.0; W];
+        uw[..u.len()].copy_from_slice(u);
+        for (o, row) in out.iter_mut().zip(rows) {
+            let mut v = 0.0;
+            for j in 0..W {
+                v += row[j] * uw[j];
+            }
+            *o = v;
+        }
+    }
+    if u.len() <= 4 {
+        padded::<4>(rows, u, out)
+    } else {
+        padded::<6>(rows, u, out)
     }
 }
 
@@ -803,9 +947,9 @@ pub fn object_force(
         data.body_force.as_mut_slice()[off..off + ni].copy_from_slice(ad.tau.as_slice());
     }
     let (xd_r, xdd_r) = payload_reference(model, data);
-    let wo = payload::slotine_li(&model.payload, &data.chain.x0, &x0_dot, &xd_r, &xdd_r);
+    let wo = payload::slotine_li_at(&model.payload, &data.object_pose_rates(), &x0_dot, &xd_r, &xdd_r);
     data.body_force.as_mut_slice()[nq..nq + 6].copy_from_slice(wo.as_slice());
-    gamma_transpose_times(&data.chain.gamma, data.body_force.as_slice(), out);
+    gamma_transpose_times(&data.gamma_rows, data.body_force.as_slice(), out);
     Ok(())
 }
 
@@ -840,26 +984,16 @@ fn staged_reference_rates(
     }
     let nq = model.joint_count();
     let nn = nq + 6;
-    let gs = data.chain.gamma.as_slice();
     let (vel, vr, ar) = (data.velocity.as_mut_slice(), data.reference_velocity.as_mut_slice(), data.reference_acceleration.as_mut_slice());
-    for r in 0..nn {
-        let (mut v, mut u, mut a) = (0.0, 0.0, 0.0);
-        for j in 0..xi_dot.len() {
-            let g = gs[j * nn + r];
-            v += g * xi_dot[j];
-            u += g * zeta[j];
-            a += g * zeta_dot[j];
-        }
-        vel[r] = v;
-        vr[r] = u;
-        ar[r] = a;
-    }
+    gamma_times(&data.gamma_rows, xi_dot, vel);
+    gamma_times(&data.gamma_rows, zeta, vr);
+    gamma_times(&data.gamma_rows, zeta_dot, ar);
     let x0_dot = Vector6::from_column_slice(&vel[nq..nn]);
     // d/dt R_0i u_o = [-(rd x E u) - r x (Edot u); Edot u] for the angular part u of
     // u_o, rd = omega x r (closed_chain::rate_map_dot applied to a vector, with E(rpy)
     // and Edot shared by both grasps).
-    let x0 = &data.chain.x0;
-    let e_dot = rpy_rate_matrix_dot(&Vec3::new(x0[3], x0[4], x0[5]), &Vec3::new(x0_dot[3], x0_dot[4], x0_dot[5]));
+    let e_dot = data.object_trig.rate_dot(&Vec3::new(x0_dot[3], x0_dot[4], x0_dot[5]));
+    data.object_rate_dot = e_dot;
     let u_ang = Vec3::new(vr[nq + 3], vr[nq + 4], vr[nq + 5]);
     let (e_u, e_dot_u) = (data.object_rate * u_ang, e_dot * u_ang);
     let omega = data.object_rate * Vec3::new(x0_dot[3], x0_dot[4], x0_dot[5]);
@@ -883,7 +1017,7 @@ fn staged_reference_rates(
         }
     }
     let mut w = [0.0; 18];
-    solve_tangent(model, &data.tangent, &[0.0; 6], Some(&c), &mut w[..nn]);
+    solve_tangent(model, &data.tangent, &c, &mut w[..nn]);
     for r in 0..nn {
         ar[r] += w[r];
     }
@@ -923,17 +1057,7 @@ pub fn regressor_products(
     check_vector("yt_s", yt_s, p)?;
     let x0_dot = staged_reference_rates(model, data, xi_dot, zeta, zeta_dot);
     let nn = nq + 6;
-    {
-        let gs = data.chain.gamma.as_slice();
-        let ws = data.weights.as_mut_slice();
-        for r in 0..nn {
-            let mut v = 0.0;
-            for j in 0..k {
-                v += gs[j * nn + r] * s[j];
-            }
-            ws[r] = v;
-        }
-    }
+    gamma_times(&data.gamma_rows, s, data.weights.as_mut_slice());
     let n1 = model.arms[0].dof();
     let offsets = [0, n1];
     for i in 0..2 {
@@ -958,10 +1082,10 @@ pub fn regressor_products(
     let (xd_r, xdd_r) = payload_reference(model, data);
     let i_b = SpatialInertia::from_parameters(&rho[10 * nq..p]);
     let u_o = Vector6::from_column_slice(&data.weights.as_slice()[nq..nn]);
-    let (wo, yt_o) = payload::slotine_li_and_regressor_transpose(&i_b, &data.chain.x0, &x0_dot, &xd_r, &xdd_r, &u_o);
+    let (wo, yt_o) = payload::slotine_li_and_regressor_transpose(&i_b, &data.object_pose_rates(), &x0_dot, &xd_r, &xdd_r, &u_o);
     data.body_force.as_mut_slice()[nq..nn].copy_from_slice(wo.as_slice());
     yt_s[10 * nq..p].copy_from_slice(&yt_o);
-    gamma_transpose_times(&data.chain.gamma, data.body_force.as_slice(), y_rho);
+    gamma_transpose_times(&data.gamma_rows, data.body_force.as_slice(), y_rho);
     Ok(())
 }
 
@@ -980,6 +1104,7 @@ fn rates_and_gamma_dot(model: &DualArmModel, data: &mut ObjectModelData, xi_dot:
         data.velocity[r] = v;
     }
     let x0_dot = Vector6::from_fn(|r, _| data.velocity[nq + r]);
+    data.object_rate_dot = data.object_trig.rate_dot(&Vec3::new(x0_dot[3], x0_dot[4], x0_dot[5]));
     closed_chain::system_jacobian_dot(model, &mut data.chain, &data.velocity.as_slice()[..nq], &x0_dot);
     if !data.tangent.valid {
         closed_chain::tangent_map_dot(model, &mut data.chain);
@@ -1006,7 +1131,7 @@ fn rates_and_gamma_dot(model: &DualArmModel, data: &mut ObjectModelData, xi_dot:
                 c[i][r] = v;
             }
         }
-        solve_tangent(model, &data.tangent, &[0.0; 6], Some(&c), &mut w[..nn]);
+        solve_tangent(model, &data.tangent, &c, &mut w[..nn]);
         data.chain.gamma_dot.column_mut(j).copy_from_slice(&w[..nn]);
     }
     x0_dot
@@ -1241,6 +1366,12 @@ fn distribute_fixed<const K: usize>(bs: &[f64], tau_bar: &[f64], out: &mut [f64]
 }
 
 impl ObjectModelData {
+    /// The object pose's trigonometry of the sample, after [`staged_reference_rates`] or
+    /// [`rates_and_gamma_dot`].
+    fn object_pose_rates(&self) -> payload::PoseRates {
+        payload::PoseRates { rot: self.object_rot, e: self.object_rate, e_dot: self.object_rate_dot }
+    }
+
     /// The Cholesky factor of `B W^-1 B^T` left by the last [`distribute`].
     pub fn bbt_factor(&self) -> &DMatrix<f64> {
         &self.bbt
@@ -1380,6 +1511,41 @@ mod tests {
     /// six object coordinates are free and no coordinate is dependent.
     use crate::closed_chain::tests::puma_pair;
 
+    /// A PUMA 560 and the paper's 5-DOF arm holding the plate: five free object
+    /// coordinates and one dependent (Gamma's columns padded beyond k, a 1 x 1 dependent
+    /// system). Robot 2's base is placed so that its tool meets the grasp at the paper
+    /// arm's reference joints.
+    fn mixed_pair() -> DualArmModel {
+        use crate::closed_chain::{pose_coordinates, tests::PUMA_PAIR_JOINTS, DualArmSpec};
+        use crate::kinematics::ArmData;
+        use crate::model::ArmModel;
+        use crate::spatial::rot_from_rpy;
+        let paper = DualArmModel::paper().unwrap();
+        let (q1, q2) = (PUMA_PAIR_JOINTS[0], paper.reference_joints[0].clone());
+        let arm1 = ArmModel::puma560();
+        let g1 = Pose::new(rot_from_rpy(&Vec3::new(0.0, std::f64::consts::FRAC_PI_2, 0.0)), Vec3::new(-0.15, 0.0, 0.0));
+        let g2 = paper.grasps[0];
+        let mut d1 = ArmData::new(&arm1);
+        kinematics::forward_kinematics(&arm1, &mut d1, &q1);
+        let obj = d1.tool_world(&arm1).compose(&g1.inverse());
+        let arm2_local = ArmModel::paper();
+        let mut d2 = ArmData::new(&arm2_local);
+        kinematics::forward_kinematics(&arm2_local, &mut d2, &q2);
+        let base2 = obj.compose(&g2).compose(&d2.tool().inverse());
+        let arm2 = arm2_local.with_base(base2).unwrap();
+        let x0 = pose_coordinates(&obj);
+        let m = DualArmModel::new(DualArmSpec {
+            arms: [arm1, arm2],
+            payload: crate::payload::Payload::paper(),
+            grasps: [g1, g2],
+            home: [q1.to_vec(), q2],
+            reference_pose: [x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]],
+        })
+        .unwrap();
+        assert_eq!((m.free.free.len(), m.free.dependent.len()), (5, 1));
+        m
+    }
+
     /// States `(xi, xi_dot, zeta, zeta_dot)` of `model` near its reference pose.
     fn states_of(model: &DualArmModel) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> {
         if model.free.free.len() == 4 {
@@ -1408,7 +1574,7 @@ mod tests {
     /// dependent coordinates) and two 6-DOF arms (none); and `J Gamma = 0`.
     #[test]
     fn block_tangent_map_equals_the_dense_lu() {
-        for model in [DualArmModel::paper().unwrap(), puma_pair()] {
+        for model in [DualArmModel::paper().unwrap(), puma_pair(), mixed_pair()] {
             let mut fast = ObjectModelData::new(&model);
             for (xi, xi_dot, _, _) in states_of(&model) {
                 let mut pose = None;
@@ -1449,7 +1615,7 @@ mod tests {
     /// so does the fallback that runs where the dense LU holds `Gamma` (no block factors).
     #[test]
     fn staged_reference_rates_equal_the_dense_gamma_dot() {
-        for model in [DualArmModel::paper().unwrap(), puma_pair()] {
+        for model in [DualArmModel::paper().unwrap(), puma_pair(), mixed_pair()] {
             let nn = model.joint_count() + 6;
             let mut fast = ObjectModelData::new(&model);
             for (xi, xi_dot, zeta, zeta_dot) in states_of(&model) {
@@ -1490,7 +1656,7 @@ mod tests {
     /// two 6-DOF arms.
     #[test]
     fn regressor_products_equal_the_dense_regressor() {
-        let models = [DualArmModel::paper().unwrap(), DualArmModel::paper().unwrap().with_gravity(3.7).unwrap(), puma_pair()];
+        let models = [DualArmModel::paper().unwrap(), DualArmModel::paper().unwrap().with_gravity(3.7).unwrap(), puma_pair(), mixed_pair()];
         for model in models {
             let mut full = ObjectModelData::new(&model);
             let mut fast = ObjectModelData::new(&model);
@@ -1557,13 +1723,43 @@ mod tests {
         }
     }
 
+    /// `M_bar` by blocks on the padded rows of `Gamma` equals the dense
+    /// `Gamma^T M Gamma` of [`object_model`] (full N x N products), for the paper pair
+    /// (k = 4), two 6-DOF arms (k = 6) and a 6- and a 5-DOF arm (k = 5, one padded
+    /// column), both from the block factors and from the dense tangent map's `Gamma` (the
+    /// fallback near a singularity); and it is symmetric to the last bit.
+    #[test]
+    fn inertia_by_blocks_equals_the_dense_projection() {
+        for model in [DualArmModel::paper().unwrap(), puma_pair(), mixed_pair()] {
+            let k = model.free.free.len();
+            let mut full = ObjectModelData::new(&model);
+            let mut staged = ObjectModelData::new(&model);
+            for (xi, xi_dot, _, _) in states_of(&model) {
+                object_model(&model, &mut full, &xi, &xi_dot).unwrap();
+                object_inertia(&model, &mut staged, &xi).unwrap();
+                assert!(staged.tangent.valid);
+                for pass in ["block factors", "dense tangent map"] {
+                    let e = misfit(staged.m_bar.as_slice(), full.m_bar.as_slice());
+                    assert!(e < 1e-12, "{}, {pass}: M_bar off by {e:.2e}", model.arms[0].name);
+                    assert_eq!(staged.m_bar, staged.m_bar.transpose(), "{pass}: M_bar not symmetric");
+                    assert_eq!(staged.m_bar.shape(), (k, k));
+                    closed_chain::system_jacobian(&model, &mut staged.chain);
+                    closed_chain::tangent_map(&model, &mut staged.chain).unwrap();
+                    fill_from_gamma(&model, &mut staged);
+                    staged.m_bar.fill(f64::NAN);
+                    inertia_after_kinematics(&model, &mut staged);
+                }
+            }
+        }
+    }
+
     /// The unweighted distribution in fixed size equals the weighted path with unit
     /// weights (`linalg`'s Cholesky factorisation and substitutions on `DMatrix`), in the
     /// torques and in the factor it leaves for the squeeze regulation; and the torques
     /// produce `tau_bar` (`B tau = tau_bar`).
     #[test]
     fn fixed_size_distribution_equals_the_weighted_path() {
-        for model in [DualArmModel::paper().unwrap(), puma_pair()] {
+        for model in [DualArmModel::paper().unwrap(), puma_pair(), mixed_pair()] {
             let nq = model.joint_count();
             let mut data = ObjectModelData::new(&model);
             for (xi, _, zeta, _) in states_of(&model) {
