@@ -638,22 +638,27 @@ fn slotine_li_on_poses(
         Gravity::Included => Motion::new(-model.gravity_base, Vec3::zeros()),
         Gravity::Excluded => Motion::ZERO,
     };
+    // Every slice cut to n up front: the loops index them without bounds checks.
+    let (poses, inertias) = (&data.joint_pose[..n], &inertias[..n]);
+    let (qd, qd_r, qdd_r) = (&qd[..n], &qd_r[..n], &qdd_r[..n]);
+    let (f_out, v_out, vr_out, a_out) = (&mut data.f[..n], &mut data.v[..n], &mut data.v_r[..n], &mut data.a[..n]);
     for i in 0..n {
-        let pose = &data.joint_pose[i];
+        let pose = &poses[i];
         let s_qdr = joint_motion(qd_r[i]);
         a = (a + joint_motion(qdd_r[i]) + v.cross(&s_qdr)).to_child(pose);
         v = (v + joint_motion(qd[i])).to_child(pose);
         v_r = (v_r + s_qdr).to_child(pose);
         let inertia = &inertias[i];
-        data.f[i] = inertia.mul(&(a - v.cross(&v_r) * 0.5)) + (v.cross_force(&inertia.mul(&v_r)) + v_r.cross_force(&inertia.mul(&v))) * 0.5;
-        data.v[i] = v;
-        data.v_r[i] = v_r;
-        data.a[i] = a;
+        f_out[i] = inertia.mul(&(a - v.cross(&v_r) * 0.5)) + (v.cross_force(&inertia.mul(&v_r)) + v_r.cross_force(&inertia.mul(&v))) * 0.5;
+        v_out[i] = v;
+        vr_out[i] = v_r;
+        a_out[i] = a;
     }
+    let tau = &mut data.tau.as_mut_slice()[..n];
     let mut carried = Force::ZERO;
     for i in (0..n).rev() {
-        carried = (carried + data.f[i]).to_parent(&data.joint_pose[i]);
-        data.tau[i] = carried.ang.z;
+        carried = (carried + f_out[i]).to_parent(&poses[i]);
+        tau[i] = carried.ang.z;
     }
 }
 
