@@ -128,13 +128,12 @@ fn rotate_rows(r: &crate::spatial::Mat3, j: &Matrix6xX<f64>, out: &mut Matrix6xX
         out.copy_from(j);
         return;
     }
-    for c in 0..j.ncols() {
-        let lin = r * Vec3::new(j[(0, c)], j[(1, c)], j[(2, c)]);
-        let ang = r * Vec3::new(j[(3, c)], j[(4, c)], j[(5, c)]);
-        for k in 0..3 {
-            out[(k, c)] = lin[k];
-            out[(k + 3, c)] = ang[k];
-        }
+    // Column by column on the contiguous 6-vectors (no index checks per entry).
+    for (col, o) in j.as_slice().chunks_exact(6).zip(out.as_mut_slice().chunks_exact_mut(6)) {
+        let lin = r * Vec3::new(col[0], col[1], col[2]);
+        let ang = r * Vec3::new(col[3], col[4], col[5]);
+        o[..3].copy_from_slice(lin.as_slice());
+        o[3..].copy_from_slice(ang.as_slice());
     }
 }
 
@@ -184,15 +183,13 @@ pub fn forward_kinematics_checked(model: &ArmModel, data: &mut ArmData, q: &[f64
 /// Fills `data.jacobian` (base frame) from `data.frame`; call after `forward_kinematics`.
 pub fn jacobian(model: &ArmModel, data: &mut ArmData) {
     let n = model.dof();
-    let p_tool = data.frame[n].pos;
-    for j in 0..n {
-        let f = &data.frame[j];
+    let frames = &data.frame[..n + 1];
+    let p_tool = frames[n].pos;
+    for (f, col) in frames[..n].iter().zip(data.jacobian.as_mut_slice().chunks_exact_mut(6)) {
         let z = f.rot.column(2).into_owned();
         let lin = z.cross(&(p_tool - f.pos));
-        for k in 0..3 {
-            data.jacobian[(k, j)] = lin[k];
-            data.jacobian[(k + 3, j)] = z[k];
-        }
+        col[..3].copy_from_slice(lin.as_slice());
+        col[3..].copy_from_slice(z.as_slice());
     }
 }
 
@@ -200,26 +197,24 @@ pub fn jacobian(model: &ArmModel, data: &mut ArmData) {
 /// call after `forward_kinematics`.
 pub fn jacobian_dot(model: &ArmModel, data: &mut ArmData, qd: &[f64]) {
     let n = model.dof();
-    data.frame_twist[0] = Motion::ZERO;
+    let (frames, twists, qd) = (&data.frame[..n + 1], &mut data.frame_twist[..n + 1], &qd[..n]);
+    twists[0] = Motion::ZERO;
     for i in 1..=n {
-        let z = data.frame[i - 1].rot.column(2).into_owned();
-        let prev = data.frame_twist[i - 1];
+        let z = frames[i - 1].rot.column(2).into_owned();
+        let prev = twists[i - 1];
         let w = prev.ang + z * qd[i - 1];
-        let v = prev.lin + w.cross(&(data.frame[i].pos - data.frame[i - 1].pos));
-        data.frame_twist[i] = Motion::new(v, w);
+        let v = prev.lin + w.cross(&(frames[i].pos - frames[i - 1].pos));
+        twists[i] = Motion::new(v, w);
     }
-    let p_tool = data.frame[n].pos;
-    let v_tool = data.frame_twist[n].lin;
-    for j in 0..n {
-        let f = &data.frame[j];
+    let p_tool = frames[n].pos;
+    let v_tool = twists[n].lin;
+    let cols = data.jacobian_dot.as_mut_slice().chunks_exact_mut(6);
+    for ((f, tw), col) in frames[..n].iter().zip(twists[..n].iter()).zip(cols) {
         let z = f.rot.column(2).into_owned();
-        let tw = &data.frame_twist[j];
         let zd = tw.ang.cross(&z);
         let lin = zd.cross(&(p_tool - f.pos)) + z.cross(&(v_tool - tw.lin));
-        for k in 0..3 {
-            data.jacobian_dot[(k, j)] = lin[k];
-            data.jacobian_dot[(k + 3, j)] = zd[k];
-        }
+        col[..3].copy_from_slice(lin.as_slice());
+        col[3..].copy_from_slice(zd.as_slice());
     }
 }
 
