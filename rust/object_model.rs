@@ -676,7 +676,8 @@ fn gamma_by_blocks_w<const W: usize>(model: &DualArmModel, t: &Tangent, gamma: &
 /// joint r, its first W columns written).
 #[inline(always)]
 fn arm_columns<const N: usize, const W: usize>(a: &[[f64; 12]; 6], w: &[[f64; W]; 6], x: &mut [[f64; 6]]) {
-    let x: &mut [[f64; 6]; N] = x.try_into().unwrap();
+    // Cut to N rows: the loops below then index without checks (callers pass N rows).
+    let x = &mut x[..N];
     for r in 0..N {
         let mut v = [0.0; W];
         for c in 0..6 {
