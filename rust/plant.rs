@@ -520,6 +520,13 @@ mod tests {
         assert!(d8 / d4 > 10.0 && d8 / d4 < 26.0, "halving dt cut the drift by {:.2} ({d8:.3e} -> {d4:.3e}), not about 16", d8 / d4);
     }
 
+    /// One 1 ms step of each of two plants under the same torques (the comparisons of
+    /// what a plant kept from before a step against a plant that did not).
+    fn step_both(a: &mut Plant, b: &mut Plant, tau: &[f64]) {
+        a.step(tau, 1e-3).unwrap();
+        b.step(tau, 1e-3).unwrap();
+    }
+
     fn state_with_torques() -> (Plant, Vec<f64>) {
         state_with_torques_seeded(0)
     }
@@ -807,16 +814,14 @@ mod tests {
         let (kinetic, potential) = q.energy();
         assert!((obs.kinetic - kinetic).abs() < 1e-13 * (1.0 + kinetic.abs()), "{} vs {kinetic}", obs.kinetic);
         assert!((obs.potential - potential).abs() < 1e-13 * (1.0 + potential.abs()), "{} vs {potential}", obs.potential);
-        p.step(&tau, 1e-3).unwrap();
-        fresh.step(&tau, 1e-3).unwrap();
+        step_both(&mut p, &mut fresh, &tau);
         assert_eq!(p.state, fresh.state);
         // other torques: no reuse
         let (mut a, tau) = state_with_torques();
         let mut b = a.clone();
         a.observe(&tau).unwrap();
         let other: Vec<f64> = tau.iter().map(|t| t + 0.25).collect();
-        a.step(&other, 1e-3).unwrap();
-        b.step(&other, 1e-3).unwrap();
+        step_both(&mut a, &mut b, &other);
         assert_eq!(a.state, b.state);
         // the state changed by hand after the observation: no reuse
         let (mut a, tau) = state_with_torques();
@@ -824,8 +829,7 @@ mod tests {
         a.state.qd[3] += 1e-3;
         let mut b = a.clone();
         b.evaluate(&tau).unwrap();
-        a.step(&tau, 1e-3).unwrap();
-        b.step(&tau, 1e-3).unwrap();
+        step_both(&mut a, &mut b, &tau);
         assert_eq!(a.state, b.state);
         let before = crate::alloc_counter::allocations();
         for _ in 0..3 {
@@ -840,8 +844,7 @@ mod tests {
         a.observe(&tau).unwrap();
         b.observe(&tau).unwrap();
         b.data.qdd[0] += 1.0;
-        a.step(&tau, 1e-3).unwrap();
-        b.step(&tau, 1e-3).unwrap();
+        step_both(&mut a, &mut b, &tau);
         assert_ne!(a.state, b.state);
     }
 
@@ -860,22 +863,19 @@ mod tests {
                 1 => assert_eq!(a.observe(&tau).unwrap(), b.observe(&tau).unwrap()),
                 _ => {}
             }
-            a.step(&tau, 1e-3).unwrap();
-            b.step(&tau, 1e-3).unwrap();
+            step_both(&mut a, &mut b, &tau);
             assert_eq!(a.state, b.state, "step {k}");
             assert_eq!(a.ready, Start::Posed);
         }
         let mut b = a.clone();
         b.data.arm[1].frame[3].pos.x += 1e-6;
-        a.step(&tau, 1e-3).unwrap();
-        b.step(&tau, 1e-3).unwrap();
+        step_both(&mut a, &mut b, &tau);
         assert_ne!(a.state, b.state);
         let mut b = a.clone();
         b.state.q[7] += 1e-5;
         let mut c = b.clone();
         c.ready = Start::Fresh;
-        b.step(&tau, 1e-3).unwrap();
-        c.step(&tau, 1e-3).unwrap();
+        step_both(&mut b, &mut c, &tau);
         assert_eq!(b.state, c.state);
     }
 
@@ -885,8 +885,7 @@ mod tests {
         let mut fresh = p.clone();
         let mut queried = p.clone();
         assert_eq!(p.sample_object_state().unwrap(), queried.object_state().unwrap());
-        p.step(&tau, 1e-3).unwrap();
-        fresh.step(&tau, 1e-3).unwrap();
+        step_both(&mut p, &mut fresh, &tau);
         assert_eq!(p.state, fresh.state);
         // A sample, then a log row's observation, then the step: the same state again.
         let (mut a, tau) = state_with_torques();
@@ -894,8 +893,7 @@ mod tests {
         a.sample_object_state().unwrap();
         let obs = a.observe(&tau).unwrap();
         assert_eq!(obs, b.clone().observe(&tau).unwrap());
-        a.step(&tau, 1e-3).unwrap();
-        b.step(&tau, 1e-3).unwrap();
+        step_both(&mut a, &mut b, &tau);
         assert_eq!(a.state, b.state);
         // Queries between the sample and the step (their own kinematics recursions)
         // do not change the step.
@@ -905,8 +903,7 @@ mod tests {
         a.object_state().unwrap();
         a.constraint_violation();
         a.energy();
-        a.step(&tau, 1e-3).unwrap();
-        b.step(&tau, 1e-3).unwrap();
+        step_both(&mut a, &mut b, &tau);
         assert_eq!(a.state, b.state);
         // The state changed after the sample: the step starts afresh.
         let (mut a, tau) = state_with_torques();
@@ -914,8 +911,7 @@ mod tests {
         a.state.q[2] += 1e-4;
         let mut b = a.clone();
         b.ready = Start::Fresh;
-        a.step(&tau, 1e-3).unwrap();
-        b.step(&tau, 1e-3).unwrap();
+        step_both(&mut a, &mut b, &tau);
         assert_eq!(a.state, b.state);
         // The reuse is real: spoiling the prepared bias changes the step.
         let (mut a, tau) = state_with_torques();
@@ -923,8 +919,7 @@ mod tests {
         a.sample_object_state().unwrap();
         b.sample_object_state().unwrap();
         b.data.h[1][0] += 1.0;
-        a.step(&tau, 1e-3).unwrap();
-        b.step(&tau, 1e-3).unwrap();
+        step_both(&mut a, &mut b, &tau);
         assert_ne!(a.state, b.state);
         let before = crate::alloc_counter::allocations();
         for _ in 0..3 {
