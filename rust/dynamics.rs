@@ -333,23 +333,76 @@ fn potential_after_kinematics(model: &ArmModel, data: &ArmData) -> f64 {
 /// `s_base`, `inertia_base`, `v_base`, `a_base`, `composite` (base-frame composites)
 /// and `f`.
 pub fn mass_and_bias_after_kinematics(model: &ArmModel, data: &mut ArmData, qd: &[f64]) {
+    base_frame_pass::<false>(model, data, qd, qd, qd, Gravity::Included);
+}
+
+/// [`mass_and_bias_after_kinematics`] with the Slotine-Li body wrenches in place of the
+/// RNEA's: `data.mass_matrix` and `data.tau = M qdd_r + C(q, qd) qd_r [+ g]` (the numbers
+/// of [`crba_after_kinematics`] and [`slotine_li_after_kinematics`], tests) from one pass
+/// that moves each link inertia to the base once for both, instead of the CRBA's
+/// composite transforms and the recursion's four changes of frame per link: what a law
+/// that needs the object inertia and the model force at one sample runs (robust with
+/// inertia weights). In base coordinates the reference acceleration is
+/// `a_i = a_{i-1} + s_i qdd_r_i + v_i x s_i qd_r_i` and the body wrench
+/// `I (a - v x v_r / 2) + (v x* I v_r + v_r x* I v) / 2`. Writes `mass_matrix`, `tau`,
+/// `s_base`, `inertia_base`, `v_base`, `a_base` (here the reference acceleration, so
+/// [`tool_bias_after_base_terms`] does not apply), `composite` and `f`.
+pub fn mass_and_slotine_li_after_kinematics(
+    model: &ArmModel,
+    data: &mut ArmData,
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    gravity: Gravity,
+) {
+    base_frame_pass::<true>(model, data, qd, qd_r, qdd_r, gravity);
+}
+
+/// The body of [`mass_and_bias_after_kinematics`] (`SLOTINE_LI = false`: `qd_r` and
+/// `qdd_r` are not read, the wrench is the RNEA's `I a + v x* I v`) and of
+/// [`mass_and_slotine_li_after_kinematics`]; one body so that the two cannot drift apart.
+#[inline(always)]
+fn base_frame_pass<const SLOTINE_LI: bool>(
+    model: &ArmModel,
+    data: &mut ArmData,
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    gravity: Gravity,
+) {
     let n = model.dof();
     let frames = &data.frame[..n + 1];
     let (s_out, i_out) = (&mut data.s_base[..n], &mut data.inertia_base[..n]);
     let (v_out, a_out) = (&mut data.v_base[..n], &mut data.a_base[..n]);
     let f = &mut data.f[..n];
     let qd = &qd[..n];
+    // The RNEA's instantiation never reads the reference rates.
+    let (qd_r, qdd_r) = if SLOTINE_LI { (&qd_r[..n], &qdd_r[..n]) } else { (qd_r, qdd_r) };
     let mut v = Motion::ZERO;
-    let mut a = Motion::new(-model.gravity_base, Vec3::zeros());
+    let mut v_r = Motion::ZERO;
+    let mut a = match gravity {
+        Gravity::Included => Motion::new(-model.gravity_base, Vec3::zeros()),
+        Gravity::Excluded => Motion::ZERO,
+    };
     for i in 0..n {
         let fr = &frames[i];
         let z = fr.rot.column(2).into_owned();
         let s = Motion::new(fr.pos.cross(&z), z);
         let sqd = s * qd[i];
         v = v + sqd;
-        a = a + v.cross(&sqd);
+        if SLOTINE_LI {
+            let s_qdr = s * qd_r[i];
+            v_r = v_r + s_qdr;
+            a = a + s * qdd_r[i] + v.cross(&s_qdr);
+        } else {
+            a = a + v.cross(&sqd);
+        }
         let inertia = inertia_to_parent(&model.inertia[i], &frames[i + 1]);
-        f[i] = inertia.mul(&a) + v.cross_force(&inertia.mul(&v));
+        f[i] = if SLOTINE_LI {
+            inertia.mul(&(a - v.cross(&v_r) * 0.5)) + (v.cross_force(&inertia.mul(&v_r)) + v_r.cross_force(&inertia.mul(&v))) * 0.5
+        } else {
+            inertia.mul(&a) + v.cross_force(&inertia.mul(&v))
+        };
         s_out[i] = s;
         i_out[i] = inertia;
         v_out[i] = v;
@@ -781,6 +834,41 @@ mod tests {
         let direct = ip.mul(&v);
         let via_child = i.mul(&v.to_child(&pose)).to_parent(&pose);
         assert!((direct - via_child).to_vector().norm() < 1e-13);
+    }
+
+    /// The base-frame pass with Slotine-Li wrenches against the link-frame CRBA and the
+    /// link-frame recursion, and against `M qdd_r + C qd_r + g` with the Coriolis matrix,
+    /// both gravities, on the paper arm, the paper's second arm and a PUMA with another g.
+    #[test]
+    fn base_frame_slotine_li_equals_the_crba_and_the_link_frame_recursion() {
+        for model in models().into_iter().chain([ArmModel::puma560().with_gravity(3.7).unwrap()]) {
+            let n = model.dof();
+            let mut d = ArmData::new(&model);
+            let mut b = ArmData::new(&model);
+            let mut rng = Rng(41);
+            for trial in 0..20 {
+                let q = rng.vec(n, -3.0, 3.0);
+                let qd = rng.vec(n, -2.0, 2.0);
+                let qd_r = rng.vec(n, -2.0, 2.0);
+                let qdd_r = rng.vec(n, -5.0, 5.0);
+                let gravity = if trial % 2 == 0 { Gravity::Included } else { Gravity::Excluded };
+                let m = mass(&model, &mut d, &q);
+                slotine_li(&model, &mut d, &q, &qd, &qd_r, &qdd_r, gravity);
+                let sl = d.tau.clone();
+                coriolis_matrix(&model, &mut d, &q, &qd);
+                let c = d.coriolis.clone();
+                let mut by_matrices = &m * dv(&qdd_r) + &c * dv(&qd_r);
+                if gravity == Gravity::Included {
+                    super::gravity(&model, &mut d, &q);
+                    by_matrices += &d.gravity;
+                }
+                forward_kinematics(&model, &mut b, &q);
+                mass_and_slotine_li_after_kinematics(&model, &mut b, &qd, &qd_r, &qdd_r, gravity);
+                assert!((&b.mass_matrix - &m).amax() < 1e-12 * (1.0 + m.amax()), "M differs");
+                assert!((&b.tau - &sl).amax() < 1e-12 * scale(&sl), "Slotine-Li form differs from the recursion");
+                assert!((&b.tau - &by_matrices).amax() < 1e-11 * scale(&by_matrices), "differs from M qdd_r + C qd_r + g");
+            }
+        }
     }
 
     #[test]

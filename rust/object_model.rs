@@ -754,6 +754,15 @@ pub fn object_inertia(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f6
 
 /// The `m_bar` of [`object_inertia`] on the sample's kinematics and `Gamma`.
 fn inertia_after_kinematics(model: &DualArmModel, data: &mut ObjectModelData) {
+    for i in 0..2 {
+        dynamics::crba_after_kinematics(&model.arms[i], &mut data.chain.arm[i]);
+    }
+    m_bar_from_arm_masses(model, data);
+}
+
+/// `m_bar` from each arm's `mass_matrix` (left in `data.chain.arm` by the CRBA or the
+/// combined pass of [`object_inertia_and_force`]) and the payload's.
+fn m_bar_from_arm_masses(model: &DualArmModel, data: &mut ObjectModelData) {
     let k = model.free.free.len();
     let nq = model.joint_count();
     let n1 = model.arms[0].dof();
@@ -783,10 +792,7 @@ fn inertia_after_kinematics(model: &DualArmModel, data: &mut ObjectModelData) {
         }
     };
     for i in 0..2 {
-        let arm = &model.arms[i];
-        let ad = &mut data.chain.arm[i];
-        dynamics::crba_after_kinematics(arm, ad);
-        project(ad.mass_matrix.as_slice(), arm.dof(), offsets[i]);
+        project(data.chain.arm[i].mass_matrix.as_slice(), model.arms[i].dof(), offsets[i]);
     }
     let h = payload::mass_matrix_at(&model.payload, &data.object_rot, &data.object_rate);
     project(h.as_slice(), 6, nq);
@@ -923,6 +929,46 @@ pub fn object_force(
     zeta_dot: &[f64],
     out: &mut [f64],
 ) -> Result<()> {
+    force_after_kinematics(model, data, xi_dot, zeta, zeta_dot, out, ArmPass::SlotineLi)
+}
+
+/// After [`object_kinematics`] at the same state: `m_bar` of [`object_inertia`] and the
+/// model force of [`object_force`] at once (the same numbers to rounding, tests), each
+/// arm's mass matrix and Slotine-Li force from one base-frame pass
+/// ([`dynamics::mass_and_slotine_li_after_kinematics`]) that moves every link inertia
+/// once for both: what a law needing `M_bar` and the model force at one sample costs
+/// (robust with inertia weights). Writes what both write. No allocation.
+pub fn object_inertia_and_force(
+    model: &DualArmModel,
+    data: &mut ObjectModelData,
+    xi_dot: &[f64],
+    zeta: &[f64],
+    zeta_dot: &[f64],
+    out: &mut [f64],
+) -> Result<()> {
+    force_after_kinematics(model, data, xi_dot, zeta, zeta_dot, out, ArmPass::MassAndSlotineLi)?;
+    m_bar_from_arm_masses(model, data);
+    Ok(())
+}
+
+/// Which recursion gives each arm's Slotine-Li force in [`force_after_kinematics`].
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum ArmPass {
+    /// The link-frame recursion alone.
+    SlotineLi,
+    /// The base-frame pass that also writes the arm's mass matrix.
+    MassAndSlotineLi,
+}
+
+fn force_after_kinematics(
+    model: &DualArmModel,
+    data: &mut ObjectModelData,
+    xi_dot: &[f64],
+    zeta: &[f64],
+    zeta_dot: &[f64],
+    out: &mut [f64],
+    pass: ArmPass,
+) -> Result<()> {
     let k = model.free.free.len();
     check_vector("xi_dot", xi_dot, k)?;
     check_vector("zeta", zeta, k)?;
@@ -937,14 +983,15 @@ pub fn object_force(
         let ni = arm.dof();
         let off = offsets[i];
         let ad = &mut data.chain.arm[i];
-        dynamics::slotine_li_after_kinematics(
-            arm,
-            ad,
+        let (qd, qd_r, qdd_r) = (
             &data.velocity.as_slice()[off..off + ni],
             &data.reference_velocity.as_slice()[off..off + ni],
             &data.reference_acceleration.as_slice()[off..off + ni],
-            dynamics::Gravity::Included,
         );
+        match pass {
+            ArmPass::SlotineLi => dynamics::slotine_li_after_kinematics(arm, ad, qd, qd_r, qdd_r, dynamics::Gravity::Included),
+            ArmPass::MassAndSlotineLi => dynamics::mass_and_slotine_li_after_kinematics(arm, ad, qd, qd_r, qdd_r, dynamics::Gravity::Included),
+        }
         data.body_force.as_mut_slice()[off..off + ni].copy_from_slice(ad.tau.as_slice());
     }
     let (xd_r, xdd_r) = payload_reference(model, data);
@@ -1646,6 +1693,43 @@ mod tests {
                     assert!(e < 1e-12, "{}: {what} off by {e:.2e}", model.arms[0].name);
                 }
                 assert!(misfit(&out, &again) < 1e-12);
+            }
+        }
+    }
+
+    /// `M_bar` and the model force from the one base-frame pass per arm equal the dense
+    /// object model's `M_bar` and `M_bar zeta_dot + C_bar zeta + G_bar`, under two
+    /// gravities, for the paper pair, two PUMAs and the mixed pair, also where the dense
+    /// tangent map holds `Gamma` (no block factors); and they allocate nothing.
+    #[test]
+    fn inertia_and_force_from_one_pass_equal_the_dense_object_model() {
+        let models = [DualArmModel::paper().unwrap(), DualArmModel::paper().unwrap().with_gravity(3.7).unwrap(), puma_pair(), mixed_pair()];
+        for model in models {
+            let mut full = ObjectModelData::new(&model);
+            let mut fast = ObjectModelData::new(&model);
+            for (xi, xi_dot, zeta, zeta_dot) in states_of(&model) {
+                let k = xi.len();
+                object_model(&model, &mut full, &xi, &xi_dot).unwrap();
+                let dv = |v: &[f64]| DVector::from_column_slice(v);
+                let expected = &full.m_bar * dv(&zeta_dot) + &full.c_bar * dv(&zeta) + &full.g_bar;
+                object_kinematics(&model, &mut fast, &xi).unwrap();
+                let mut lu = fast.clone();
+                closed_chain::system_jacobian(&model, &mut lu.chain);
+                closed_chain::tangent_map(&model, &mut lu.chain).unwrap();
+                lu.tangent.valid = false;
+                for (path, data) in [("block factors", &mut fast), ("dense tangent map", &mut lu)] {
+                    data.m_bar.fill(f64::NAN);
+                    // (check_vector refuses a NaN output buffer; a huge value shows as misfit)
+                    let mut out = vec![1e300; k];
+                    let before = crate::alloc_counter::allocations();
+                    object_inertia_and_force(&model, data, &xi_dot, &zeta, &zeta_dot, &mut out).unwrap();
+                    assert_eq!(crate::alloc_counter::allocations(), before, "object_inertia_and_force allocated");
+                    assert!(out.iter().chain(data.m_bar.iter()).all(|v| v.is_finite()), "{path}: an entry was not written");
+                    let e = misfit(data.m_bar.as_slice(), full.m_bar.as_slice());
+                    assert!(e < 1e-12, "{} (g = {}), {path}: M_bar off by {e:.2e}", model.arms[0].name, model.gravity());
+                    let e = misfit(&out, expected.as_slice());
+                    assert!(e < 1e-10, "{} (g = {}), {path}: model force off by {e:.2e}", model.arms[0].name, model.gravity());
+                }
             }
         }
     }

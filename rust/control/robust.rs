@@ -116,14 +116,15 @@ impl Controller for Robust {
     }
 
     fn compute(&mut self, meas: &Measurement<'_>, reference: &Reference<'_>, _dt: f64, tau: &mut [f64]) -> Result<()> {
-        // M_bar only for the inertia weights; the model force by the Slotine-Li recursion.
-        match self.gains.weighting {
-            RobustWeighting::Inertia => self.space.update_inertia(meas, reference)?,
-            RobustWeighting::Scalar => self.space.update_kinematics(meas, reference)?,
-        }
+        // M_bar only for the inertia weights, from the same pass as the model force.
+        self.space.update_kinematics(meas, reference)?;
         let s = &mut self.space;
         let sigma_norm = s.filtered_error(&self.gains.a, reference);
-        crate::object_model::object_force(&s.model, &mut s.data, &s.xi_dot, &s.zeta, &s.zeta_dot, &mut s.tau_bar)?;
+        let force = match self.gains.weighting {
+            RobustWeighting::Inertia => crate::object_model::object_inertia_and_force,
+            RobustWeighting::Scalar => crate::object_model::object_force,
+        };
+        force(&s.model, &mut s.data, &s.xi_dot, &s.zeta, &s.zeta_dot, &mut s.tau_bar)?;
         for j in 0..s.k() {
             s.tau_bar[j] -= self.gains.kd[j] * s.sigma[j];
         }
