@@ -684,6 +684,47 @@ fn slotine_li_on_poses(
     qdd_r: &[f64],
     gravity: Gravity,
 ) {
+    slotine_li_on_poses_with(model, data, inertias, qd, qd_r, qdd_r, gravity, |_, _, _, _, _| {});
+}
+
+/// [`slotine_li_with_inertias_after_kinematics`] and
+/// [`regressor_transpose_after_slotine_li`] for the weights `u` (n) in one loop out,
+/// each link's `Y^T` entries (`out`, 10 n) paired as soon as its rates are known instead
+/// of stored and read back: what the adaptive law needs at a sample.
+#[allow(clippy::too_many_arguments)]
+pub fn slotine_li_and_regressor_transpose_after_kinematics(
+    model: &ArmModel,
+    data: &mut ArmData,
+    inertias: &[SpatialInertia],
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    u: &[f64],
+    out: &mut [f64],
+) {
+    let n = model.dof();
+    let (u, out) = (&u[..n], &mut out[..10 * n]);
+    let mut w = Motion::ZERO;
+    slotine_li_on_poses_with(model, data, inertias, qd, qd_r, qdd_r, Gravity::Included, |i, pose, v, v_r, a| {
+        w = (w + joint_motion(u[i])).to_child(pose);
+        out[10 * i..10 * i + 10].copy_from_slice(&body_regressor_transpose(v, v_r, a, &w));
+    });
+}
+
+/// The body of [`slotine_li_on_poses`], calling `per_link(i, pose_i, v_i, v_r_i, a_i)`
+/// as each link's rates are found (link frame).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn slotine_li_on_poses_with<F: FnMut(usize, &Pose, &Motion, &Motion, &Motion)>(
+    model: &ArmModel,
+    data: &mut ArmData,
+    inertias: &[SpatialInertia],
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    gravity: Gravity,
+    mut per_link: F,
+) {
     let n = model.dof();
     let mut v = Motion::ZERO;
     let mut v_r = Motion::ZERO;
@@ -706,6 +747,7 @@ fn slotine_li_on_poses(
         v_out[i] = v;
         vr_out[i] = v_r;
         a_out[i] = a;
+        per_link(i, pose, &v, &v_r, &a);
     }
     let tau = &mut data.tau.as_mut_slice()[..n];
     let mut carried = Force::ZERO;

@@ -94,6 +94,13 @@ pub type Result<T> = std::result::Result<T, Error>;
 
 /// Checks that `values` has `expected` entries, all finite.
 pub fn check_vector(what: &'static str, values: &[f64], expected: usize) -> Result<()> {
+    check_len(what, values, expected)?;
+    check_finite(what, values)
+}
+
+/// Checks that an output buffer `values` has `expected` entries (what it holds is
+/// overwritten, so it is not read).
+pub fn check_len(what: &'static str, values: &[f64], expected: usize) -> Result<()> {
     if values.len() != expected {
         return Err(Error::Shape {
             what,
@@ -101,7 +108,7 @@ pub fn check_vector(what: &'static str, values: &[f64], expected: usize) -> Resu
             got: format!("length {}", values.len()),
         });
     }
-    check_finite(what, values)
+    Ok(())
 }
 
 /// Checks that every entry of `values` is finite.

@@ -15,7 +15,7 @@ use nalgebra::{DMatrix, DVector, Vector6};
 
 use crate::closed_chain::{self, DualArmData, DualArmModel};
 use crate::dynamics;
-use crate::error::{check_vector, Error, Result};
+use crate::error::{check_len, check_vector, Error, Result};
 use crate::linalg;
 use crate::kinematics;
 use crate::payload;
@@ -973,7 +973,7 @@ fn force_after_kinematics(
     check_vector("xi_dot", xi_dot, k)?;
     check_vector("zeta", zeta, k)?;
     check_vector("zeta_dot", zeta_dot, k)?;
-    check_vector("out", out, k)?;
+    check_len("out", out, k)?;
     let nq = model.joint_count();
     let x0_dot = staged_reference_rates(model, data, xi_dot, zeta, zeta_dot);
     let n1 = model.arms[0].dof();
@@ -1100,9 +1100,9 @@ pub fn regressor_products(
     check_vector("zeta", zeta, k)?;
     check_vector("zeta_dot", zeta_dot, k)?;
     check_vector("s", s, k)?;
-    check_vector("y_rho", y_rho, k)?;
+    check_len("y_rho", y_rho, k)?;
     check_vector("rho", rho, p)?;
-    check_vector("yt_s", yt_s, p)?;
+    check_len("yt_s", yt_s, p)?;
     let x0_dot = staged_reference_rates(model, data, xi_dot, zeta, zeta_dot);
     let nn = nq + 6;
     gamma_times(&data.gamma_rows, s, data.weights.as_mut_slice());
@@ -1116,16 +1116,17 @@ pub fn regressor_products(
             *inertia = SpatialInertia::from_parameters(&rho[10 * (off + l)..10 * (off + l) + 10]);
         }
         let ad = &mut data.chain.arm[i];
-        dynamics::slotine_li_with_inertias_after_kinematics(
+        dynamics::slotine_li_and_regressor_transpose_after_kinematics(
             arm,
             ad,
             &data.inertias[i],
             &data.velocity.as_slice()[off..off + ni],
             &data.reference_velocity.as_slice()[off..off + ni],
             &data.reference_acceleration.as_slice()[off..off + ni],
+            &data.weights.as_slice()[off..off + ni],
+            &mut yt_s[10 * off..10 * (off + ni)],
         );
         data.body_force.as_mut_slice()[off..off + ni].copy_from_slice(ad.tau.as_slice());
-        dynamics::regressor_transpose_after_slotine_li(arm, ad, &data.weights.as_slice()[off..off + ni], &mut yt_s[10 * off..10 * (off + ni)]);
     }
     let (xd_r, xdd_r) = payload_reference(model, data);
     let i_b = SpatialInertia::from_parameters(&rho[10 * nq..p]);
@@ -1719,8 +1720,7 @@ mod tests {
                 lu.tangent.valid = false;
                 for (path, data) in [("block factors", &mut fast), ("dense tangent map", &mut lu)] {
                     data.m_bar.fill(f64::NAN);
-                    // (check_vector refuses a NaN output buffer; a huge value shows as misfit)
-                    let mut out = vec![1e300; k];
+                    let mut out = vec![f64::NAN; k];
                     let before = crate::alloc_counter::allocations();
                     object_inertia_and_force(&model, data, &xi_dot, &zeta, &zeta_dot, &mut out).unwrap();
                     assert_eq!(crate::alloc_counter::allocations(), before, "object_inertia_and_force allocated");
@@ -1804,6 +1804,17 @@ mod tests {
                 let mut got = vec![0.0; 10 * n];
                 dynamics::regressor_transpose_after_slotine_li(&arm, &staged, &u, &mut got);
                 assert!(misfit(&got, want.as_slice()) < 1e-12, "{}: Y^T u", arm.name);
+                // The one-loop pass of both, for inertias that are no rigid body (Y rho
+                // is linear in rho whatever rho is).
+                let wild: Vec<f64> = (0..10 * n).map(|j| ((j * 37 % 11) as f64 - 5.0) * 0.3).collect();
+                let inertias: Vec<_> = wild.chunks_exact(10).map(crate::spatial::SpatialInertia::from_parameters).collect();
+                let y_rho = &full.regressor * DVector::from_column_slice(&wild);
+                let mut fused = vec![f64::NAN; 10 * n];
+                staged.tau.fill(f64::NAN);
+                dynamics::slotine_li_and_regressor_transpose_after_kinematics(&arm, &mut staged, &inertias, &qd, &qd_r, &qdd_r, &u, &mut fused);
+                assert!(fused.iter().chain(staged.tau.iter()).all(|v| v.is_finite()), "{}: an entry was not written", arm.name);
+                assert!(misfit(&fused, want.as_slice()) < 1e-12, "{}: fused Y^T u", arm.name);
+                assert!(misfit(staged.tau.as_slice(), y_rho.as_slice()) < 1e-12, "{}: fused Y rho", arm.name);
             }
         }
     }
