@@ -6,7 +6,8 @@
 //!
 //! Formulation: the generalised coordinates are the joints `q = [q1; q2]` (N = n1 + n2).
 //! The plate is rigidly fixed to robot 1's tool (grasp 1 holds exactly by construction),
-//! so it adds its inertia to robot 1's chain; grasp 2 is a 6-D velocity constraint
+//! so it is part of robot 1's last link (its inertia added to the link's once, in the
+//! tool frame, and carried by the arm's own mass-and-bias pass); grasp 2 is a 6-D velocity constraint
 //! `Phi(q) qd = 0` with multiplier `lambda`, which is the wrench the payload exerts on
 //! robot 2's tool (`F2` of eq. 13). `F1` follows from the plate's Newton-Euler equations.
 //! This is a formulation independent of the object-space model of `object_model.rs`,
@@ -41,8 +42,6 @@ pub struct PlantData {
     pub object_bias: Motion,
     /// Object acceleration (classical, of the object-frame origin), world.
     pub object_acc: Motion,
-    /// Plate inertia about the object origin, world axes.
-    pub plate_inertia: SpatialInertia,
     /// (n_i x n_i) mass matrix of each arm, robot 1's including the plate.
     pub m: [DMatrix<f64>; 2],
     /// (n_i) bias `C qd + g` of each arm, robot 1's including the plate.
@@ -60,8 +59,12 @@ pub struct PlantData {
     pub s_chol: Matrix6<f64>,
     /// Multiplier: wrench of the payload on robot 2's tool, world, at its origin.
     pub lambda: Vector6<f64>,
-    /// (n1) `Ip Jo` column by column: the plate's wrench per unit rate of robot 1's joints.
-    plate_force: Vec<Force>,
+
+    // ---- set by PlantData::new from the model (a PlantData belongs to its model, as its
+    // shapes do) ----
+    /// The plate's spatial inertia about robot 1's tool origin, tool axes: what robot 1's
+    /// last link carries.
+    pub plate_on_tool: SpatialInertia,
 }
 
 impl PlantData {
@@ -79,7 +82,6 @@ impl PlantData {
             jo: Matrix6xX::zeros(n1),
             object_bias: Motion::ZERO,
             object_acc: Motion::ZERO,
-            plate_inertia: model.payload.spatial,
             m: [DMatrix::zeros(n1, n1), DMatrix::zeros(n2, n2)],
             h: [DVector::zeros(n1), DVector::zeros(n2)],
             phi: DMatrix::zeros(6, n),
@@ -88,7 +90,8 @@ impl PlantData {
             qdd: DVector::zeros(n),
             s_chol: Matrix6::zeros(),
             lambda: Vector6::zeros(),
-            plate_force: vec![Force::ZERO; n1],
+            // The object frame is at g1^-1 in tool 1's frame.
+            plate_on_tool: dynamics::inertia_to_parent(&model.payload.spatial, &model.grasps[0].inverse()),
         }
     }
 }
@@ -195,7 +198,10 @@ pub(crate) fn chain_rates(model: &DualArmModel, data: &mut PlantData, qd: &[f64]
             Terms::Poses => continue,
             Terms::Bias => kinematics::bias_acceleration(arm, ad, qdi),
             Terms::Dynamics => {
-                dynamics::mass_and_bias_after_kinematics(arm, ad, qdi);
+                match i {
+                    0 => dynamics::mass_and_bias_with_tip_after_kinematics(arm, ad, qdi, &data.plate_on_tool),
+                    _ => dynamics::mass_and_bias_after_kinematics(arm, ad, qdi),
+                }
                 dynamics::tool_bias_after_base_terms(arm, ad)
             }
         };
@@ -260,32 +266,10 @@ pub(crate) fn prepare_after_poses(model: &DualArmModel, data: &mut PlantData, qd
     chain_rates(model, data, qd, Terms::Dynamics);
     let n1 = model.arms[0].dof();
     for i in 0..2 {
-        // chain_kinematics ran each arm's mass-and-bias pass just above.
+        // chain_rates ran each arm's mass-and-bias pass just above, robot 1's with the
+        // plate on its last link.
         data.m[i].copy_from(&data.arm[i].mass_matrix);
         data.h[i].copy_from(&data.arm[i].tau);
-    }
-    // The plate on robot 1: M1 += Jo^T Ip Jo, h1 += Jo^T (Ip bias + nonlinear + gravity).
-    let ip = plate_world_inertia(model, &data.object);
-    data.plate_inertia = ip;
-    let w = data.object_twist.ang;
-    let wb = plate_wrench(&ip, &w, &data.object_bias, model.gravity());
-    for (c, (col, f)) in data.jo.as_slice().chunks_exact(6).zip(data.plate_force.iter_mut()).enumerate() {
-        let col = Motion::from_slice(col);
-        *f = ip.mul(&col);
-        data.h[0][c] += col.dot(&wb);
-    }
-    {
-        // Jo^T Ip Jo is symmetric: fill one triangle and mirror.
-        let m1 = data.m[0].as_mut_slice();
-        for (c, f) in data.plate_force.iter().enumerate() {
-            for (r, col) in data.jo.as_slice().chunks_exact(6).take(c + 1).enumerate() {
-                let v = Motion::from_slice(col).dot(f);
-                m1[c * n1 + r] += v;
-                if r != c {
-                    m1[r * n1 + c] += v;
-                }
-            }
-        }
     }
     // KKT by the Cholesky factors M_i = L_i L_i^T, block by block:
     // u = L^-1 (tau - h), Z = L^-1 Phi^T, S = Z^T Z = Phi M^-1 Phi^T,
@@ -370,7 +354,7 @@ pub fn solve(model: &DualArmModel, data: &mut PlantData, tau: &[f64]) {
 pub fn grasp_wrenches(model: &DualArmModel, data: &PlantData) -> [Force; 2] {
     let f2 = Force::from_slice(data.lambda.as_slice());
     let w = data.object_twist.ang;
-    let wp = plate_wrench(&data.plate_inertia, &w, &data.object_acc, model.gravity());
+    let wp = plate_wrench(&plate_world_inertia(model, &data.object), &w, &data.object_acc, model.gravity());
     // The plate gets -F2 at tool 2; move it to the object origin.
     let d = data.tool[1].pos - data.object.pos;
     let from2 = Force::new(-f2.lin, -f2.ang + d.cross(&(-f2.lin)));

@@ -152,7 +152,7 @@ pub fn slotine_li(
 /// `[p]^2 = p p^T - |p|^2 1`) and the symmetric result built from one triangle: the
 /// CRBA's cost is mostly this function.
 #[inline(always)]
-fn inertia_to_parent(inertia: &SpatialInertia, pose: &Pose) -> SpatialInertia {
+pub(crate) fn inertia_to_parent(inertia: &SpatialInertia, pose: &Pose) -> SpatialInertia {
     let r = &pose.rot;
     let p = &pose.pos;
     let rh = r * inertia.h;
@@ -333,7 +333,16 @@ fn potential_after_kinematics(model: &ArmModel, data: &ArmData) -> f64 {
 /// `s_base`, `inertia_base`, `v_base`, `a_base`, `composite` (base-frame composites)
 /// and `f`.
 pub fn mass_and_bias_after_kinematics(model: &ArmModel, data: &mut ArmData, qd: &[f64]) {
-    base_frame_pass::<false>(model, data, qd, qd, qd, Gravity::Included);
+    base_frame_pass::<false>(model, data, qd, qd, qd, Gravity::Included, None);
+}
+
+/// [`mass_and_bias_after_kinematics`] with a body rigidly fixed to the tool: its spatial
+/// inertia `tip` (about the tool origin, tool axes) is part of the last link's, so the
+/// mass matrix, the bias (gravity included) and `inertia_base` are those of the arm
+/// carrying it, at no cost beyond one sum of inertias. What the plant runs for robot 1,
+/// which the plate is welded to.
+pub fn mass_and_bias_with_tip_after_kinematics(model: &ArmModel, data: &mut ArmData, qd: &[f64], tip: &SpatialInertia) {
+    base_frame_pass::<false>(model, data, qd, qd, qd, Gravity::Included, Some(tip));
 }
 
 /// [`mass_and_bias_after_kinematics`] with the Slotine-Li body wrenches in place of the
@@ -355,12 +364,13 @@ pub fn mass_and_slotine_li_after_kinematics(
     qdd_r: &[f64],
     gravity: Gravity,
 ) {
-    base_frame_pass::<true>(model, data, qd, qd_r, qdd_r, gravity);
+    base_frame_pass::<true>(model, data, qd, qd_r, qdd_r, gravity, None);
 }
 
 /// The body of [`mass_and_bias_after_kinematics`] (`SLOTINE_LI = false`: `qd_r` and
 /// `qdd_r` are not read, the wrench is the RNEA's `I a + v x* I v`) and of
 /// [`mass_and_slotine_li_after_kinematics`]; one body so that the two cannot drift apart.
+/// `tip`: a body fixed to the tool, part of the last link.
 #[inline(always)]
 fn base_frame_pass<const SLOTINE_LI: bool>(
     model: &ArmModel,
@@ -369,6 +379,7 @@ fn base_frame_pass<const SLOTINE_LI: bool>(
     qd_r: &[f64],
     qdd_r: &[f64],
     gravity: Gravity,
+    tip: Option<&SpatialInertia>,
 ) {
     let n = model.dof();
     let frames = &data.frame[..n + 1];
@@ -397,7 +408,10 @@ fn base_frame_pass<const SLOTINE_LI: bool>(
         } else {
             a = a + v.cross(&sqd);
         }
-        let inertia = inertia_to_parent(&model.inertia[i], &frames[i + 1]);
+        let inertia = match tip {
+            Some(t) if i + 1 == n => inertia_to_parent(&model.inertia[i].plus(t), &frames[i + 1]),
+            _ => inertia_to_parent(&model.inertia[i], &frames[i + 1]),
+        };
         f[i] = if SLOTINE_LI {
             inertia.mul(&(a - v.cross(&v_r) * 0.5)) + (v.cross_force(&inertia.mul(&v_r)) + v_r.cross_force(&inertia.mul(&v))) * 0.5
         } else {
@@ -876,6 +890,34 @@ mod tests {
         let direct = ip.mul(&v);
         let via_child = i.mul(&v.to_child(&pose)).to_parent(&pose);
         assert!((direct - via_child).to_vector().norm() < 1e-13);
+    }
+
+    /// A body fixed to the tool, given to the base-frame pass, is the same as the body
+    /// added to the last link's inertia of the model: against the link-frame CRBA and RNEA
+    /// of that heavier arm (the plant's robot 1 carrying the plate).
+    #[test]
+    fn a_tip_body_is_part_of_the_last_link() {
+        for model in models() {
+            let n = model.dof();
+            let tip = SpatialInertia::from_com(0.8, &Vec3::new(0.05, -0.1, 0.2), &Mat3::new(0.02, 0.001, 0.0, 0.001, 0.03, -0.002, 0.0, -0.002, 0.01));
+            let mut heavier = model.clone();
+            heavier.inertia[n - 1] = model.inertia[n - 1].plus(&tip);
+            let (mut d, mut b) = (ArmData::new(&model), ArmData::new(&model));
+            let mut rng = Rng(7);
+            for _ in 0..10 {
+                let q = rng.vec(n, -3.0, 3.0);
+                let qd = rng.vec(n, -2.0, 2.0);
+                let m = mass(&heavier, &mut d, &q);
+                let h = tau_rnea(&heavier, &mut d, &q, &qd, &vec![0.0; n]);
+                forward_kinematics(&model, &mut b, &q);
+                mass_and_bias_with_tip_after_kinematics(&model, &mut b, &qd, &tip);
+                assert!((&b.mass_matrix - &m).amax() < 1e-12 * (1.0 + m.amax()), "M differs");
+                assert!((&b.tau - &h).amax() < 1e-12 * scale(&h), "C qd + g differs");
+                // and the arm without it is lighter: the tip did something
+                mass_and_bias_after_kinematics(&model, &mut b, &qd);
+                assert!((&b.mass_matrix - &m).amax() > 1e-6);
+            }
+        }
     }
 
     /// The base-frame pass with Slotine-Li wrenches against the link-frame CRBA and the

@@ -311,8 +311,9 @@ impl Plant {
             kinetic += t;
             potential += u;
         }
+        // Robot 1's base-frame inertias carry the plate (its last link's), so the kinetic
+        // energy above includes the plate's; its potential energy is not in the arm's.
         let ip = plate_world_inertia(model, &data.object);
-        kinetic += ip.kinetic_energy(&data.object_twist);
         potential += model.gravity() * (ip.mass * data.object.pos.z + ip.h.z);
         Ok(Observation { squeeze, violation, velocity_violation, kinetic, potential })
     }

@@ -329,6 +329,16 @@ impl SpatialInertia {
         }
     }
 
+    /// The inertia of two bodies rigidly joined, both given about the same frame.
+    #[inline]
+    pub fn plus(&self, other: &SpatialInertia) -> SpatialInertia {
+        SpatialInertia {
+            mass: self.mass + other.mass,
+            h: self.h + other.h,
+            i_o: self.i_o + other.i_o,
+        }
+    }
+
     /// `[m, mcx, mcy, mcz, Ixx, Ixy, Ixz, Iyy, Iyz, Izz]`, inertia about the origin.
     pub fn to_parameters(&self) -> [f64; 10] {
         let i = &self.i_o;
