@@ -155,11 +155,25 @@ fn dh_pose_from(j: &crate::model::DhJoint, (sa, ca): (f64, f64), (st, ct): (f64,
 /// Fills `data.joint_pose` and `data.frame` for joint angles `q` (n).
 /// `q` is trusted to have length n; public callers use [`forward_kinematics_checked`].
 pub fn forward_kinematics(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
+    frames_pass::<true>(model, data, q);
+}
+
+/// [`forward_kinematics`] without `data.joint_pose` (left as it was): the base-frame
+/// algorithms (the plant's evaluator, Jacobians, the base-frame mass-and-bias pass) read
+/// only `data.frame`.
+pub fn forward_frames(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
+    frames_pass::<false>(model, data, q);
+}
+
+#[inline(always)]
+fn frames_pass<const JOINT_POSES: bool>(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
     data.frame[0] = Pose::identity();
     for (i, j) in model.joints.iter().enumerate() {
         let (sa, ca) = model.alpha_sin_cos[i];
         let (st, ct) = crate::trig::sin_cos(q[i] + j.offset);
-        data.joint_pose[i] = dh_pose_from(j, (sa, ca), (st, ct));
+        if JOINT_POSES {
+            data.joint_pose[i] = dh_pose_from(j, (sa, ca), (st, ct));
+        }
         // frame_{i+1} = frame_i Rz(theta) Tz(d) Tx(a) Rx(alpha) by columns: the two
         // rotations about coordinate axes each mix two columns, 24 flops instead of a
         // 3 x 3 product's 45 (FK runs ten times per closed-chain evaluation).
