@@ -13,7 +13,7 @@ cargo build --release -q --example instructions
 bin=target/release/examples/instructions
 cases=("$@")
 if [ ${#cases[@]} -eq 0 ]; then
-    cases=(evaluation step loop-pd loop-adaptive-robust loop-adaptive
+    cases=(evaluation step loop-pd loop-pd-logs-1khz loop-adaptive-robust loop-adaptive
            sample-pd sample-computed_torque sample-robust sample-adaptive
            sample-adaptive_robust sample-adaptive_robust_discrete sample-adaptive_robust_sampled)
 fi

@@ -7,7 +7,8 @@
 //! Cases: `evaluation` (one closed-chain evaluation at a moving state), `step` (one RK4
 //! plant step with projection, in runs of 100 as `benches/closed_chain.rs`), `loop-pd`, `loop-adaptive-robust`,
 //! `loop-adaptive` (the paper scenario's closed loop, 1 kHz control, 1 ms plant step,
-//! paper disturbance, logs at 100 Hz: per plant step, its path check and logs included),
+//! paper disturbance, logs at 100 Hz: per plant step, its path check and logs included;
+//! `loop-<law>-logs-1khz` logs every step),
 //! and `sample-<law>` for one control sample of each law of `ControllerKind::ALL` and
 //! the presets `adaptive_robust_discrete` and `adaptive_robust_sampled` at the paper's
 //! reference pose (the state `benches/control.rs` measures).
@@ -84,14 +85,22 @@ fn main() {
             eprintln!("units: {} plant steps", runs * 100);
         }
         loop_case if loop_case.starts_with("loop-") => {
-            let name = match &loop_case[5..] {
+            // `loop-<law>-logs-1khz`: the same with a log row every plant step.
+            let (law_name, log_every_step) = match loop_case[5..].strip_suffix("-logs-1khz") {
+                Some(l) => (l, true),
+                None => (&loop_case[5..], false),
+            };
+            let name = match law_name {
                 "adaptive-robust" => "adaptive_robust",
                 other => other,
             };
             let start = Plant::new(model.clone(), &PAPER_INITIAL_POSE, &[0.0; 6], None).expect("plant");
             let path =
                 Trajectory::quintic_between_poses(&model.free, &PAPER_INITIAL_POSE, &PAPER_FINAL_POSE, 1.0).expect("path");
-            let config = SimConfig { duration: 1.0, disturbance: Disturbance::PAPER, ..SimConfig::default() };
+            let mut config = SimConfig { duration: 1.0, disturbance: Disturbance::PAPER, ..SimConfig::default() };
+            if log_every_step {
+                config.log_period = config.plant_step;
+            }
             let steps = (config.duration / config.plant_step).round() as usize;
             let runs = n.div_ceil(steps).max(1);
             let mut laws: Vec<Box<dyn Controller>> = (0..runs).map(|_| law(name, &model)).collect();
