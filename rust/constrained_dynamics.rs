@@ -371,29 +371,41 @@ pub fn internal_wrench(data: &PlantData, f: &[Force; 2]) -> (f64, [f64; 12]) {
     let e = data.tool[1].pos - data.tool[0].pos;
     let e = e / e.norm().max(1e-300);
     let squeeze = 0.5 * (f[1].lin - f[0].lin).dot(&e);
-    // Net wrench on the plate at its origin: -(T1 F1 + T2 F2).
+    // Net wrench on the plate at its origin: -(G1 F1 + G2 F2), G_i = [1 0; [d_i]x 1] with
+    // d_i the tool's offset from the origin. The least-squares pair is G^T (G G^T)^-1 G F,
+    // and G G^T = sum_i [1, -[d_i]x; [d_i]x, 1 - [d_i]x^2] in closed form (a log row asks
+    // for this at every row: no 6 x 12 products).
     let o = data.object.pos;
-    let mut g = nalgebra::SMatrix::<f64, 6, 12>::zeros();
-    for i in 0..2 {
-        let d = data.tool[i].pos - o;
-        let sd = skew(&d);
+    let d = [data.tool[0].pos - o, data.tool[1].pos - o];
+    let sd = skew(&(d[0] + d[1]));
+    let mut ggt = Matrix6::<f64>::zeros();
+    let mut lower = Matrix3::<f64>::identity() * 2.0;
+    for di in &d {
+        // -[d]x^2 = |d|^2 1 - d d^T
+        lower += Matrix3::identity() * di.norm_squared() - di * di.transpose();
+    }
+    ggt.fixed_view_mut::<3, 3>(0, 0).copy_from(&(Matrix3::identity() * 2.0));
+    ggt.fixed_view_mut::<3, 3>(0, 3).copy_from(&(-sd));
+    ggt.fixed_view_mut::<3, 3>(3, 0).copy_from(&sd);
+    ggt.fixed_view_mut::<3, 3>(3, 3).copy_from(&lower);
+    let mut net = Vector6::zeros();
+    for (fi, di) in f.iter().zip(&d) {
+        let moment = fi.ang + di.cross(&fi.lin);
         for k in 0..3 {
-            g[(k, 6 * i + k)] = 1.0;
-            g[(k + 3, 6 * i + 3 + k)] = 1.0;
+            net[k] += fi.lin[k];
+            net[k + 3] += moment[k];
         }
-        g.fixed_view_mut::<3, 3>(3, 6 * i).copy_from(&sd);
     }
-    let mut fv = nalgebra::SVector::<f64, 12>::zeros();
-    for i in 0..2 {
-        fv.fixed_rows_mut::<6>(6 * i).copy_from(&f[i].to_vector());
-    }
-    let ggt = g * g.transpose();
-    let net = g * fv;
     let mut internal = [0.0; 12];
     if let Some(ch) = ggt.cholesky() {
-        let motion = g.transpose() * ch.solve(&net);
-        for k in 0..12 {
-            internal[k] = fv[k] - motion[k];
+        let x = ch.solve(&net);
+        let (x_lin, x_ang) = (Vec3::new(x[0], x[1], x[2]), Vec3::new(x[3], x[4], x[5]));
+        for (i, (fi, di)) in f.iter().zip(&d).enumerate() {
+            // G_i^T x = [x_lin - d_i x x_ang; x_ang]
+            let lin = fi.lin - (x_lin - di.cross(&x_ang));
+            let ang = fi.ang - x_ang;
+            internal[6 * i..6 * i + 3].copy_from_slice(lin.as_slice());
+            internal[6 * i + 3..6 * i + 6].copy_from_slice(ang.as_slice());
         }
     }
     (squeeze, internal)

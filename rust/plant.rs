@@ -342,15 +342,12 @@ impl Plant {
     fn violation_from_data(&self) -> (f64, f64) {
         let e = grasp_error(&self.model, &self.data);
         let pos = e.fixed_rows::<3>(0).norm().max(e.fixed_rows::<3>(3).norm());
-        let mut vel: f64 = 0.0;
-        for a in 0..6 {
-            let mut v = 0.0;
-            for c in 0..self.joint_count() {
-                v += self.data.phi[(a, c)] * self.state.qd[c];
-            }
-            vel = vel.max(v.abs());
+        // |Phi qd| over Phi's contiguous columns.
+        let mut pq = Vector6::zeros();
+        for (c, v) in self.state.qd.iter().enumerate() {
+            pq += phi_column(&self.data, c) * *v;
         }
-        (pos, vel)
+        (pos, pq.amax())
     }
 
     /// Object pose `x0` and velocity `x0_dot` at the current state.
@@ -650,6 +647,48 @@ mod tests {
         let (_, int2) = internal_wrench(&p.data, &f2);
         let dint: f64 = int0.iter().zip(&int2).map(|(a, b)| (a - b).powi(2)).sum::<f64>().sqrt();
         assert!((dint - dw.hypot((f2[1].to_vector() - base[1].to_vector()).norm())).abs() < 1e-9, "the whole change of [F1; F2] should be internal");
+        }
+    }
+
+    /// The internal part of `[F1; F2]` from the closed-form `G G^T` equals what remains
+    /// after the pseudo-inverse of the dense 6 x 12 grasp map (nalgebra's SVD) removes the
+    /// net wrench's least-squares pair, for wrenches at the plant's grasps and for tools
+    /// placed off the symmetric grasp (where `d1 + d2 != 0` couples force and moment);
+    /// and it exerts no net wrench on the plate.
+    #[test]
+    fn internal_wrench_equals_the_pseudo_inverse_split() {
+        let mut rng = crate::kinematics::tests::Rng(5);
+        for seed in 1..9 {
+            let (mut p, tau) = state_with_torques_seeded(seed);
+            p.evaluate(&tau).unwrap();
+            let mut f = grasp_wrenches(&p.model, &p.data);
+            if seed > 3 {
+                // Tools and wrenches anywhere: the closed form must not lean on symmetry.
+                for i in 0..2 {
+                    p.data.tool[i].pos += Vec3::new(rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3));
+                    f[i] = Force::new(Vec3::new(rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0)), Vec3::new(rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 1.0)));
+                }
+            }
+            let (_, internal) = internal_wrench(&p.data, &f);
+            let mut g = nalgebra::SMatrix::<f64, 6, 12>::zeros();
+            let mut fv = nalgebra::SVector::<f64, 12>::zeros();
+            for i in 0..2 {
+                let d = p.data.tool[i].pos - p.data.object.pos;
+                for k in 0..6 {
+                    g[(k, 6 * i + k)] = 1.0;
+                }
+                g.fixed_view_mut::<3, 3>(3, 6 * i).copy_from(&crate::spatial::skew(&d));
+                fv.fixed_rows_mut::<6>(6 * i).copy_from(&f[i].to_vector());
+            }
+            let pinv = g.pseudo_inverse(1e-12).unwrap();
+            let want = fv - pinv * (g * fv);
+            let scale = fv.amax();
+            for k in 0..12 {
+                assert!((internal[k] - want[k]).abs() < 1e-11 * scale, "seed {seed}, entry {k}: {} vs {}", internal[k], want[k]);
+            }
+            let net = g * nalgebra::SVector::<f64, 12>::from_column_slice(&internal);
+            assert!(net.amax() < 1e-11 * scale, "the internal part moves the plate: {net}");
+            assert!(want.amax() > 1e-3 * scale, "a state with some internal wrench");
         }
     }
 
