@@ -264,6 +264,32 @@ pub fn tool_twist(data: &ArmData, qd: &[f64]) -> Motion {
     Motion::from_slice(&out)
 }
 
+/// `Jdot(q, qd) u` (base frame) for any joint vector `u` (n), without forming
+/// `jacobian_dot`: with column i of `Jdot` being `[zd_i x (p_n - p_i) + z_i x (v_n - v_i); zd_i]`
+/// (`zd_i = omega_i x z_i`, frame i's origin velocity `v_i`), the sums
+/// `A = sum u_i zd_i`, `B = sum u_i z_i`, `C = sum u_i (zd_i x p_i + z_i x v_i)` give
+/// `[A x p_n + B x v_n - C; A]` in one pass over the frames. Call after
+/// `forward_kinematics`; writes `data.frame_twist` (as `jacobian_dot` does).
+pub fn jacobian_dot_times(model: &ArmModel, data: &mut ArmData, qd: &[f64], u: &[f64]) -> Motion {
+    let n = model.dof();
+    let (frames, twists, qd, u) = (&data.frame[..n + 1], &mut data.frame_twist[..n + 1], &qd[..n], &u[..n]);
+    twists[0] = Motion::ZERO;
+    let (mut a, mut b, mut c) = (Vec3::zeros(), Vec3::zeros(), Vec3::zeros());
+    for i in 0..n {
+        let z = frames[i].rot.column(2).into_owned();
+        let prev = twists[i];
+        let w = prev.ang + z * qd[i];
+        twists[i + 1] = Motion::new(prev.lin + w.cross(&(frames[i + 1].pos - frames[i].pos)), w);
+        // Frame i's own twist is `prev` (joint i turns the frames beyond it).
+        let zd = prev.ang.cross(&z) * u[i];
+        let zu = z * u[i];
+        a += zd;
+        b += zu;
+        c += zd.cross(&frames[i].pos) + zu.cross(&prev.lin);
+    }
+    Motion::new(a.cross(&frames[n].pos) + b.cross(&twists[n].lin) - c, a)
+}
+
 /// Acceleration bias `Jdot qd` in the base frame (after `jacobian_dot`).
 pub fn jacobian_dot_qd(data: &ArmData, qd: &[f64]) -> Motion {
     let mut out = [0.0; 6];
@@ -389,12 +415,21 @@ pub(crate) mod tests {
                 forward_kinematics(&model, &mut dm, &qm);
                 jacobian(&model, &mut dm);
                 let jd = (&dp.jacobian - &dm.jacobian) / (2.0 * h);
-                assert!((jd - &d.jacobian_dot).abs().max() < 1e-7);
+                assert!((&jd - &d.jacobian_dot).abs().max() < 1e-7);
                 // The O(n) bias recursion equals Jdot qd.
                 let mut dq = d.clone();
                 let b2 = bias_acceleration(&model, &mut dq, &qd);
                 let jdqd = jacobian_dot_qd(&d, &qd);
                 assert!((b2 - jdqd).to_vector().norm() < 1e-12, "bias recursion differs from Jdot qd");
+                // Jdot u for another vector by the one-pass sums, against the
+                // differenced Jacobian times u.
+                let u = rng.vec(n, -1.5, 1.5);
+                let mut du = d.clone();
+                let got = jacobian_dot_times(&model, &mut du, &qd, &u);
+                let by_matrix = jacobian_dot_qd(&d, &u);
+                let by_differences = &jd * nalgebra::DVector::from_column_slice(&u);
+                assert!((got - by_matrix).to_vector().norm() < 1e-12, "Jdot u differs from the matrix's");
+                assert!((got.to_vector() - by_differences).norm() < 1e-6, "Jdot u differs from central differences");
                 // The tool twist of the recursion equals J qd.
                 let tw = tool_twist(&d, &qd);
                 assert!((tw - d.frame_twist[n]).to_vector().norm() < 1e-12);

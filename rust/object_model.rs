@@ -1053,8 +1053,7 @@ fn staged_reference_rates(
         let ni = arm.dof();
         let off = offsets[i];
         let ad = &mut data.chain.arm[i];
-        kinematics::jacobian_dot(arm, ad, &vel[off..off + ni]);
-        let jd = kinematics::jacobian_dot_qd(ad, &vr[off..off + ni]);
+        let jd = kinematics::jacobian_dot_times(arm, ad, &vel[off..off + ni], &vr[off..off + ni]);
         let rot = &arm.base.rot;
         let (lin, ang) = (rot * jd.lin, rot * jd.ang);
         let r = data.object_rot * model.grasps[i].pos;
