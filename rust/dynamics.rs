@@ -74,10 +74,9 @@ fn motion_pass<const SAME_RATES: bool>(
     let (v_out, vr_out, a_out) = (&mut data.v[..n], &mut data.v_r[..n], &mut data.a[..n]);
     for i in 0..n {
         let pose = &poses[i];
-        let s_qdr = joint_motion(qd_r(i));
-        let v = (v_prev + joint_motion(qd(i))).to_child(pose);
-        let vr = if SAME_RATES { v } else { (vr_prev + s_qdr).to_child(pose) };
-        let a = (a_prev + joint_motion(qdd_r(i)) + v_prev.cross(&s_qdr)).to_child(pose);
+        let v = v_prev.plus_joint(qd(i)).to_child(pose);
+        let vr = if SAME_RATES { v } else { vr_prev.plus_joint(qd_r(i)).to_child(pose) };
+        let a = (a_prev.plus_joint(qdd_r(i)) + v_prev.cross_joint(qd_r(i))).to_child(pose);
         v_out[i] = v;
         vr_out[i] = vr;
         a_out[i] = a;
@@ -291,7 +290,7 @@ pub fn kinetic_energy(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64
     let mut v = Motion::ZERO;
     let mut t = 0.0;
     for (i, inertia) in model.inertia.iter().enumerate() {
-        v = (v + joint_motion(qd[i])).to_child(&data.joint_pose[i]);
+        v = v.plus_joint(qd[i]).to_child(&data.joint_pose[i]);
         data.v[i] = v;
         t += inertia.kinetic_energy(&v);
     }
@@ -720,7 +719,7 @@ pub fn slotine_li_and_regressor_transpose_after_kinematics(
     let (u, out) = (&u[..n], &mut out[..10 * n]);
     let mut w = Motion::ZERO;
     slotine_li_on_poses_with(model, data, inertias, qd, qd_r, qdd_r, Gravity::Included, |i, pose, v, v_r, a| {
-        w = (w + joint_motion(u[i])).to_child(pose);
+        w = w.plus_joint(u[i]).to_child(pose);
         out[10 * i..10 * i + 10].copy_from_slice(&body_regressor_transpose(v, v_r, a, &w));
     });
 }
@@ -752,10 +751,9 @@ fn slotine_li_on_poses_with<F: FnMut(usize, &Pose, &Motion, &Motion, &Motion)>(
     let (f_out, v_out, vr_out, a_out) = (&mut data.f[..n], &mut data.v[..n], &mut data.v_r[..n], &mut data.a[..n]);
     for i in 0..n {
         let pose = &poses[i];
-        let s_qdr = joint_motion(qd_r[i]);
-        a = (a + joint_motion(qdd_r[i]) + v.cross(&s_qdr)).to_child(pose);
-        v = (v + joint_motion(qd[i])).to_child(pose);
-        v_r = (v_r + s_qdr).to_child(pose);
+        a = (a.plus_joint(qdd_r[i]) + v.cross_joint(qd_r[i])).to_child(pose);
+        v = v.plus_joint(qd[i]).to_child(pose);
+        v_r = v_r.plus_joint(qd_r[i]).to_child(pose);
         let inertia = &inertias[i];
         f_out[i] = inertia.mul(&(a - v.cross(&v_r) * 0.5)) + (v.cross_force(&inertia.mul(&v_r)) + v_r.cross_force(&inertia.mul(&v))) * 0.5;
         v_out[i] = v;
@@ -782,7 +780,7 @@ fn slotine_li_on_poses_with<F: FnMut(usize, &Pose, &Motion, &Motion, &Motion)>(
 pub fn regressor_transpose_after_slotine_li(model: &ArmModel, data: &ArmData, u: &[f64], out: &mut [f64]) {
     let mut w = Motion::ZERO;
     for i in 0..model.dof() {
-        w = (w + joint_motion(u[i])).to_child(&data.joint_pose[i]);
+        w = w.plus_joint(u[i]).to_child(&data.joint_pose[i]);
         let cols = body_regressor_transpose(&data.v[i], &data.v_r[i], &data.a[i], &w);
         out[10 * i..10 * i + 10].copy_from_slice(&cols);
     }
@@ -802,15 +800,26 @@ pub fn body_regressor_transpose(v: &Motion, v_r: &Motion, a: &Motion, w: &Motion
 }
 
 /// `m . K(n) e_k` for the ten columns of [`crate::spatial::inertia_map`]: the gradient of
-/// `m^T I(rho) n` in the ten parameters `rho`.
+/// `m^T I(rho) n` in the ten parameters `rho`, in closed form (pairing each column as a
+/// 6-vector would multiply by its zeros: floating-point products by 0 are not folded).
+/// With `I n = [mass n_l - h x n_a; h x n_l + I_O n_a]`: `d/d mass = m_l . n_l`,
+/// `d/dh = m_l x n_a + n_l x m_a`, and `m_a^T I_O n_a` gives the six inertia entries.
 #[inline(always)]
 fn inertia_pairing(m: &Motion, n: &Motion) -> [f64; 10] {
-    let cols = crate::spatial::inertia_map(n);
-    let mut out = [0.0; 10];
-    for k in 0..10 {
-        out[k] = m.dot(&cols[k]);
-    }
-    out
+    let (ml, ma, nl, na) = (&m.lin, &m.ang, &n.lin, &n.ang);
+    let dh = ml.cross(na) + nl.cross(ma);
+    [
+        ml.dot(nl),
+        dh.x,
+        dh.y,
+        dh.z,
+        ma.x * na.x,
+        ma.x * na.y + ma.y * na.x,
+        ma.x * na.z + ma.z * na.x,
+        ma.y * na.y,
+        ma.y * na.z + ma.z * na.y,
+        ma.z * na.z,
+    ]
 }
 
 #[cfg(test)]

@@ -177,12 +177,25 @@ fn frames_pass<const JOINT_POSES: bool>(model: &ArmModel, data: &mut ArmData, q:
         // frame_{i+1} = frame_i Rz(theta) Tz(d) Tx(a) Rx(alpha) by columns: the two
         // rotations about coordinate axes each mix two columns, 24 flops instead of a
         // 3 x 3 product's 45 (FK runs ten times per closed-chain evaluation).
+        // The DH constants that are exactly 0 (alpha, a, d: most of them in the presets)
+        // are skipped: products by zero are not folded in floating point, and adding or
+        // multiplying by them would only reproduce the same numbers.
         let f = &data.frame[i];
         let (c0, c1, c2) = (f.rot.column(0), f.rot.column(1), f.rot.column(2));
         let x = c0 * ct + c1 * st;
         let y = c1 * ct - c0 * st;
-        let pos = f.pos + x * j.a + c2 * j.d;
-        let rot = crate::spatial::Mat3::from_columns(&[x, y * ca + c2 * sa, c2 * ca - y * sa]);
+        let mut pos = f.pos;
+        if j.a != 0.0 {
+            pos += x * j.a;
+        }
+        if j.d != 0.0 {
+            pos += c2 * j.d;
+        }
+        let rot = if sa == 0.0 && ca == 1.0 {
+            crate::spatial::Mat3::from_columns(&[x, y, c2.into_owned()])
+        } else {
+            crate::spatial::Mat3::from_columns(&[x, y * ca + c2 * sa, c2 * ca - y * sa])
+        };
         data.frame[i + 1] = Pose { rot, pos };
     }
 }

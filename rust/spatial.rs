@@ -138,6 +138,26 @@ impl Motion {
         }
     }
 
+    /// `self + [0; 0, 0, x]`: a revolute joint's motion about its own z axis at rate `x`
+    /// added (the recursions' `v + s qd` in the joint's frame), without the five zero sums.
+    #[inline]
+    pub fn plus_joint(&self, x: f64) -> Motion {
+        Motion {
+            lin: self.lin,
+            ang: Vec3::new(self.ang.x, self.ang.y, self.ang.z + x),
+        }
+    }
+
+    /// `self x [0; 0, 0, x]` ([`Motion::cross`] with a z-axis joint's motion at rate `x`):
+    /// four products instead of eighteen (floating-point products by zero are not folded).
+    #[inline]
+    pub fn cross_joint(&self, x: f64) -> Motion {
+        Motion {
+            lin: Vec3::new(self.lin.y * x, -(self.lin.x * x), 0.0),
+            ang: Vec3::new(self.ang.y * x, -(self.ang.x * x), 0.0),
+        }
+    }
+
     /// Force cross product `self x* f` (Featherstone's `crf`).
     #[inline]
     pub fn cross_force(&self, f: &Force) -> Force {
@@ -563,6 +583,18 @@ pub fn rotation_vector(r: &Mat3) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The joint-motion shortcuts equal the general sum and cross product with
+    /// `[0; 0, 0, x]` to the last bit (values; a zero's sign may differ).
+    #[test]
+    fn joint_motion_shortcuts_equal_the_general_operations() {
+        let m = Motion::new(Vec3::new(0.3, -1.7, 2.2), Vec3::new(-0.8, 0.45, 1.3));
+        for x in [0.0, 1.0, -2.75, 1e-9, 3.1e7] {
+            let s = Motion::new(Vec3::zeros(), Vec3::new(0.0, 0.0, x));
+            assert_eq!((m + s).to_vector(), m.plus_joint(x).to_vector());
+            assert_eq!(m.cross(&s).to_vector(), m.cross_joint(x).to_vector());
+        }
+    }
 
     /// `rotation_vector` inverts Rodrigues' formula `R = I + sin(t) [a] + (1 - cos(t)) [a]^2`
     /// from 1e-12 rad (where it returns the skew part of R without the arc tangent) through
