@@ -22,7 +22,7 @@
 //! first. None of the kernels allocates.
 
 use crate::error::{check_vector, Error, Result};
-use crate::kinematics::{forward_kinematics, ArmData};
+use crate::kinematics::{forward_kinematics, ArmData, DhStep};
 use crate::linalg::{cholesky_in_place, cholesky_solve_in_place};
 use crate::model::{ArmModel, Link};
 use crate::spatial::{body_regressor, coriolis_wrench, skew, Force, Mat3, Motion, Pose, SpatialInertia, Vec3};
@@ -70,13 +70,13 @@ fn motion_pass<const SAME_RATES: bool>(
     };
     let n = model.dof();
     // Every slice cut to n up front: the loop indexes them without bounds checks.
-    let poses = &data.joint_pose[..n];
+    let steps = &data.joint_dh[..n];
     let (v_out, vr_out, a_out) = (&mut data.v[..n], &mut data.v_r[..n], &mut data.a[..n]);
     for i in 0..n {
-        let pose = &poses[i];
-        let v = v_prev.plus_joint(qd(i)).to_child(pose);
-        let vr = if SAME_RATES { v } else { vr_prev.plus_joint(qd_r(i)).to_child(pose) };
-        let a = (a_prev.plus_joint(qdd_r(i)) + v_prev.cross_joint(qd_r(i))).to_child(pose);
+        let step = &steps[i];
+        let v = step.motion_to_child(&v_prev.plus_joint(qd(i)));
+        let vr = if SAME_RATES { v } else { step.motion_to_child(&vr_prev.plus_joint(qd_r(i))) };
+        let a = step.motion_to_child(&(a_prev.plus_joint(qdd_r(i)) + v_prev.cross_joint(qd_r(i))));
         v_out[i] = v;
         vr_out[i] = vr;
         a_out[i] = a;
@@ -93,7 +93,7 @@ fn motion_pass<const SAME_RATES: bool>(
 fn wrench_pass<const SLOTINE_LI: bool>(model: &ArmModel, data: &mut ArmData) {
     let n = model.dof();
     let inertias = &model.inertia[..n];
-    let poses = &data.joint_pose[..n];
+    let steps = &data.joint_dh[..n];
     let (v, v_r, a) = (&data.v[..n], &data.v_r[..n], &data.a[..n]);
     let f = &mut data.f[..n];
     let tau = &mut data.tau.as_mut_slice()[..n];
@@ -107,7 +107,7 @@ fn wrench_pass<const SLOTINE_LI: bool>(model: &ArmModel, data: &mut ArmData) {
         f[i] = inertia.mul(&a[i]) + bias;
     }
     for i in (0..n).rev() {
-        let fp = f[i].to_parent(&poses[i]);
+        let fp = steps[i].force_to_parent(&f[i]);
         tau[i] = fp.ang.z;
         if i > 0 {
             f[i - 1] += fp;
@@ -198,7 +198,7 @@ fn crba_from_poses(model: &ArmModel, data: &mut ArmData) {
         let mut f = Force::new(-ic.h.cross(&EZ), ic.i_o.column(2).into_owned());
         m[i * n + i] = f.ang.z;
         for j in (0..i).rev() {
-            f = f.to_parent(&poses[j]);
+            f = data.joint_dh[j].force_to_parent(&f);
             m[i * n + j] = f.ang.z;
             m[j * n + i] = f.ang.z;
         }
@@ -718,17 +718,17 @@ pub fn slotine_li_and_regressor_transpose_after_kinematics(
     let n = model.dof();
     let (u, out) = (&u[..n], &mut out[..10 * n]);
     let mut w = Motion::ZERO;
-    slotine_li_on_poses_with(model, data, inertias, qd, qd_r, qdd_r, Gravity::Included, |i, pose, v, v_r, a| {
-        w = w.plus_joint(u[i]).to_child(pose);
+    slotine_li_on_poses_with(model, data, inertias, qd, qd_r, qdd_r, Gravity::Included, |i, step, v, v_r, a| {
+        w = step.motion_to_child(&w.plus_joint(u[i]));
         out[10 * i..10 * i + 10].copy_from_slice(&body_regressor_transpose(v, v_r, a, &w));
     });
 }
 
-/// The body of [`slotine_li_on_poses`], calling `per_link(i, pose_i, v_i, v_r_i, a_i)`
+/// The body of [`slotine_li_on_poses`], calling `per_link(i, step_i, v_i, v_r_i, a_i)`
 /// as each link's rates are found (link frame).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn slotine_li_on_poses_with<F: FnMut(usize, &Pose, &Motion, &Motion, &Motion)>(
+fn slotine_li_on_poses_with<F: FnMut(usize, &DhStep, &Motion, &Motion, &Motion)>(
     model: &ArmModel,
     data: &mut ArmData,
     inertias: &[SpatialInertia],
@@ -746,25 +746,25 @@ fn slotine_li_on_poses_with<F: FnMut(usize, &Pose, &Motion, &Motion, &Motion)>(
         Gravity::Excluded => Motion::ZERO,
     };
     // Every slice cut to n up front: the loops index them without bounds checks.
-    let (poses, inertias) = (&data.joint_pose[..n], &inertias[..n]);
+    let (steps, inertias) = (&data.joint_dh[..n], &inertias[..n]);
     let (qd, qd_r, qdd_r) = (&qd[..n], &qd_r[..n], &qdd_r[..n]);
     let (f_out, v_out, vr_out, a_out) = (&mut data.f[..n], &mut data.v[..n], &mut data.v_r[..n], &mut data.a[..n]);
     for i in 0..n {
-        let pose = &poses[i];
-        a = (a.plus_joint(qdd_r[i]) + v.cross_joint(qd_r[i])).to_child(pose);
-        v = v.plus_joint(qd[i]).to_child(pose);
-        v_r = v_r.plus_joint(qd_r[i]).to_child(pose);
+        let step = &steps[i];
+        a = step.motion_to_child(&(a.plus_joint(qdd_r[i]) + v.cross_joint(qd_r[i])));
+        v = step.motion_to_child(&v.plus_joint(qd[i]));
+        v_r = step.motion_to_child(&v_r.plus_joint(qd_r[i]));
         let inertia = &inertias[i];
         f_out[i] = inertia.mul(&(a - v.cross(&v_r) * 0.5)) + (v.cross_force(&inertia.mul(&v_r)) + v_r.cross_force(&inertia.mul(&v))) * 0.5;
         v_out[i] = v;
         vr_out[i] = v_r;
         a_out[i] = a;
-        per_link(i, pose, &v, &v_r, &a);
+        per_link(i, step, &v, &v_r, &a);
     }
     let tau = &mut data.tau.as_mut_slice()[..n];
     let mut carried = Force::ZERO;
     for i in (0..n).rev() {
-        carried = (carried + f_out[i]).to_parent(&poses[i]);
+        carried = steps[i].force_to_parent(&(carried + f_out[i]));
         tau[i] = carried.ang.z;
     }
 }
@@ -780,7 +780,7 @@ fn slotine_li_on_poses_with<F: FnMut(usize, &Pose, &Motion, &Motion, &Motion)>(
 pub fn regressor_transpose_after_slotine_li(model: &ArmModel, data: &ArmData, u: &[f64], out: &mut [f64]) {
     let mut w = Motion::ZERO;
     for i in 0..model.dof() {
-        w = w.plus_joint(u[i]).to_child(&data.joint_pose[i]);
+        w = data.joint_dh[i].motion_to_child(&w.plus_joint(u[i]));
         let cols = body_regressor_transpose(&data.v[i], &data.v_r[i], &data.a[i], &w);
         out[10 * i..10 * i + 10].copy_from_slice(&cols);
     }

@@ -17,6 +17,8 @@ pub struct ArmData {
     // ---- computed by kinematics::forward_kinematics ----
     /// (n) pose of DH frame i in frame i-1.
     pub joint_pose: Vec<Pose>,
+    /// (n) the same transforms by their DH factors, for the link-frame recursions.
+    pub joint_dh: Vec<DhStep>,
     /// (n+1) pose of DH frame i in the base; `frame[0]` is the identity, `frame[n]` the tool.
     pub frame: Vec<Pose>,
 
@@ -75,6 +77,7 @@ impl ArmData {
         let n = model.dof();
         ArmData {
             joint_pose: vec![Pose::identity(); n],
+            joint_dh: vec![DhStep::IDENTITY; n],
             frame: vec![Pose::identity(); n + 1],
             jacobian: Matrix6xX::zeros(n),
             frame_twist: vec![Motion::ZERO; n + 1],
@@ -137,6 +140,75 @@ fn rotate_rows(r: &crate::spatial::Mat3, j: &Matrix6xX<f64>, out: &mut Matrix6xX
     }
 }
 
+/// The pose of a DH frame in its parent, `Rz(theta) Tz(d) Tx(a) Rx(alpha)`, kept as its
+/// factors: changing a spatial vector's frame by two rotations about coordinate axes and
+/// an offset `(a, 0, d)` between them costs about two thirds of the 3 x 3 products of
+/// [`Motion::to_child`] and [`Force::to_parent`], and a joint with `alpha = 0` skips its
+/// second rotation. What the link-frame recursions (RNEA, CRBA, Slotine-Li, the
+/// regressor's adjoint) change frames by, once per link and pass.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DhStep {
+    pub ct: f64,
+    pub st: f64,
+    pub ca: f64,
+    pub sa: f64,
+    pub a: f64,
+    pub d: f64,
+}
+
+impl DhStep {
+    pub const IDENTITY: DhStep = DhStep { ct: 1.0, st: 0.0, ca: 1.0, sa: 0.0, a: 0.0, d: 0.0 };
+
+    #[inline(always)]
+    fn rz_t(&self, u: &Vec3) -> Vec3 {
+        Vec3::new(self.ct * u.x + self.st * u.y, self.ct * u.y - self.st * u.x, u.z)
+    }
+
+    #[inline(always)]
+    fn rz(&self, u: &Vec3) -> Vec3 {
+        Vec3::new(self.ct * u.x - self.st * u.y, self.st * u.x + self.ct * u.y, u.z)
+    }
+
+    #[inline(always)]
+    fn no_twist(&self) -> bool {
+        self.sa == 0.0 && self.ca == 1.0
+    }
+
+    #[inline(always)]
+    fn rx_t(&self, u: &Vec3) -> Vec3 {
+        Vec3::new(u.x, self.ca * u.y + self.sa * u.z, self.ca * u.z - self.sa * u.y)
+    }
+
+    #[inline(always)]
+    fn rx(&self, u: &Vec3) -> Vec3 {
+        Vec3::new(u.x, self.ca * u.y - self.sa * u.z, self.sa * u.y + self.ca * u.z)
+    }
+
+    /// [`Motion::to_child`] by this transform: with `R = Rz Rx` and `p = Rz (a, 0, d)`,
+    /// `R^T (v + w x p) = Rx^T (Rz^T v + (Rz^T w) x (a, 0, d))`.
+    #[inline(always)]
+    pub fn motion_to_child(&self, m: &Motion) -> Motion {
+        let (u, w) = (self.rz_t(&m.lin), self.rz_t(&m.ang));
+        // w x (a, 0, d)
+        let lin = Vec3::new(u.x + w.y * self.d, u.y + (w.z * self.a - w.x * self.d), u.z - w.y * self.a);
+        if self.no_twist() {
+            Motion::new(lin, w)
+        } else {
+            Motion::new(self.rx_t(&lin), self.rx_t(&w))
+        }
+    }
+
+    /// [`Force::to_parent`] by this transform: `[R f; R n + p x R f]` as
+    /// `Rz [Rx f; Rx n + (a, 0, d) x Rx f]`.
+    #[inline(always)]
+    pub fn force_to_parent(&self, f: &Force) -> Force {
+        let (l, n) = if self.no_twist() { (f.lin, f.ang) } else { (self.rx(&f.lin), self.rx(&f.ang)) };
+        // (a, 0, d) x l
+        let ang = Vec3::new(n.x - self.d * l.y, n.y + (self.d * l.x - self.a * l.z), n.z + self.a * l.y);
+        Force::new(self.rz(&l), self.rz(&ang))
+    }
+}
+
 /// Pose of DH frame i in frame i-1 for joint value `q`: `Rz(q+offset) Tz(d) Tx(a) Rx(alpha)`.
 #[inline]
 pub fn dh_pose(j: &crate::model::DhJoint, q: f64) -> Pose {
@@ -173,6 +245,7 @@ fn frames_pass<const JOINT_POSES: bool>(model: &ArmModel, data: &mut ArmData, q:
         let (st, ct) = crate::trig::sin_cos(q[i] + j.offset);
         if JOINT_POSES {
             data.joint_pose[i] = dh_pose_from(j, (sa, ca), (st, ct));
+            data.joint_dh[i] = DhStep { ct, st, ca, sa, a: j.a, d: j.d };
         }
         // frame_{i+1} = frame_i Rz(theta) Tz(d) Tx(a) Rx(alpha) by columns: the two
         // rotations about coordinate axes each mix two columns, 24 flops instead of a
@@ -401,6 +474,29 @@ pub(crate) mod tests {
                         assert!((d.jacobian[(k, j)] - v[k]).abs() < 1e-8, "lin {k},{j}");
                         assert!((d.jacobian[(k + 3, j)] - w[k]).abs() < 1e-8, "ang {k},{j}");
                     }
+                }
+            }
+        }
+    }
+
+    /// The DH factors change a motion's and a force's frame as the joint's pose does
+    /// (twisted and untwisted joints, offsets a and d zero or not, both presets).
+    #[test]
+    fn dh_steps_transform_as_the_joint_poses() {
+        let mut rng = Rng(29);
+        for model in [ArmModel::paper(), ArmModel::puma560()] {
+            let n = model.dof();
+            let mut d = ArmData::new(&model);
+            for _ in 0..10 {
+                forward_kinematics(&model, &mut d, &rng.vec(n, -3.0, 3.0));
+                for i in 0..n {
+                    let (pose, step) = (&d.joint_pose[i], &d.joint_dh[i]);
+                    let v = rng.vec(6, -2.0, 2.0);
+                    let m = Motion::new(Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5]));
+                    let f = Force::new(Vec3::new(v[3], v[5], v[1]), Vec3::new(v[0], v[4], v[2]));
+                    let e1 = (step.motion_to_child(&m) - m.to_child(pose)).to_vector().norm();
+                    let e2 = (step.force_to_parent(&f).to_vector() - f.to_parent(pose).to_vector()).norm();
+                    assert!(e1 < 1e-14 && e2 < 1e-14, "{} joint {i}: motion off by {e1:.1e}, force by {e2:.1e}", model.name);
                 }
             }
         }
