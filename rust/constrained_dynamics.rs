@@ -143,7 +143,7 @@ pub(crate) fn chain_kinematics(model: &DualArmModel, data: &mut PlantData, q: &[
 }
 
 /// The configuration's part of the chain kinematics, which the rates do not touch: each
-/// arm's frames (not its link-frame `joint_pose`, which no base-frame algorithm reads), Jacobians (`data.arm[i]`, `data.jw`) and tool pose (`data.tool`), the
+/// arm's frames (not its link-frame `joint_dh`, which no base-frame algorithm reads), Jacobians (`data.arm[i]`, `data.jw`) and tool pose (`data.tool`), the
 /// object pose (`data.object`), its Jacobian through arm 1 (`data.jo`, 6 x n1) and the
 /// grasp constraint Jacobian (`data.phi`, 6 x N).
 pub(crate) fn chain_poses(model: &DualArmModel, data: &mut PlantData, q: &[f64]) {

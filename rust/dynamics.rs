@@ -115,7 +115,7 @@ fn wrench_pass<const SLOTINE_LI: bool>(model: &ArmModel, data: &mut ArmData) {
     }
 }
 
-/// Recursive Newton-Euler: `data.tau = M qdd + C qd + g`. Also fills `data.joint_pose`,
+/// Recursive Newton-Euler: `data.tau = M qdd + C qd + g`. Also fills `data.joint_dh`,
 /// `data.frame`, `data.v`, `data.v_r` (= `v`), `data.a` and `data.f`.
 pub fn rnea(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64], qdd: &[f64]) {
     forward_kinematics(model, data, q);
@@ -123,7 +123,7 @@ pub fn rnea(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64], qdd: &[
     wrench_pass::<false>(model, data);
 }
 
-/// [`crba`] on the poses `data.joint_pose` of an earlier forward-kinematics pass.
+/// [`crba`] on the poses `data.joint_dh` of an earlier forward-kinematics pass.
 pub fn crba_after_kinematics(model: &ArmModel, data: &mut ArmData) {
     crba_from_poses(model, data);
 }
@@ -178,16 +178,16 @@ pub(crate) fn inertia_to_parent(inertia: &SpatialInertia, pose: &Pose) -> Spatia
     }
 }
 
-/// CRBA on an already computed `data.joint_pose`.
+/// CRBA on an already computed `data.joint_dh`.
 fn crba_from_poses(model: &ArmModel, data: &mut ArmData) {
     let n = model.dof();
-    let poses = &data.joint_pose[..n];
+    let steps = &data.joint_dh[..n];
     let composite = &mut data.composite[..n];
     composite.copy_from_slice(&model.inertia[..n]);
     let m = &mut data.mass_matrix.as_mut_slice()[..n * n];
     for i in (0..n).rev() {
         // The subtree of link i in frame i-1, where joint i's axis is e_z.
-        let ic = inertia_to_parent(&composite[i], &poses[i]);
+        let ic = inertia_to_parent(&composite[i], &steps[i].pose());
         if i > 0 {
             let c = &mut composite[i - 1];
             c.mass += ic.mass;
@@ -198,7 +198,7 @@ fn crba_from_poses(model: &ArmModel, data: &mut ArmData) {
         let mut f = Force::new(-ic.h.cross(&EZ), ic.i_o.column(2).into_owned());
         m[i * n + i] = f.ang.z;
         for j in (0..i).rev() {
-            f = data.joint_dh[j].force_to_parent(&f);
+            f = steps[j].force_to_parent(&f);
             m[i * n + j] = f.ang.z;
             m[j * n + i] = f.ang.z;
         }
@@ -226,7 +226,7 @@ pub fn coriolis_matrix(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f6
         let mut vr = s;
         let mut a = v_parent.cross(&s);
         for i in j..n {
-            let pose = &data.joint_pose[i];
+            let pose = &data.joint_pose(i);
             vr = vr.to_child(pose);
             a = a.to_child(pose);
             let inertia = &model.inertia[i];
@@ -237,7 +237,7 @@ pub fn coriolis_matrix(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f6
             if i >= j {
                 carried += data.f[i];
             }
-            carried = carried.to_parent(&data.joint_pose[i]);
+            carried = carried.to_parent(&data.joint_pose(i));
             data.coriolis[(i, j)] = carried.ang.z;
         }
     }
@@ -290,7 +290,7 @@ pub fn kinetic_energy(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64
     let mut v = Motion::ZERO;
     let mut t = 0.0;
     for (i, inertia) in model.inertia.iter().enumerate() {
-        v = v.plus_joint(qd[i]).to_child(&data.joint_pose[i]);
+        v = v.plus_joint(qd[i]).to_child(&data.joint_pose(i));
         data.v[i] = v;
         t += inertia.kinetic_energy(&v);
     }
@@ -488,7 +488,7 @@ pub fn regressor(
     for i in 0..n {
         let mut cols = body_regressor(&data.v[i], &data.v_r[i], &data.a[i]);
         for j in (0..=i).rev() {
-            let pose = &data.joint_pose[j];
+            let pose = &data.joint_pose(j);
             for (k, c) in cols.iter_mut().enumerate() {
                 *c = c.to_parent(pose);
                 data.regressor[(j, 10 * i + k)] = c.ang.z;
@@ -653,7 +653,7 @@ pub fn gravity_after_kinematics(model: &ArmModel, data: &mut ArmData) {
     }
 }
 
-/// [`slotine_li`] on the poses `data.joint_pose` of an earlier forward-kinematics pass
+/// [`slotine_li`] on the poses `data.joint_dh` of an earlier forward-kinematics pass
 /// (one pass out and one back; fills `data.v`, `data.v_r`, `data.a` and the body
 /// wrenches `data.f`).
 pub fn slotine_li_after_kinematics(

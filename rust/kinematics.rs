@@ -15,9 +15,8 @@ use crate::spatial::{Force, Motion, Pose, Vec3};
 #[derive(Debug, Clone)]
 pub struct ArmData {
     // ---- computed by kinematics::forward_kinematics ----
-    /// (n) pose of DH frame i in frame i-1.
-    pub joint_pose: Vec<Pose>,
-    /// (n) the same transforms by their DH factors, for the link-frame recursions.
+    /// (n) the pose of DH frame i in frame i-1 by its DH factors (the link-frame
+    /// recursions change frames by them; [`ArmData::joint_pose`] as a `Pose`).
     pub joint_dh: Vec<DhStep>,
     /// (n+1) pose of DH frame i in the base; `frame[0]` is the identity, `frame[n]` the tool.
     pub frame: Vec<Pose>,
@@ -73,10 +72,15 @@ pub struct ArmData {
 }
 
 impl ArmData {
+    /// The pose of DH frame i in frame i-1 (after forward kinematics), from its factors.
+    #[inline]
+    pub fn joint_pose(&self, i: usize) -> Pose {
+        self.joint_dh[i].pose()
+    }
+
     pub fn new(model: &ArmModel) -> ArmData {
         let n = model.dof();
         ArmData {
-            joint_pose: vec![Pose::identity(); n],
             joint_dh: vec![DhStep::IDENTITY; n],
             frame: vec![Pose::identity(); n + 1],
             jacobian: Matrix6xX::zeros(n),
@@ -159,6 +163,16 @@ pub struct DhStep {
 impl DhStep {
     pub const IDENTITY: DhStep = DhStep { ct: 1.0, st: 0.0, ca: 1.0, sa: 0.0, a: 0.0, d: 0.0 };
 
+    /// As a [`Pose`]: [`dh_pose`]'s numbers.
+    #[inline]
+    pub fn pose(&self) -> Pose {
+        let (ct, st, ca, sa) = (self.ct, self.st, self.ca, self.sa);
+        Pose {
+            rot: crate::spatial::Mat3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca),
+            pos: Vec3::new(self.a * ct, self.a * st, self.d),
+        }
+    }
+
     #[inline(always)]
     fn rz_t(&self, u: &Vec3) -> Vec3 {
         Vec3::new(self.ct * u.x + self.st * u.y, self.ct * u.y - self.st * u.x, u.z)
@@ -224,13 +238,13 @@ fn dh_pose_from(j: &crate::model::DhJoint, (sa, ca): (f64, f64), (st, ct): (f64,
     }
 }
 
-/// Fills `data.joint_pose` and `data.frame` for joint angles `q` (n).
+/// Fills `data.joint_dh` and `data.frame` for joint angles `q` (n).
 /// `q` is trusted to have length n; public callers use [`forward_kinematics_checked`].
 pub fn forward_kinematics(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
     frames_pass::<true>(model, data, q);
 }
 
-/// [`forward_kinematics`] without `data.joint_pose` (left as it was): the base-frame
+/// [`forward_kinematics`] without `data.joint_dh` (left as it was): the base-frame
 /// algorithms (the plant's evaluator, Jacobians, the base-frame mass-and-bias pass) read
 /// only `data.frame`.
 pub fn forward_frames(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
@@ -244,7 +258,6 @@ fn frames_pass<const JOINT_POSES: bool>(model: &ArmModel, data: &mut ArmData, q:
         let (sa, ca) = model.alpha_sin_cos[i];
         let (st, ct) = crate::trig::sin_cos(q[i] + j.offset);
         if JOINT_POSES {
-            data.joint_pose[i] = dh_pose_from(j, (sa, ca), (st, ct));
             data.joint_dh[i] = DhStep { ct, st, ca, sa, a: j.a, d: j.d };
         }
         // frame_{i+1} = frame_i Rz(theta) Tz(d) Tx(a) Rx(alpha) by columns: the two
@@ -488,9 +501,11 @@ pub(crate) mod tests {
             let n = model.dof();
             let mut d = ArmData::new(&model);
             for _ in 0..10 {
-                forward_kinematics(&model, &mut d, &rng.vec(n, -3.0, 3.0));
+                let q = rng.vec(n, -3.0, 3.0);
+                forward_kinematics(&model, &mut d, &q);
                 for i in 0..n {
-                    let (pose, step) = (&d.joint_pose[i], &d.joint_dh[i]);
+                    let (pose, step) = (&dh_pose(&model.joints[i], q[i]), &d.joint_dh[i]);
+                    assert_eq!(&d.joint_pose(i), pose, "{} joint {i}: the pose from the factors", model.name);
                     let v = rng.vec(6, -2.0, 2.0);
                     let m = Motion::new(Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5]));
                     let f = Force::new(Vec3::new(v[3], v[5], v[1]), Vec3::new(v[0], v[4], v[2]));
