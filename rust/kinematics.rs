@@ -163,7 +163,7 @@ pub struct DhStep {
 impl DhStep {
     pub const IDENTITY: DhStep = DhStep { ct: 1.0, st: 0.0, ca: 1.0, sa: 0.0, a: 0.0, d: 0.0 };
 
-    /// As a [`Pose`]: [`dh_pose`]'s numbers.
+    /// As a [`Pose`] (what [`dh_pose`] returns).
     #[inline]
     pub fn pose(&self) -> Pose {
         let (ct, st, ca, sa) = (self.ct, self.st, self.ca, self.sa);
@@ -226,16 +226,8 @@ impl DhStep {
 /// Pose of DH frame i in frame i-1 for joint value `q`: `Rz(q+offset) Tz(d) Tx(a) Rx(alpha)`.
 #[inline]
 pub fn dh_pose(j: &crate::model::DhJoint, q: f64) -> Pose {
-    dh_pose_from(j, j.alpha.sin_cos(), crate::trig::sin_cos(q + j.offset))
-}
-
-/// [`dh_pose`] from `(sin alpha, cos alpha)` and `(sin theta, cos theta)`.
-#[inline]
-fn dh_pose_from(j: &crate::model::DhJoint, (sa, ca): (f64, f64), (st, ct): (f64, f64)) -> Pose {
-    Pose {
-        rot: crate::spatial::Mat3::new(ct, -st * ca, st * sa, st, ct * ca, -ct * sa, 0.0, sa, ca),
-        pos: Vec3::new(j.a * ct, j.a * st, j.d),
-    }
+    let ((sa, ca), (st, ct)) = (j.alpha.sin_cos(), crate::trig::sin_cos(q + j.offset));
+    DhStep { ct, st, ca, sa, a: j.a, d: j.d }.pose()
 }
 
 /// Fills `data.joint_dh` and `data.frame` for joint angles `q` (n).
@@ -504,8 +496,15 @@ pub(crate) mod tests {
                 let q = rng.vec(n, -3.0, 3.0);
                 forward_kinematics(&model, &mut d, &q);
                 for i in 0..n {
-                    let (pose, step) = (&dh_pose(&model.joints[i], q[i]), &d.joint_dh[i]);
-                    assert_eq!(&d.joint_pose(i), pose, "{} joint {i}: the pose from the factors", model.name);
+                    // The joint's pose as the product of its four DH matrices.
+                    let j = &model.joints[i];
+                    let t = nalgebra::Matrix4::new_rotation(Vec3::z() * (q[i] + j.offset))
+                        * nalgebra::Matrix4::new_translation(&Vec3::new(j.a, 0.0, j.d))
+                        * nalgebra::Matrix4::new_rotation(Vec3::x() * j.alpha);
+                    let pose = &Pose::new(t.fixed_view::<3, 3>(0, 0).into_owned(), t.fixed_view::<3, 1>(0, 3).into_owned());
+                    let step = &d.joint_dh[i];
+                    let p = d.joint_pose(i);
+                    assert!((p.rot - pose.rot).norm() < 1e-14 && (p.pos - pose.pos).norm() < 1e-14, "{} joint {i}: pose", model.name);
                     let v = rng.vec(6, -2.0, 2.0);
                     let m = Motion::new(Vec3::new(v[0], v[1], v[2]), Vec3::new(v[3], v[4], v[5]));
                     let f = Force::new(Vec3::new(v[3], v[5], v[1]), Vec3::new(v[0], v[4], v[2]));
