@@ -1074,10 +1074,10 @@ fn staged_reference_rates(
 /// After [`object_kinematics`] at the same state: `y_rho = Y_bar rho` (k) and
 /// `yt_s = Y_bar^T s` (P) of [`regressor`] (P = 10 n1 + 10 n2 + 10) for parameters
 /// `rho` (P) and weights `s` (k), without forming `Y_bar` (eqs. 39-40): `Y_bar rho` is
-/// the Slotine-Li force of the bodies with the inertias of `rho`
-/// (`dynamics::slotine_li_with_inertias_after_kinematics`), and
+/// the Slotine-Li force of the bodies with the inertias of `rho`, and
 /// `Y_bar^T s = diag(Y1, Y2, Y_o)^T (Gamma s)` pairs each body's regressor with the
-/// twist of `Gamma s` (`dynamics::regressor_transpose_after_slotine_li`). What the
+/// twist of `Gamma s`, both from one pass per arm
+/// (`dynamics::slotine_li_and_regressor_transpose_after_kinematics`). What the
 /// adaptive law needs (`tau_bar = Y_bar rho_hat - K_D sigma`,
 /// `rho_hat_dot = -Gamma Y_bar^T sigma`). `rho` need not be physical. No allocation.
 #[allow(clippy::too_many_arguments)]
