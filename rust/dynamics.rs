@@ -868,6 +868,13 @@ mod tests {
         vec![paper, paper2, ArmModel::puma560()]
     }
 
+    /// What the base-frame passes are checked on: [`models`] and a PUMA under another g.
+    fn base_frame_models() -> Vec<ArmModel> {
+        let mut m = models();
+        m.push(ArmModel::puma560().with_gravity(3.7).unwrap());
+        m
+    }
+
     fn dv(s: &[f64]) -> DVector<f64> {
         DVector::from_column_slice(s)
     }
@@ -934,7 +941,7 @@ mod tests {
     /// both gravities, on the paper arm, the paper's second arm and a PUMA with another g.
     #[test]
     fn base_frame_slotine_li_equals_the_crba_and_the_link_frame_recursion() {
-        for model in models().into_iter().chain([ArmModel::puma560().with_gravity(3.7).unwrap()]) {
+        for model in base_frame_models() {
             let n = model.dof();
             let mut d = ArmData::new(&model);
             let mut b = ArmData::new(&model);
@@ -966,7 +973,7 @@ mod tests {
 
     #[test]
     fn base_frame_terms_equal_the_link_frame_crba_rnea_and_energies() {
-        for model in models().into_iter().chain([ArmModel::puma560().with_gravity(3.7).unwrap()]) {
+        for model in base_frame_models() {
             let n = model.dof();
             let mut d = ArmData::new(&model);
             let mut b = ArmData::new(&model);
