@@ -187,7 +187,7 @@ fn crba_from_poses(model: &ArmModel, data: &mut ArmData) {
     let m = &mut data.mass_matrix.as_mut_slice()[..n * n];
     for i in (0..n).rev() {
         // The subtree of link i in frame i-1, where joint i's axis is e_z.
-        let ic = inertia_to_parent(&composite[i], &steps[i].pose());
+        let ic = steps[i].inertia_to_parent(&composite[i]);
         if i > 0 {
             let c = &mut composite[i - 1];
             c.mass += ic.mass;

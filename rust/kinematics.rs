@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DVector, Matrix6xX};
 
 use crate::error::{check_vector, Result};
 use crate::model::ArmModel;
-use crate::spatial::{Force, Motion, Pose, Vec3};
+use crate::spatial::{Force, Mat3, Motion, Pose, SpatialInertia, Vec3};
 
 /// Workspace of one arm: every algorithm of `kinematics` and `dynamics` writes here.
 /// Built once per model by [`ArmData::new`]; no algorithm allocates.
@@ -220,6 +220,58 @@ impl DhStep {
         // (a, 0, d) x l
         let ang = Vec3::new(n.x - self.d * l.y, n.y + (self.d * l.x - self.a * l.z), n.z + self.a * l.y);
         Force::new(self.rz(&l), self.rz(&ang))
+    }
+
+    /// [`crate::dynamics::inertia_to_parent`] by this transform (the CRBA's composite
+    /// inertia moved across joint i, its cost): `X^T I X` as the rotation about x, the
+    /// shift of the origin by `(a, 0, d)`, the rotation about z, each in closed form on the
+    /// symmetric `i_o` (a rotation about a coordinate axis mixes two of its rows and
+    /// columns, the shift has one zero coordinate): about two thirds of the flops of the
+    /// general `R I R^T` and parallel-axis terms.
+    #[inline(always)]
+    pub fn inertia_to_parent(&self, inertia: &SpatialInertia) -> SpatialInertia {
+        let m = inertia.mass;
+        let i = &inertia.i_o;
+        // The lower triangle, [xx, yx, zx, yy, zy, zz].
+        let (mut xx, mut yx, mut zx, mut yy, mut zy, mut zz) =
+            (i[(0, 0)], i[(1, 0)], i[(2, 0)], i[(1, 1)], i[(2, 1)], i[(2, 2)]);
+        let mut h = inertia.h;
+        if !self.no_twist() {
+            // Rx S Rx^T: rows and columns y, z rotate.
+            let (c, s) = (self.ca, self.sa);
+            let (cc, ss, cs) = (c * c, s * s, c * s);
+            let two_cs_zy = 2.0 * cs * zy;
+            let (y2, z2) = (cc * yy + ss * zz - two_cs_zy, ss * yy + cc * zz + two_cs_zy);
+            zy = cs * (yy - zz) + (cc - ss) * zy;
+            (yy, zz) = (y2, z2);
+            (yx, zx) = (c * yx - s * zx, s * yx + c * zx);
+            h = self.rx(&h);
+        }
+        // About the point the child's origin is (a, 0, d) from (parallel axes):
+        // I + 2 (h.o) 1 - h o^T - o h^T + m (|o|^2 1 - o o^T) with o = (a, 0, d).
+        let (a, d) = (self.a, self.d);
+        if a != 0.0 || d != 0.0 {
+            let diag = 2.0 * (h.x * a + h.z * d) + m * (a * a + d * d);
+            xx += diag - 2.0 * h.x * a - m * a * a;
+            yy += diag;
+            zz += diag - 2.0 * h.z * d - m * d * d;
+            yx -= a * h.y;
+            zx -= h.x * d + a * h.z + m * a * d;
+            zy -= h.y * d;
+            h = Vec3::new(h.x + m * a, h.y, h.z + m * d);
+        }
+        // Rz S Rz^T: rows and columns x, y rotate.
+        let (c, s) = (self.ct, self.st);
+        let (cc, ss, cs) = (c * c, s * s, c * s);
+        let two_cs_yx = 2.0 * cs * yx;
+        let (x2, y2) = (cc * xx + ss * yy - two_cs_yx, ss * xx + cc * yy + two_cs_yx);
+        let yx2 = cs * (xx - yy) + (cc - ss) * yx;
+        let (zx2, zy2) = (c * zx - s * zy, s * zx + c * zy);
+        SpatialInertia {
+            mass: m,
+            h: self.rz(&h),
+            i_o: Mat3::new(x2, yx2, zx2, yx2, y2, zy2, zx2, zy2, zz),
+        }
     }
 }
 
@@ -511,8 +563,47 @@ pub(crate) mod tests {
                     let e1 = (step.motion_to_child(&m) - m.to_child(pose)).to_vector().norm();
                     let e2 = (step.force_to_parent(&f).to_vector() - f.to_parent(pose).to_vector()).norm();
                     assert!(e1 < 1e-14 && e2 < 1e-14, "{} joint {i}: motion off by {e1:.1e}, force by {e2:.1e}", model.name);
+                    // An inertia moved to the parent gives the wrench `X^T I X v`: the
+                    // child's wrench at the child's motion, moved back (by the pose, not
+                    // the factors). A composite-like inertia, centre of mass off every axis.
+                    let c = rng.vec(3, -0.3, 0.3);
+                    let body = SpatialInertia::from_com(
+                        1.0 + c[0].abs(),
+                        &Vec3::new(c[0], c[1], c[2]),
+                        &Mat3::new(0.3, 0.02, -0.01, 0.02, 0.25, 0.03, -0.01, 0.03, 0.2),
+                    );
+                    let moved = step.inertia_to_parent(&body);
+                    let via_child = body.mul(&m.to_child(pose)).to_parent(pose);
+                    let e3 = (moved.mul(&m) - via_child).to_vector().norm();
+                    let sym = (moved.i_o - moved.i_o.transpose()).norm();
+                    assert!(e3 < 1e-13 && sym == 0.0 && moved.mass == body.mass, "{} joint {i}: inertia off by {e3:.1e}", model.name);
                 }
             }
+        }
+    }
+
+    /// The inertia transform by DH factors at twists other than the presets' (0 and
+    /// +-pi/2, where `cos alpha sin alpha` is 0 or 6e-17 and hides half of the rotation
+    /// about x), with `a`, `d` and `alpha` each exactly 0 or not: against the general
+    /// transform by the step's pose.
+    #[test]
+    fn dh_inertia_transform_at_any_twist() {
+        let mut rng = Rng(41);
+        for k in 0..64 {
+            let (theta, alpha) = (rng.vec(1, -3.0, 3.0)[0], if k % 2 == 0 { 0.0 } else { rng.vec(1, -3.0, 3.0)[0] });
+            let a = if k % 4 < 2 { 0.0 } else { rng.vec(1, -0.5, 0.5)[0] };
+            let d = if k % 8 < 4 { 0.0 } else { rng.vec(1, -0.5, 0.5)[0] };
+            let step = DhStep { ct: theta.cos(), st: theta.sin(), ca: alpha.cos(), sa: alpha.sin(), a, d };
+            let c = rng.vec(3, -0.3, 0.3);
+            let body = SpatialInertia::from_com(
+                0.5 + c[0].abs(),
+                &Vec3::new(c[0], c[1], c[2]),
+                &Mat3::new(0.3, 0.02, -0.01, 0.02, 0.25, 0.03, -0.01, 0.03, 0.2),
+            );
+            let general = crate::dynamics::inertia_to_parent(&body, &step.pose());
+            let by_factors = step.inertia_to_parent(&body);
+            let e = by_factors.to_parameters().iter().zip(general.to_parameters()).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+            assert!(e < 1e-14, "theta {theta}, alpha {alpha}, a {a}, d {d}: off by {e:.1e}");
         }
     }
 
