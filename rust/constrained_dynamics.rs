@@ -19,7 +19,7 @@ use crate::closed_chain::{pose_coordinates, DualArmModel};
 use crate::dynamics;
 use crate::error::{Error, Result};
 use crate::kinematics::{self, ArmData};
-use crate::linalg;
+use crate::linalg::{self, Cholesky6};
 use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew, Force, Motion, Pose, SpatialInertia, Vec3};
 
 /// Workspace of one constrained-dynamics evaluation. All fields written by [`evaluate`].
@@ -42,8 +42,11 @@ pub struct PlantData {
     pub object_bias: Motion,
     /// Object acceleration (classical, of the object-frame origin), world.
     pub object_acc: Motion,
-    /// (n_i x n_i) mass matrix of each arm, robot 1's including the plate.
+    /// (n_i x n_i) mass matrix of each arm, robot 1's including the plate; after
+    /// [`prepare`] its Cholesky factor `L_i` (lower triangle).
     pub m: [DMatrix<f64>; 2],
+    /// (n_i) reciprocals of the diagonal of `L_i`: the solves multiply by them.
+    pub m_inv_diag: [DVector<f64>; 2],
     /// (n_i) bias `C qd + g` of each arm, robot 1's including the plate.
     pub h: [DVector<f64>; 2],
     /// (6 x N) grasp-2 constraint Jacobian `Phi`.
@@ -55,8 +58,8 @@ pub struct PlantData {
     pub zt: Matrix6xX<f64>,
     /// (N) joint accelerations.
     pub qdd: DVector<f64>,
-    /// (6 x 6) lower Cholesky factor `L_S` of `S = Z^T Z = Phi M^-1 Phi^T` (zero above).
-    pub s_chol: Matrix6<f64>,
+    /// Cholesky factor `L_S` of `S = Z^T Z = Phi M^-1 Phi^T` (with its reciprocal pivots).
+    pub s_chol: Cholesky6,
     /// Multiplier: wrench of the payload on robot 2's tool, world, at its origin.
     pub lambda: Vector6<f64>,
 
@@ -83,12 +86,13 @@ impl PlantData {
             object_bias: Motion::ZERO,
             object_acc: Motion::ZERO,
             m: [DMatrix::zeros(n1, n1), DMatrix::zeros(n2, n2)],
+            m_inv_diag: [DVector::zeros(n1), DVector::zeros(n2)],
             h: [DVector::zeros(n1), DVector::zeros(n2)],
             phi: DMatrix::zeros(6, n),
             gamma: Vector6::zeros(),
             zt: Matrix6xX::zeros(n),
             qdd: DVector::zeros(n),
-            s_chol: Matrix6::zeros(),
+            s_chol: Cholesky6 { l: Matrix6::identity(), inv_diag: [1.0; 6] },
             lambda: Vector6::zeros(),
             // The object frame is at g1^-1 in tool 1's frame.
             plate_on_tool: dynamics::inertia_to_parent(&model.payload.spatial, &model.grasps[0].inverse()),
@@ -281,21 +285,23 @@ pub(crate) fn prepare_after_poses(model: &DualArmModel, data: &mut PlantData, qd
     for i in 0..2 {
         let ni = model.arms[i].dof();
         let off = offsets[i];
-        linalg::cholesky_in_place(&mut data.m[i]).map_err(|j| Error::Singular {
+        linalg::cholesky_slice_inv(data.m[i].as_mut_slice(), ni, data.m_inv_diag[i].as_mut_slice()).map_err(|j| Error::Singular {
             during: "plant dynamics",
             detail: format!("the mass matrix of {} is not positive definite (pivot {})", model.arms[i].name, j + 1),
         })?;
         // L_i Z_i = Phi_i^T, row by row of Z_i: z_k = (phi_k - sum_{r<k} L_kr z_r) / L_kk,
-        // here column-oriented (z_k final, then subtracted from the rows below it).
+        // here column-oriented (z_k final, then subtracted from the rows below it), by
+        // the pivot's reciprocal.
         let l = data.m[i].as_slice();
+        let inv_diag = data.m_inv_diag[i].as_slice();
         let zt = &mut data.zt.as_mut_slice()[6 * off..6 * (off + ni)];
         for k in 0..ni {
             let col = &l[k * ni..(k + 1) * ni];
             let (done, rest) = zt.split_at_mut(6 * (k + 1));
             let zk = &mut done[6 * k..];
-            let lkk = col[k];
+            let r = inv_diag[k];
             for v in zk.iter_mut() {
-                *v /= lkk;
+                *v *= r;
             }
             for (zr, lrk) in rest.chunks_exact_mut(6).zip(&col[k + 1..]) {
                 for (a, b) in zr.iter_mut().zip(zk.iter()) {
@@ -306,11 +312,10 @@ pub(crate) fn prepare_after_poses(model: &DualArmModel, data: &mut PlantData, qd
     }
     // S = sum over the rows z_c of Z of z_c z_c^T.
     let s = linalg::gram_lower6(data.zt.as_slice());
-    let chol = s.cholesky().ok_or_else(|| Error::Singular {
+    data.s_chol = Cholesky6::new(&s).ok_or_else(|| Error::Singular {
         during: "plant dynamics",
         detail: "the grasp constraints are singular (an arm is at a singular configuration)".into(),
     })?;
-    data.s_chol = chol.unpack();
     Ok(())
 }
 
@@ -327,15 +332,13 @@ pub fn solve(model: &DualArmModel, data: &mut PlantData, tau: &[f64]) {
         for ((u, t), h) in u.iter_mut().zip(&tau[off..off + ni]).zip(data.h[i].as_slice()) {
             *u = t - h;
         }
-        linalg::forward_substitute(&data.m[i], u);
+        linalg::forward_substitute_inv(data.m[i].as_slice(), data.m_inv_diag[i].as_slice(), ni, u);
     }
     let mut rhs = data.gamma;
     for (zc, uc) in data.zt.as_slice().chunks_exact(6).zip(data.qdd.as_slice()) {
         rhs -= Vector6::from_column_slice(zc) * *uc;
     }
-    let l = &data.s_chol;
-    l.solve_lower_triangular_mut(&mut rhs);
-    l.tr_solve_lower_triangular_mut(&mut rhs);
+    data.s_chol.solve_mut(&mut rhs);
     data.lambda = rhs;
     for (zc, q) in data.zt.as_slice().chunks_exact(6).zip(data.qdd.as_mut_slice()) {
         *q += Vector6::from_column_slice(zc).dot(&data.lambda);
@@ -343,7 +346,7 @@ pub fn solve(model: &DualArmModel, data: &mut PlantData, tau: &[f64]) {
     for i in 0..2 {
         let ni = model.arms[i].dof();
         let off = offsets[i];
-        linalg::back_substitute(&data.m[i], &mut data.qdd.as_mut_slice()[off..off + ni]);
+        linalg::back_substitute_inv(data.m[i].as_slice(), data.m_inv_diag[i].as_slice(), ni, &mut data.qdd.as_mut_slice()[off..off + ni]);
     }
     let a1 = motion_of(&data.jo, &data.qdd.as_slice()[..n1]);
     data.object_acc = a1 + data.object_bias;

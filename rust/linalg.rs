@@ -1,7 +1,7 @@
 //! Small dense kernels that work in caller-owned storage, so that the hot loop does not
 //! allocate (nalgebra's decompositions take ownership and allocate their results).
 
-use nalgebra::{DMatrix, DVector, Matrix6};
+use nalgebra::{DMatrix, DVector, Matrix6, Vector6};
 
 /// Overwrites the lower triangle of `a` (n x n, symmetric positive definite) with its
 /// Cholesky factor `L` (`a = L L^T`); the strict upper triangle is left untouched.
@@ -55,6 +55,115 @@ fn cholesky_body(a: &mut [f64], n: usize) -> Result<(), usize> {
         }
     }
     Ok(())
+}
+
+/// [`cholesky_slice`] that also writes the reciprocals of the factor's diagonal into
+/// `inv_diag` (n), and scales the column below each pivot by that reciprocal instead of
+/// dividing by the pivot: one division per column instead of one per entry. A division
+/// costs several multiplications' time on a single, partly pipelined unit; the closed-chain
+/// evaluator factors two mass matrices per evaluation and solves with them twice
+/// ([`forward_substitute_inv`], [`back_substitute_inv`]), which together divided about 80
+/// times an evaluation. The factor agrees with [`cholesky_slice`]'s to rounding.
+pub fn cholesky_slice_inv(a: &mut [f64], n: usize, inv_diag: &mut [f64]) -> Result<(), usize> {
+    for_small_sizes!(cholesky_inv_body, n, a, inv_diag)
+}
+
+#[inline(always)]
+fn cholesky_inv_body(a: &mut [f64], inv_diag: &mut [f64], n: usize) -> Result<(), usize> {
+    let a = &mut a[..n * n];
+    let inv_diag = &mut inv_diag[..n];
+    for j in 0..n {
+        let mut d = a[j * n + j];
+        for k in 0..j {
+            d -= a[k * n + j] * a[k * n + j];
+        }
+        if !(d > 0.0) || !d.is_finite() {
+            return Err(j);
+        }
+        let d = d.sqrt();
+        let r = 1.0 / d;
+        a[j * n + j] = d;
+        inv_diag[j] = r;
+        for i in (j + 1)..n {
+            let mut s = a[j * n + i];
+            for k in 0..j {
+                s -= a[k * n + i] * a[k * n + j];
+            }
+            a[j * n + i] = s * r;
+        }
+    }
+    Ok(())
+}
+
+/// [`forward_substitute_slice`] with the reciprocals of `L`'s diagonal from
+/// [`cholesky_slice_inv`]: multiplications instead of divisions.
+pub fn forward_substitute_inv(ls: &[f64], inv_diag: &[f64], n: usize, b: &mut [f64]) {
+    for_small_sizes!(forward_inv_body, n, ls, inv_diag, b)
+}
+
+#[inline(always)]
+fn forward_inv_body(ls: &[f64], inv_diag: &[f64], b: &mut [f64], n: usize) {
+    let b = &mut b[..n];
+    let inv_diag = &inv_diag[..n];
+    for (k, col) in ls[..n * n].chunks_exact(n).enumerate() {
+        let yk = b[k] * inv_diag[k];
+        b[k] = yk;
+        for (bi, lik) in b[k + 1..].iter_mut().zip(&col[k + 1..]) {
+            *bi -= lik * yk;
+        }
+    }
+}
+
+/// [`back_substitute_slice`] with the reciprocals of `L`'s diagonal from
+/// [`cholesky_slice_inv`].
+pub fn back_substitute_inv(ls: &[f64], inv_diag: &[f64], n: usize, y: &mut [f64]) {
+    for_small_sizes!(back_inv_body, n, ls, inv_diag, y)
+}
+
+#[inline(always)]
+fn back_inv_body(ls: &[f64], inv_diag: &[f64], y: &mut [f64], n: usize) {
+    let y = &mut y[..n];
+    let inv_diag = &inv_diag[..n];
+    for (i, col) in ls[..n * n].chunks_exact(n).enumerate().rev() {
+        let dot: f64 = y[i + 1..].iter().zip(&col[i + 1..]).map(|(x, l)| x * l).sum();
+        y[i] = (y[i] - dot) * inv_diag[i];
+    }
+}
+
+/// Cholesky factor of a symmetric positive definite 6 x 6 matrix with the reciprocals of
+/// its diagonal: the factor of the evaluator's `S = Phi M^-1 Phi^T` and of the
+/// projection's `Phi Phi^T`, factored once and solved with once or twice by
+/// multiplications (nalgebra's `Cholesky::solve` divides by the diagonal at every solve;
+/// its factorisation of a fixed 6 x 6, which this keeps, is fully unrolled and cheaper
+/// than a loop over a slice).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cholesky6 {
+    /// `L`, lower triangle (zero above).
+    pub l: Matrix6<f64>,
+    /// `1 / L_ii`.
+    pub inv_diag: [f64; 6],
+}
+
+impl Cholesky6 {
+    /// The factor of the matrix whose lower triangle is `s` (the strict upper part is not
+    /// read: what [`gram_lower6`] builds); `None` if it is not positive definite.
+    pub fn new(s: &Matrix6<f64>) -> Option<Cholesky6> {
+        let l = s.cholesky()?.unpack();
+        Some(Cholesky6 { l, inv_diag: [0, 1, 2, 3, 4, 5].map(|i| 1.0 / l[(i, i)]) })
+    }
+
+    /// `L L^T x = b`, in place.
+    pub fn solve_mut(&self, b: &mut Vector6<f64>) {
+        forward_inv_body(self.l.as_slice(), &self.inv_diag, b.as_mut_slice(), 6);
+        back_inv_body(self.l.as_slice(), &self.inv_diag, b.as_mut_slice(), 6);
+    }
+
+    /// `L L^T x = b`.
+    pub fn solve(&self, b: &Vector6<f64>) -> Vector6<f64> {
+        let mut x = *b;
+        self.solve_mut(&mut x);
+        x
+    }
 }
 
 /// `S = sum_c z_c z_c^T` over the 6-vectors `cols` (contiguous, `6 x N` column-major),
@@ -246,6 +355,56 @@ mod tests {
             let l_full = full.cholesky().unwrap().unpack();
             assert!((l_lower - l_full).norm() < 1e-13, "n = {n}");
         }
+    }
+
+    /// The factor with reciprocal pivots against nalgebra's Cholesky (the factor and the
+    /// solution of a system, on random SPD matrices of the arms' sizes and 6 x 6), the
+    /// reciprocals against the diagonal, and the first non-positive pivot reported.
+    #[test]
+    fn cholesky_with_reciprocal_pivots_is_the_cholesky_factor() {
+        let mut rng = crate::kinematics::tests::Rng(17);
+        for n in 1..=7 {
+            for _ in 0..5 {
+                let g = DMatrix::<f64>::from_fn(n, n + 2, |_, _| rng.uniform(-1.0, 1.0));
+                let a = &g * g.transpose() + DMatrix::identity(n, n) * 0.1;
+                let reference = a.clone().cholesky().unwrap();
+                let mut l = a.clone();
+                let mut inv = vec![0.0; n];
+                cholesky_slice_inv(l.as_mut_slice(), n, &mut inv).unwrap();
+                let lr = reference.l();
+                for c in 0..n {
+                    assert!((inv[c] * l[(c, c)] - 1.0).abs() < 1e-15);
+                    for r in c..n {
+                        assert!((l[(r, c)] - lr[(r, c)]).abs() < 1e-13, "n = {n} ({r}, {c})");
+                    }
+                }
+                let b: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin()).collect();
+                let mut x = b.clone();
+                forward_substitute_inv(l.as_slice(), &inv, n, &mut x);
+                back_substitute_inv(l.as_slice(), &inv, n, &mut x);
+                let expected = reference.solve(&DVector::from_column_slice(&b));
+                assert!((DVector::from_column_slice(&x) - &expected).norm() < 1e-12 * (1.0 + expected.norm()), "n = {n}");
+                if n == 6 {
+                    let mut lower = Matrix6::<f64>::zeros();
+                    for c in 0..6 {
+                        for r in c..6 {
+                            lower[(r, c)] = a[(r, c)];
+                        }
+                    }
+                    let ch = Cholesky6::new(&lower).unwrap();
+                    let x6 = ch.solve(&Vector6::from_column_slice(&b));
+                    assert!((DVector::from_column_slice(x6.as_slice()) - &expected).norm() < 1e-12 * (1.0 + expected.norm()));
+                    assert!((ch.l - Matrix6::from_column_slice(lr.as_slice())).norm() < 1e-13);
+                }
+            }
+        }
+        let mut bad = [1.0, 2.0, 2.0, 1.0];
+        assert_eq!(cholesky_slice_inv(&mut bad, 2, &mut [0.0; 2]), Err(1));
+        let mut not_pd = Matrix6::<f64>::identity();
+        not_pd[(4, 4)] = -1.0;
+        assert!(Cholesky6::new(&not_pd).is_none());
+        not_pd[(4, 4)] = f64::NAN;
+        assert!(Cholesky6::new(&not_pd).is_none());
     }
 
     #[test]

@@ -100,9 +100,14 @@ struct Tangent {
     /// interchanges (applied to whole rows, in order).
     arm: [[[f64; 12]; 6]; 2],
     perm_arm: [[usize; 6]; 2],
+    /// Per arm, `1 / U_i[c][c]` (n_i): the solves multiply by these instead of dividing
+    /// by the pivots (a division costs several multiplications' time).
+    inv_arm: [[f64; 6]; 2],
     /// LU factors (by columns, m x m, m dependent coordinates) and row interchanges.
     lu: [[f64; 6]; 6],
     pivots: [usize; 6],
+    /// `1 / U[c][c]` of `lu` (m).
+    inv_lu: [f64; 6],
 }
 
 impl Tangent {
@@ -111,8 +116,10 @@ impl Tangent {
             valid: false,
             arm: [[[0.0; 12]; 6]; 2],
             perm_arm: [[0; 6]; 2],
+            inv_arm: [[0.0; 6]; 2],
             lu: [[0.0; 6]; 6],
             pivots: [0; 6],
+            inv_lu: [0.0; 6],
         }
     }
 
@@ -146,9 +153,9 @@ impl Tangent {
             }
         }
         for c in (0..m).rev() {
-            let d = lu[c][c];
+            let r = self.inv_lu[c];
             for v in y[c].iter_mut() {
-                *v /= d;
+                *v *= r;
             }
             let yc = y[c];
             for r in 0..c {
@@ -163,14 +170,14 @@ impl Tangent {
     /// `x <- U_i^-1 x` on the first n_i rows.
     #[inline(always)]
     fn back_substitute(&self, i: usize, n: usize, x: &mut [f64; 6]) {
-        let a = &self.arm[i];
+        let (a, inv) = (&self.arm[i], &self.inv_arm[i]);
         match n {
-            1 => back_substitute_n::<1>(a, x),
-            2 => back_substitute_n::<2>(a, x),
-            3 => back_substitute_n::<3>(a, x),
-            4 => back_substitute_n::<4>(a, x),
-            5 => back_substitute_n::<5>(a, x),
-            _ => back_substitute_n::<6>(a, x),
+            1 => back_substitute_n::<1>(a, inv, x),
+            2 => back_substitute_n::<2>(a, inv, x),
+            3 => back_substitute_n::<3>(a, inv, x),
+            4 => back_substitute_n::<4>(a, inv, x),
+            5 => back_substitute_n::<5>(a, inv, x),
+            _ => back_substitute_n::<6>(a, inv, x),
         }
     }
 
@@ -475,9 +482,9 @@ fn eliminate_n<const N: usize>(a: &[[f64; 12]; 6], perm: &[usize; 6], b: &mut [f
 
 /// [`Tangent::back_substitute`] for an arm of N joints.
 #[inline(always)]
-fn back_substitute_n<const N: usize>(a: &[[f64; 12]; 6], x: &mut [f64; 6]) {
+fn back_substitute_n<const N: usize>(a: &[[f64; 12]; 6], inv: &[f64; 6], x: &mut [f64; 6]) {
     for c in (0..N).rev() {
-        x[c] /= a[c][c];
+        x[c] *= inv[c];
         let xc = x[c];
         for r in 0..c {
             x[r] -= a[r][c] * xc;
@@ -486,10 +493,11 @@ fn back_substitute_n<const N: usize>(a: &[[f64; 12]; 6], x: &mut [f64; 6]) {
 }
 
 /// Elimination with row pivoting of `[J | R]` (6 x N world Jacobian `j` and 6 x 6 rate
-/// map `rate`, both by columns) into `a`, `perm` ([`Tangent`]); `false` at a pivot below
-/// `BLOCK_PIVOT_TOLERANCE` of the Jacobian's largest entry.
+/// map `rate`, both by columns) into `a`, `perm` and the pivots' reciprocals `inv`
+/// ([`Tangent`]); `false` at a pivot below `BLOCK_PIVOT_TOLERANCE` of the Jacobian's
+/// largest entry.
 #[inline(always)]
-fn factor_arm<const N: usize>(j: &[f64], rate: &[f64], a: &mut [[f64; 12]; 6], perm: &mut [usize; 6]) -> bool {
+fn factor_arm<const N: usize>(j: &[f64], rate: &[f64], a: &mut [[f64; 12]; 6], perm: &mut [usize; 6], inv: &mut [f64; 6]) -> bool {
     let (j, rate) = (&j[..6 * N], &rate[..36]);
     // The largest |entry| by comparisons (a NaN entry is passed over, as by f64::max).
     let mut scale = 0.0_f64;
@@ -530,6 +538,9 @@ fn factor_arm<const N: usize>(j: &[f64], rate: &[f64], a: &mut [[f64; 12]; 6], p
             }
         }
     }
+    for c in 0..N {
+        inv[c] = 1.0 / a[c][c];
+    }
     true
 }
 
@@ -546,14 +557,14 @@ fn factor_tangent(model: &DualArmModel, chain: &DualArmData, t: &mut Tangent) ->
         }
         rows += 6 - n;
         let (j, rate) = (chain.world_jacobian[i].as_slice(), chain.rate_map[i].as_slice());
-        let (a, perm) = (&mut t.arm[i], &mut t.perm_arm[i]);
+        let (a, perm, inv) = (&mut t.arm[i], &mut t.perm_arm[i], &mut t.inv_arm[i]);
         let factored = match n {
-            1 => factor_arm::<1>(j, rate, a, perm),
-            2 => factor_arm::<2>(j, rate, a, perm),
-            3 => factor_arm::<3>(j, rate, a, perm),
-            4 => factor_arm::<4>(j, rate, a, perm),
-            5 => factor_arm::<5>(j, rate, a, perm),
-            _ => factor_arm::<6>(j, rate, a, perm),
+            1 => factor_arm::<1>(j, rate, a, perm, inv),
+            2 => factor_arm::<2>(j, rate, a, perm, inv),
+            3 => factor_arm::<3>(j, rate, a, perm, inv),
+            4 => factor_arm::<4>(j, rate, a, perm, inv),
+            5 => factor_arm::<5>(j, rate, a, perm, inv),
+            _ => factor_arm::<6>(j, rate, a, perm, inv),
         };
         if !factored {
             return false;
@@ -584,9 +595,10 @@ fn factor_tangent(model: &DualArmModel, chain: &DualArmData, t: &mut Tangent) ->
         for col in lu[c..m].iter_mut() {
             col.swap(c, p);
         }
-        let d = lu[c][c];
+        let inv = 1.0 / lu[c][c];
+        t.inv_lu[c] = inv;
         for r in c + 1..m {
-            lu[c][r] /= d;
+            lu[c][r] *= inv;
         }
         let pivot_col = lu[c];
         for col in lu[c + 1..m].iter_mut() {
@@ -645,14 +657,14 @@ fn gamma_by_blocks_w<const W: usize>(model: &DualArmModel, t: &Tangent, gamma: &
     let mut off = 0;
     for i in 0..2 {
         let n = model.arms[i].dof();
-        let (a, x) = (&t.arm[i], &mut rows[off..off + n]);
+        let (a, inv, x) = (&t.arm[i], &t.inv_arm[i], &mut rows[off..off + n]);
         match n {
-            1 => arm_columns::<1, W>(a, &w, x),
-            2 => arm_columns::<2, W>(a, &w, x),
-            3 => arm_columns::<3, W>(a, &w, x),
-            4 => arm_columns::<4, W>(a, &w, x),
-            5 => arm_columns::<5, W>(a, &w, x),
-            _ => arm_columns::<6, W>(a, &w, x),
+            1 => arm_columns::<1, W>(a, inv, &w, x),
+            2 => arm_columns::<2, W>(a, inv, &w, x),
+            3 => arm_columns::<3, W>(a, inv, &w, x),
+            4 => arm_columns::<4, W>(a, inv, &w, x),
+            5 => arm_columns::<5, W>(a, inv, &w, x),
+            _ => arm_columns::<6, W>(a, inv, &w, x),
         }
         off += n;
     }
@@ -675,7 +687,7 @@ fn gamma_by_blocks_w<const W: usize>(model: &DualArmModel, t: &Tangent, gamma: &
 /// The joint rows `x = U^-1 G W` of `Gamma` for an arm of N joints (`x[r]` the row of
 /// joint r, its first W columns written).
 #[inline(always)]
-fn arm_columns<const N: usize, const W: usize>(a: &[[f64; 12]; 6], w: &[[f64; W]; 6], x: &mut [[f64; 6]]) {
+fn arm_columns<const N: usize, const W: usize>(a: &[[f64; 12]; 6], inv: &[f64; 6], w: &[[f64; W]; 6], x: &mut [[f64; 6]]) {
     // Cut to N rows: the loops below then index without checks (callers pass N rows).
     let x = &mut x[..N];
     for r in 0..N {
@@ -689,9 +701,9 @@ fn arm_columns<const N: usize, const W: usize>(a: &[[f64; 12]; 6], w: &[[f64; W]
         x[r][..W].copy_from_slice(&v);
     }
     for c in (0..N).rev() {
-        let d = a[c][c];
+        let r = inv[c];
         for v in x[c][..W].iter_mut() {
-            *v /= d;
+            *v *= r;
         }
         let xc = x[c];
         for r in 0..c {
@@ -1349,13 +1361,15 @@ pub fn distribute(data: &mut ObjectModelData, tau_bar: &[f64], weights: Option<&
     Ok(())
 }
 
-/// [`distribute`] without weights for K free coordinates, in fixed size: the same
-/// operations as `linalg::cholesky_in_place` and `cholesky_solve_in_place` on `B B^T`
-/// (whose factor is left in `factor`, K x K by columns, lower triangle, for the squeeze
-/// regulation). `Some(false)` if `B B^T` is not positive definite.
+/// [`distribute`] without weights for K free coordinates, in fixed size: the Cholesky
+/// factorisation of `B B^T` and the two substitutions of `linalg::cholesky_in_place` and
+/// `cholesky_solve_in_place` (whose factor is left in `factor`, K x K by columns, lower
+/// triangle, for the squeeze regulation), by the pivots' reciprocals: K divisions, not
+/// about K^2. `Some(false)` if `B B^T` is not positive definite.
 fn distribute_fixed<const K: usize>(bs: &[f64], tau_bar: &[f64], out: &mut [f64], factor: &mut [f64]) -> Option<bool> {
-    // l[i][j], i >= j: B B^T, then its Cholesky factor.
+    // l[i][j], i >= j: B B^T, then its Cholesky factor; inv[j] = 1 / l[j][j].
     let mut l = [[0.0; K]; K];
+    let mut inv = [0.0; K];
     for col in bs.chunks_exact(K) {
         for s in 0..K {
             let cs = col[s];
@@ -1374,18 +1388,19 @@ fn distribute_fixed<const K: usize>(bs: &[f64], tau_bar: &[f64], out: &mut [f64]
         }
         let d = d.sqrt();
         l[j][j] = d;
+        inv[j] = 1.0 / d;
         for i in j + 1..K {
             let mut s = l[i][j];
             for k in 0..j {
                 s -= l[i][k] * l[j][k];
             }
-            l[i][j] = s / d;
+            l[i][j] = s * inv[j];
         }
     }
     let mut y = [0.0; K];
     y.copy_from_slice(tau_bar);
     for k in 0..K {
-        let yk = y[k] / l[k][k];
+        let yk = y[k] * inv[k];
         y[k] = yk;
         for i in k + 1..K {
             y[i] -= l[i][k] * yk;
@@ -1396,7 +1411,7 @@ fn distribute_fixed<const K: usize>(bs: &[f64], tau_bar: &[f64], out: &mut [f64]
         for j in i + 1..K {
             dot += y[j] * l[j][i];
         }
-        y[i] = (y[i] - dot) / l[i][i];
+        y[i] = (y[i] - dot) * inv[i];
     }
     for j in 0..K {
         for i in j..K {

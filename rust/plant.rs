@@ -453,7 +453,7 @@ fn phi_column(data: &PlantData, c: usize) -> Vector6<f64> {
 
 fn solve_phi_phit(data: &PlantData, rhs: &Vector6<f64>) -> Result<Vector6<f64>> {
     // Phi Phi^T as a sum of the columns' outer products (one pass over contiguous columns).
-    let ch = crate::linalg::gram_lower6(data.phi.as_slice()).cholesky().ok_or_else(|| Error::Singular {
+    let ch = crate::linalg::Cholesky6::new(&crate::linalg::gram_lower6(data.phi.as_slice())).ok_or_else(|| Error::Singular {
         during: "manifold projection",
         detail: "the grasp constraint Jacobian lost rank".into(),
     })?;
