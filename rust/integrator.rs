@@ -130,9 +130,13 @@ impl Integrator for Rk4 {
                 self.stage_q.copy_from(q);
                 self.stage_qd.copy_from(qd);
             } else {
+                // On slices cut to n: the loops index without bounds checks.
+                let (kq, kv) = (&self.kq[s - 1].as_slice()[..n], &self.kv[s - 1].as_slice()[..n]);
+                let (sq, sqd) = (&mut self.stage_q.as_mut_slice()[..n], &mut self.stage_qd.as_mut_slice()[..n]);
+                let (q, qd) = (&q.as_slice()[..n], &qd.as_slice()[..n]);
                 for r in 0..n {
-                    self.stage_q[r] = q[r] + c[s] * self.kq[s - 1][r];
-                    self.stage_qd[r] = qd[r] + c[s] * self.kv[s - 1][r];
+                    sq[r] = q[r] + c[s] * kq[r];
+                    sqd[r] = qd[r] + c[s] * kv[r];
                 }
             }
             if s == 0 {
@@ -143,9 +147,13 @@ impl Integrator for Rk4 {
             self.kq[s].copy_from(&self.stage_qd);
             self.kv[s].copy_from(&data.qdd);
         }
+        let [k0, k1, k2, k3] = self.kq.each_ref().map(|k| &k.as_slice()[..n]);
+        let [v0, v1, v2, v3] = self.kv.each_ref().map(|k| &k.as_slice()[..n]);
+        let (nq, nqd) = (&mut new_q.as_mut_slice()[..n], &mut new_qd.as_mut_slice()[..n]);
+        let (q, qd) = (&q.as_slice()[..n], &qd.as_slice()[..n]);
         for r in 0..n {
-            new_q[r] = q[r] + dt / 6.0 * (self.kq[0][r] + 2.0 * self.kq[1][r] + 2.0 * self.kq[2][r] + self.kq[3][r]);
-            new_qd[r] = qd[r] + dt / 6.0 * (self.kv[0][r] + 2.0 * self.kv[1][r] + 2.0 * self.kv[2][r] + self.kv[3][r]);
+            nq[r] = q[r] + dt / 6.0 * (k0[r] + 2.0 * k1[r] + 2.0 * k2[r] + k3[r]);
+            nqd[r] = qd[r] + dt / 6.0 * (v0[r] + 2.0 * v1[r] + 2.0 * v2[r] + v3[r]);
         }
         Ok(())
     }
