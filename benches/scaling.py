@@ -2,7 +2,7 @@
 rate and against the log rate, a run's log memory against its length, and
 ``run_batch``'s wall time against the number of runs and of threads.
 
-    python benches/scaling.py            # after `pip install .`; about a minute
+    python benches/scaling.py            # after `pip install .`; about two minutes
 
 Each case runs the paper path with PD (the cheapest law, so the plant and the loop
 dominate) under the paper disturbance, a few rounds interleaved, and the median is
@@ -76,10 +76,35 @@ def machine_ceiling(rounds: int = ROUNDS) -> float:
     return statistics.median(ratios)
 
 
-def batch_table(rounds: int = ROUNDS) -> None:
-    """``run_batch`` of n one-controller runs (PD, 2 s of the paper path): serial and on a
-    thread pool (``simulate`` releases the GIL), so the speed-up over the cores and the
-    time per run against n show."""
+def _timed_run(scenario, spec):
+    """``run_controller`` with its own wall time (what one run costs where it ran)."""
+    from coopctl.scenario import run_controller
+
+    t0 = time.perf_counter()
+    run_controller(scenario, spec)
+    return time.perf_counter() - t0
+
+
+def sharing(scenario, pool, rounds: int) -> float:
+    """A run's own time alone against the same run's own time while another runs beside it
+    on the pool (median over the rounds): how much two simulations slow each other down on
+    the machine's shared caches and memory. ``run_batch`` on two workers cannot beat
+    ``2 / sharing``."""
+    spec = scenario.controllers[0]
+    ratios = []
+    for _ in range(rounds):
+        alone = pool.submit(_timed_run, scenario, spec).result()
+        both = list(pool.map(_timed_run, [scenario] * 2, [spec] * 2))
+        ratios.append(statistics.mean(both) / alone)
+    return statistics.median(ratios)
+
+
+def batch_table(rounds: int = 2 * ROUNDS) -> None:
+    """``run_batch`` of n one-controller runs (PD on the paper path, paper disturbance,
+    plant step 0.5 ms): serial, on a thread pool (``simulate`` releases the GIL) and on a
+    process pool, for runs of 2 s and of the paper scenario's 5 s, so the speed-up over the
+    cores, the time per run against n and what a run's fixed costs (dispatch, results,
+    load imbalance over few runs) take of short runs show."""
     import dataclasses
     import os
     from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
@@ -87,32 +112,36 @@ def batch_table(rounds: int = ROUNDS) -> None:
     from coopctl.scenario import ControllerSpec
 
     base = coopctl.Scenario.paper()
-    scenario = dataclasses.replace(base, controllers=(ControllerSpec(kind="pd"),), duration=2.0)
     cores = os.cpu_count() or 1
-    print(f"\nrun_batch: n runs of 2 s (PD), serial and on ThreadPoolExecutor({cores}) ({cores} cores)")
-    print(f"(the machine's own ceiling for two at once, two processes of a pure-Python loop: {machine_ceiling(rounds):.2f}x)\n")
-    print(f"| runs | serial s | {cores} threads s | speed-up | {cores} processes s | speed-up | s per run (threads) |")
-    print("|---|---|---|---|---|---|---|")
-    with ProcessPoolExecutor(cores) as px:
-        coopctl.run_batch([scenario] * cores, px)  # start the workers
-        for n in (2, 4, 8):
-            batch = [scenario] * n
-            serial, pooled, procs = [], [], []
-            for _ in range(rounds):
-                t0 = time.perf_counter()
-                coopctl.run_batch(batch)
-                serial.append(time.perf_counter() - t0)
-                with ThreadPoolExecutor(cores) as ex:
+    print(f"\nrun_batch: n runs (PD), serial, on ThreadPoolExecutor({cores}) and on ProcessPoolExecutor({cores}) ({cores} cores)")
+    print(f"(the machine's own ceiling for two at once, two processes of a pure-Python loop: {machine_ceiling(rounds):.2f}x)")
+    with ProcessPoolExecutor(cores) as px, ThreadPoolExecutor(cores) as tx:
+        for duration in (2.0, base.duration):
+            scenario = dataclasses.replace(base, controllers=(ControllerSpec(kind="pd"),), duration=duration)
+            coopctl.run_batch([scenario] * cores, px)  # start the workers
+            coopctl.run_batch([scenario] * cores, tx)
+            slow = sharing(scenario, tx, rounds)
+            print(f"\nruns of {duration:g} s; one run beside another takes {slow:.3f}x its time alone "
+                  f"(threads), so {cores} workers can give at most {cores / slow:.2f}x\n")
+            print(f"| runs | serial s | {cores} threads s | speed-up | {cores} processes s | speed-up | s per run (threads) |")
+            print("|---|---|---|---|---|---|---|")
+            for n in (2, 4, 8):
+                batch = [scenario] * n
+                serial, pooled, procs = [], [], []
+                for _ in range(rounds):
                     t0 = time.perf_counter()
-                    coopctl.run_batch(batch, ex)
+                    coopctl.run_batch(batch)
+                    serial.append(time.perf_counter() - t0)
+                    t0 = time.perf_counter()
+                    coopctl.run_batch(batch, tx)
                     pooled.append(time.perf_counter() - t0)
-                t0 = time.perf_counter()
-                coopctl.run_batch(batch, px)
-                procs.append(time.perf_counter() - t0)
-            s, p, q = statistics.median(serial), statistics.median(pooled), statistics.median(procs)
-            print(f"| {n} | {s:.3f} | {p:.3f} | {s / p:.2f}x | {q:.3f} | {s / q:.2f}x | {p / n:.3f} |")
-    print("\nProcesses share no GIL: where they are no faster than threads, the machine (its two")
-    print("cores' shared caches and memory) is the bound, not a lock.")
+                    t0 = time.perf_counter()
+                    coopctl.run_batch(batch, px)
+                    procs.append(time.perf_counter() - t0)
+                s, p, q = statistics.median(serial), statistics.median(pooled), statistics.median(procs)
+                print(f"| {n} | {s:.3f} | {p:.3f} | {s / p:.2f}x | {q:.3f} | {s / q:.2f}x | {p / n:.3f} |")
+    print("\nProcesses share no GIL: where they are no faster than threads, no lock is in the way;")
+    print("the sharing factor above is what the machine takes.")
 
 
 def main() -> None:
