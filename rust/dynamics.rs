@@ -23,7 +23,7 @@
 
 use crate::error::{check_vector, Error, Result};
 use crate::kinematics::{forward_kinematics, ArmData, DhStep};
-use crate::linalg::{cholesky_in_place, cholesky_solve_in_place};
+use crate::linalg::{back_substitute_inv, cholesky_slice_inv, forward_substitute_inv};
 use crate::model::{ArmModel, Link};
 use crate::spatial::{body_regressor, coriolis_wrench, skew, Force, Mat3, Motion, Pose, SpatialInertia, Vec3};
 
@@ -252,7 +252,8 @@ pub fn gravity(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
 }
 
 /// Forward dynamics `data.qdd = M^-1 (tau - C qd - g)`: CRBA into `data.mass_matrix`,
-/// its Cholesky factor into `data.mass_chol`, the bias `C qd + g` into `data.tau`.
+/// its Cholesky factor into `data.mass_chol` (and its pivots' reciprocals into
+/// `data.mass_chol_inv_diag`), the bias `C qd + g` into `data.tau`.
 /// `Err(Error::Singular)` if `M` is not numerically positive definite.
 pub fn forward_dynamics(
     model: &ArmModel,
@@ -269,7 +270,9 @@ pub fn forward_dynamics(
         *out = t - bias;
     }
     data.mass_chol.copy_from(&data.mass_matrix);
-    if let Err(pivot) = cholesky_in_place(&mut data.mass_chol) {
+    let n = model.dof();
+    // The pivots' reciprocals in data.mass_chol_inv_diag: the substitutions multiply.
+    if let Err(pivot) = cholesky_slice_inv(data.mass_chol.as_mut_slice(), n, data.mass_chol_inv_diag.as_mut_slice()) {
         return Err(Error::Singular {
             during: "forward_dynamics",
             detail: format!(
@@ -280,7 +283,9 @@ pub fn forward_dynamics(
             ),
         });
     }
-    cholesky_solve_in_place(&data.mass_chol, data.qdd.as_mut_slice());
+    let (l, inv) = (data.mass_chol.as_slice(), data.mass_chol_inv_diag.as_slice());
+    forward_substitute_inv(l, inv, n, data.qdd.as_mut_slice());
+    back_substitute_inv(l, inv, n, data.qdd.as_mut_slice());
     Ok(())
 }
 

@@ -46,6 +46,8 @@ pub struct ArmData {
     pub mass_matrix: DMatrix<f64>,
     /// (n x n) lower Cholesky factor of `mass_matrix`, by dynamics::forward_dynamics.
     pub mass_chol: DMatrix<f64>,
+    /// (n) `1 / L_ii` of `mass_chol`, by dynamics::forward_dynamics.
+    pub mass_chol_inv_diag: DVector<f64>,
     /// (n x n) Coriolis matrix with `Mdot - 2C` skew, by dynamics::coriolis_matrix.
     pub coriolis: DMatrix<f64>,
     /// (n) gravity torques of dynamics::gravity.
@@ -93,6 +95,7 @@ impl ArmData {
             tau: DVector::zeros(n),
             mass_matrix: DMatrix::zeros(n, n),
             mass_chol: DMatrix::zeros(n, n),
+            mass_chol_inv_diag: DVector::zeros(n),
             coriolis: DMatrix::zeros(n, n),
             gravity: DVector::zeros(n),
             qdd: DVector::zeros(n),
