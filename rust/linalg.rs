@@ -30,48 +30,37 @@ macro_rules! for_small_sizes {
 
 /// [`cholesky_in_place`] on an `n x n` column-major slice (left-looking).
 pub fn cholesky_slice(a: &mut [f64], n: usize) -> Result<(), usize> {
-    for_small_sizes!(cholesky_body, n, a)
+    for_small_sizes!(cholesky_body_plain, n, a)
 }
 
 #[inline(always)]
-fn cholesky_body(a: &mut [f64], n: usize) -> Result<(), usize> {
-    let a = &mut a[..n * n];
-    for j in 0..n {
-        let mut d = a[j * n + j];
-        for k in 0..j {
-            d -= a[k * n + j] * a[k * n + j];
-        }
-        if !(d > 0.0) || !d.is_finite() {
-            return Err(j);
-        }
-        let d = d.sqrt();
-        a[j * n + j] = d;
-        for i in (j + 1)..n {
-            let mut s = a[j * n + i];
-            for k in 0..j {
-                s -= a[k * n + i] * a[k * n + j];
-            }
-            a[j * n + i] = s / d;
-        }
-    }
-    Ok(())
+fn cholesky_body_plain(a: &mut [f64], n: usize) -> Result<(), usize> {
+    cholesky_body::<false>(a, &mut [], n)
 }
 
 /// [`cholesky_slice`] that also writes the reciprocals of the factor's diagonal into
-/// `inv_diag` (n), and scales the column below each pivot by that reciprocal instead of
-/// dividing by the pivot: one division per column instead of one per entry. A division
-/// costs several multiplications' time on a single, partly pipelined unit; the closed-chain
-/// evaluator factors two mass matrices per evaluation and solves with them twice
-/// ([`forward_substitute_inv`], [`back_substitute_inv`]), which together divided about 80
-/// times an evaluation. The factor agrees with [`cholesky_slice`]'s to rounding.
+/// `inv_diag` (n). Both scale the column below each pivot by the pivot's reciprocal
+/// instead of dividing by the pivot: one division per column instead of one per entry (a
+/// division costs several multiplications' time on a single, partly pipelined unit). The
+/// closed-chain evaluator factors two mass matrices per evaluation and solves with them
+/// twice ([`forward_substitute_inv`], [`back_substitute_inv`]), which together divided
+/// about 80 times an evaluation before.
 pub fn cholesky_slice_inv(a: &mut [f64], n: usize, inv_diag: &mut [f64]) -> Result<(), usize> {
-    for_small_sizes!(cholesky_inv_body, n, a, inv_diag)
+    for_small_sizes!(cholesky_body_keeping, n, a, inv_diag)
 }
 
 #[inline(always)]
-fn cholesky_inv_body(a: &mut [f64], inv_diag: &mut [f64], n: usize) -> Result<(), usize> {
+fn cholesky_body_keeping(a: &mut [f64], inv_diag: &mut [f64], n: usize) -> Result<(), usize> {
+    cholesky_body::<true>(a, inv_diag, n)
+}
+
+/// The factorisation of [`cholesky_slice`] and [`cholesky_slice_inv`]; with `KEEP` the
+/// pivots' reciprocals go to `inv_diag` (n), without it `inv_diag` is not read or written.
+#[inline(always)]
+fn cholesky_body<const KEEP: bool>(a: &mut [f64], inv_diag: &mut [f64], n: usize) -> Result<(), usize> {
     let a = &mut a[..n * n];
-    let inv_diag = &mut inv_diag[..n];
+    // Cut to n up front (one check), as `a`.
+    let inv_diag = if KEEP { &mut inv_diag[..n] } else { inv_diag };
     for j in 0..n {
         let mut d = a[j * n + j];
         for k in 0..j {
@@ -83,7 +72,9 @@ fn cholesky_inv_body(a: &mut [f64], inv_diag: &mut [f64], n: usize) -> Result<()
         let d = d.sqrt();
         let r = 1.0 / d;
         a[j * n + j] = d;
-        inv_diag[j] = r;
+        if KEEP {
+            inv_diag[j] = r;
+        }
         for i in (j + 1)..n {
             let mut s = a[j * n + i];
             for k in 0..j {
