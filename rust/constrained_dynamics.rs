@@ -25,6 +25,9 @@ use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew
 /// Workspace of one constrained-dynamics evaluation. All fields written by [`evaluate`].
 #[derive(Debug, Clone)]
 pub struct PlantData {
+    /// Each arm's workspace, its frames in world coordinates
+    /// ([`kinematics::forward_frames_from`] the arm's base pose), and so its Jacobian and
+    /// base-frame dynamics terms.
     pub arm: [ArmData; 2],
     /// (6 x n_i) world Jacobian of tool i.
     pub jw: [Matrix6xX<f64>; 2],
@@ -156,10 +159,11 @@ pub(crate) fn chain_poses(model: &DualArmModel, data: &mut PlantData, q: &[f64])
     for (i, qi) in [q1, q2].into_iter().enumerate() {
         let arm = &model.arms[i];
         let ad = &mut data.arm[i];
-        kinematics::forward_frames(arm, ad, qi);
+        // In world coordinates from the start (the frames, the Jacobian, the tool).
+        kinematics::forward_frames_from(arm, ad, qi, &arm.base);
         kinematics::jacobian(arm, ad);
-        ad.world_jacobian(arm, &mut data.jw[i]);
-        data.tool[i] = ad.tool_world(arm);
+        data.jw[i].copy_from(&ad.jacobian);
+        data.tool[i] = *ad.tool();
     }
     let g1inv = model.grasps[0].inverse();
     data.object = data.tool[0].compose(&g1inv);
@@ -209,8 +213,8 @@ pub(crate) fn chain_rates(model: &DualArmModel, data: &mut PlantData, qd: &[f64]
                 dynamics::tool_bias_after_base_terms(arm, ad)
             }
         };
-        let r = &arm.base.rot;
-        data.jw_dot_qd[i] = Motion::new(r * b.lin, r * b.ang);
+        // The frames are in world coordinates (chain_poses), and so is b.
+        data.jw_dot_qd[i] = b;
     }
     let r = data.object.pos - data.tool[0].pos;
     let v1 = motion_of(&data.jw[0], qd1);

@@ -312,16 +312,29 @@ pub fn potential_energy(model: &ArmModel, data: &mut ArmData, q: &[f64]) -> f64 
 /// [`potential_energy`] on the frames an earlier forward-kinematics pass wrote.
 fn potential_after_kinematics(model: &ArmModel, data: &ArmData) -> f64 {
     let g_world = model.base.rot * model.gravity_base;
-    let lift = -g_world.dot(&model.base.pos);
+    // The world position of the frames' coordinates: the base's after forward
+    // kinematics, the world's own after `forward_frames_from` the base pose.
+    let origin = model.base.compose(&data.frame[0].inverse());
+    let lift = -g_world.dot(&origin.pos);
+    let g = frames_gravity(model, &data.frame);
     let mut u = 0.0;
     for (i, inertia) in model.inertia.iter().enumerate() {
         let fr = &data.frame[i + 1];
-        // m p_com in the base = m p_i + R_i h_i, linear in the parameters.
+        // m p_com in the frames' coordinates = m p_i + R_i h_i, linear in the parameters.
         let first_moment = fr.pos * inertia.mass + fr.rot * inertia.h;
-        u -= model.gravity_base.dot(&first_moment);
+        u -= g.dot(&first_moment);
         u += inertia.mass * lift;
     }
     u
+}
+
+/// Gravity in the coordinates `frames` are in: those of DH frame 0's parent, which is the
+/// base after [`forward_kinematics`] (`frames[0]` the identity: `gravity_base` itself) and
+/// the world after [`crate::kinematics::forward_frames_from`] the base pose. What the
+/// base-frame algorithms start from (`a_0 = [-g; 0]`), so that they hold in either.
+#[inline]
+fn frames_gravity(model: &ArmModel, frames: &[Pose]) -> Vec3 {
+    frames[0].rot * model.gravity_base
 }
 
 /// The joint-space inertia `data.mass_matrix` and bias `data.tau = C qd + g` of the arm
@@ -396,7 +409,7 @@ fn base_frame_pass<const SLOTINE_LI: bool>(
     let mut v = Motion::ZERO;
     let mut v_r = Motion::ZERO;
     let mut a = match gravity {
-        Gravity::Included => Motion::new(-model.gravity_base, Vec3::zeros()),
+        Gravity::Included => Motion::new(-frames_gravity(model, frames), Vec3::zeros()),
         Gravity::Excluded => Motion::ZERO,
     };
     for i in 0..n {
@@ -459,7 +472,7 @@ pub fn tool_bias_after_base_terms(model: &ArmModel, data: &ArmData) -> Motion {
     let n = model.dof();
     let (v, a) = (&data.v_base[n - 1], &data.a_base[n - 1]);
     let p = &data.frame[n].pos;
-    let acc_lin = a.lin + model.gravity_base;
+    let acc_lin = a.lin + frames_gravity(model, &data.frame);
     let v_tool = v.lin + v.ang.cross(p);
     Motion::new(acc_lin + a.ang.cross(p) + v.ang.cross(&v_tool), a.ang)
 }
@@ -937,6 +950,47 @@ mod tests {
                 // and the arm without it is lighter: the tip did something
                 mass_and_bias_after_kinematics(&model, &mut b, &qd);
                 assert!((&b.mass_matrix - &m).amax() > 1e-6);
+            }
+        }
+    }
+
+    /// The base-frame algorithms on frames in world coordinates (`forward_frames_from` the
+    /// base pose, as the plant runs them) against the same on base frames: the same mass
+    /// matrix and bias (joint space does not see coordinates), the tool bias rotated by
+    /// the base, the same energies; on a base rotated about a general axis and lifted,
+    /// where gravity in the frames' coordinates differs from `gravity_base` (a pass that
+    /// kept `gravity_base` fails every bias comparison).
+    #[test]
+    fn base_frame_terms_hold_in_world_coordinates() {
+        let tilted = Pose::new(crate::spatial::rot_from_rpy(&Vec3::new(0.4, -0.7, 2.1)), Vec3::new(0.3, -0.2, 0.6));
+        let mut arms = models();
+        arms.push(ArmModel::puma560().with_base(tilted).unwrap());
+        arms.push(ArmModel::paper().with_base(tilted).unwrap().with_gravity(3.7).unwrap());
+        for model in arms {
+            let n = model.dof();
+            let (mut b, mut w) = (ArmData::new(&model), ArmData::new(&model));
+            let mut rng = Rng(23);
+            let tip = SpatialInertia::from_com(0.4, &Vec3::new(0.02, 0.05, -0.1), &Mat3::new(0.01, 0.0, 0.001, 0.0, 0.02, 0.0, 0.001, 0.0, 0.015));
+            for _ in 0..10 {
+                let q = rng.vec(n, -3.0, 3.0);
+                let qd = rng.vec(n, -2.0, 2.0);
+                forward_kinematics(&model, &mut b, &q);
+                crate::kinematics::forward_frames_from(&model, &mut w, &q, &model.base);
+                let tool = model.base.compose(b.tool());
+                assert!((w.tool().pos - tool.pos).norm() < 1e-14 && (w.tool().rot - tool.rot).norm() < 1e-14);
+                mass_and_bias_with_tip_after_kinematics(&model, &mut b, &qd, &tip);
+                mass_and_bias_with_tip_after_kinematics(&model, &mut w, &qd, &tip);
+                assert!((&b.mass_matrix - &w.mass_matrix).amax() < 1e-12 * (1.0 + b.mass_matrix.amax()), "{}: M", model.name);
+                assert!((&b.tau - &w.tau).amax() < 1e-12 * scale(&b.tau), "{}: C qd + g", model.name);
+                let (tb, tw) = (tool_bias_after_base_terms(&model, &b), tool_bias_after_base_terms(&model, &w));
+                let r = &model.base.rot;
+                let e = (Motion::new(r * tb.lin, r * tb.ang) - tw).to_vector().norm();
+                assert!(e < 1e-12 * (1.0 + tb.to_vector().norm()), "{}: tool bias off by {e:.1e}", model.name);
+                let (eb, ew) = (energy_after_base_terms(&model, &b), energy_after_base_terms(&model, &w));
+                assert!((eb.0 - ew.0).abs() < 1e-12 * (1.0 + eb.0.abs()) && (eb.1 - ew.1).abs() < 1e-12 * (1.0 + eb.1.abs()), "{}: energies {eb:?} vs {ew:?}", model.name);
+                // and the potential is the world's: against potential_energy (its own pass)
+                let u = potential_energy(&model, &mut ArmData::new(&model), &q);
+                assert!((u - ew.1).abs() < 1e-12 * (1.0 + u.abs()));
             }
         }
     }

@@ -288,19 +288,30 @@ pub fn dh_pose(j: &crate::model::DhJoint, q: f64) -> Pose {
 /// Fills `data.joint_dh` and `data.frame` for joint angles `q` (n).
 /// `q` is trusted to have length n; public callers use [`forward_kinematics_checked`].
 pub fn forward_kinematics(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
-    frames_pass::<true>(model, data, q);
+    frames_pass::<true>(model, data, q, &Pose::identity());
 }
 
 /// [`forward_kinematics`] without `data.joint_dh` (left as it was): the base-frame
 /// algorithms (the plant's evaluator, Jacobians, the base-frame mass-and-bias pass) read
 /// only `data.frame`.
 pub fn forward_frames(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
-    frames_pass::<false>(model, data, q);
+    frames_pass::<false>(model, data, q, &Pose::identity());
+}
+
+/// [`forward_frames`] in other coordinates: `data.frame[0] = origin` (the base's pose in
+/// them) and every frame after it in them. With `origin = model.base` the frames, the
+/// [`jacobian`], the tool and [`bias_acceleration`] are in the world, and the base-frame
+/// dynamics (`dynamics::mass_and_bias_after_kinematics` and the functions after it) work
+/// in world coordinates, gravity included (they take it in the frames' coordinates,
+/// `frame[0].rot * gravity_base`). What the plant's evaluator runs: no world Jacobian to
+/// rotate, no tool pose to compose.
+pub fn forward_frames_from(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
+    frames_pass::<false>(model, data, q, origin);
 }
 
 #[inline(always)]
-fn frames_pass<const JOINT_POSES: bool>(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
-    data.frame[0] = Pose::identity();
+fn frames_pass<const JOINT_POSES: bool>(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
+    data.frame[0] = *origin;
     for (i, j) in model.joints.iter().enumerate() {
         let (sa, ca) = model.alpha_sin_cos[i];
         let (st, ct) = crate::trig::sin_cos(q[i] + j.offset);
