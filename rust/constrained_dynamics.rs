@@ -68,9 +68,10 @@ pub struct PlantData {
 
     // ---- set by PlantData::new from the model (a PlantData belongs to its model, as its
     // shapes do) ----
-    /// The plate's spatial inertia about robot 1's tool origin, tool axes: what robot 1's
-    /// last link carries.
-    pub plate_on_tool: SpatialInertia,
+    /// Each arm's last link's spatial inertia in its own frame (the tool's), robot 1's
+    /// with the plate, which is welded to it, added (the plate about the tool origin in
+    /// tool axes): what the mass-and-bias pass takes for that link.
+    pub last_link: [SpatialInertia; 2],
 }
 
 impl PlantData {
@@ -98,7 +99,10 @@ impl PlantData {
             s_chol: Cholesky6 { l: Matrix6::identity(), inv_diag: [1.0; 6] },
             lambda: Vector6::zeros(),
             // The object frame is at g1^-1 in tool 1's frame.
-            plate_on_tool: dynamics::inertia_to_parent(&model.payload.spatial, &model.grasps[0].inverse()),
+            last_link: [
+                a1.inertia[n1 - 1].plus(&dynamics::inertia_to_parent(&model.payload.spatial, &model.grasps[0].inverse())),
+                a2.inertia[n2 - 1],
+            ],
         }
     }
 }
@@ -160,7 +164,7 @@ pub(crate) fn chain_poses(model: &DualArmModel, data: &mut PlantData, q: &[f64])
         let arm = &model.arms[i];
         let ad = &mut data.arm[i];
         // In world coordinates from the start (the frames, the Jacobian, the tool).
-        kinematics::forward_frames_from(arm, ad, qi, &arm.base);
+        kinematics::forward_kinematics_from(arm, ad, qi, &arm.base);
         kinematics::jacobian(arm, ad);
         data.jw[i].copy_from(&ad.jacobian);
         data.tool[i] = *ad.tool();
@@ -206,11 +210,8 @@ pub(crate) fn chain_rates(model: &DualArmModel, data: &mut PlantData, qd: &[f64]
             Terms::Poses => continue,
             Terms::Bias => kinematics::bias_acceleration(arm, ad, qdi),
             Terms::Dynamics => {
-                match i {
-                    0 => dynamics::mass_and_bias_with_tip_after_kinematics(arm, ad, qdi, &data.plate_on_tool),
-                    _ => dynamics::mass_and_bias_after_kinematics(arm, ad, qdi),
-                }
-                dynamics::tool_bias_after_base_terms(arm, ad)
+                dynamics::mass_and_bias_in_link_frames(arm, ad, qdi, &data.last_link[i]);
+                dynamics::tool_bias_after_link_terms(arm, ad)
             }
         };
         // The frames are in world coordinates (chain_poses), and so is b.

@@ -477,6 +477,104 @@ pub fn tool_bias_after_base_terms(model: &ArmModel, data: &ArmData) -> Motion {
     Motion::new(acc_lin + a.ang.cross(p) + v.ang.cross(&v_tool), a.ang)
 }
 
+/// The joint-space inertia `data.mass_matrix` (both triangles) and bias
+/// `data.tau = C qd + g` from one pass in the links' own frames on the DH factors
+/// `data.joint_dh` of an earlier forward-kinematics pass, with `last` as the last link's
+/// spatial inertia (its own, or with a body fixed to the tool added: the plant's robot 1
+/// carrying the plate). Out: the RNEA at `qdd = 0` (`v_i = X_i (v_{i-1} + s qd_i)`,
+/// `a_i = X_i (a_{i-1} + v_{i-1} x s qd_i)` from `a_0 = [-g; 0]`,
+/// `f_i = I_i a_i + v_i x* I_i v_i`); back: the CRBA's composites moved across each joint
+/// by its DH factors ([`DhStep::inertia_to_parent`]) and the wrenches and composite
+/// columns carried down by them ([`DhStep::force_to_parent`]), in one loop. Each joint's
+/// transform mixes two coordinates at a time where the base-frame pass
+/// ([`mass_and_bias_after_kinematics`]) turns every link inertia by a full rotation:
+/// about a tenth fewer instructions. Writes `mass_matrix`, `tau`, `v`, `a` (gravity
+/// included), `f` and `composite` (composite inertia of links i..n in frame i); `v_r` is
+/// not written.
+pub fn mass_and_bias_in_link_frames(model: &ArmModel, data: &mut ArmData, qd: &[f64], last: &SpatialInertia) {
+    let n = model.dof();
+    let steps = &data.joint_dh[..n];
+    let inertias = &model.inertia[..n];
+    let inertia = |i: usize| if i + 1 == n { last } else { &inertias[i] };
+    let qd = &qd[..n];
+    let (v_out, a_out, f) = (&mut data.v[..n], &mut data.a[..n], &mut data.f[..n]);
+    let mut v_prev = Motion::ZERO;
+    let mut a_prev = Motion::new(-model.gravity_base, Vec3::zeros());
+    for i in 0..n {
+        let step = &steps[i];
+        let v = step.motion_to_child(&v_prev.plus_joint(qd[i]));
+        let a = step.motion_to_child(&(a_prev + v_prev.cross_joint(qd[i])));
+        let li = inertia(i);
+        f[i] = li.mul(&a) + v.cross_force(&li.mul(&v));
+        v_out[i] = v;
+        a_out[i] = a;
+        v_prev = v;
+        a_prev = a;
+    }
+    let tau = &mut data.tau.as_mut_slice()[..n];
+    let composite = &mut data.composite[..n];
+    let m = &mut data.mass_matrix.as_mut_slice()[..n * n];
+    // The subtree beyond link i, in frame i (none beyond the last link).
+    let mut beyond: Option<SpatialInertia> = None;
+    for i in (0..n).rev() {
+        let ic = match &beyond {
+            Some(b) => inertia(i).plus(b),
+            None => *inertia(i),
+        };
+        composite[i] = ic;
+        let step = &steps[i];
+        if i == 0 {
+            // Only joint 1's torque and M_11 are left: the z entries in frame 0.
+            tau[0] = step.moment_z_in_parent(&f[0]);
+            m[0] = step.inertia_zz_in_parent(&ic);
+            break;
+        }
+        let fp = step.force_to_parent(&f[i]);
+        tau[i] = fp.ang.z;
+        f[i - 1] += fp;
+        // The subtree in frame i-1, where joint i's axis is e_z; its wrench for a unit
+        // rate of joint i, carried down: M_ji = s_j . (its moment in frame j-1).
+        let icp = step.inertia_to_parent(&ic);
+        let mut col = Force::new(-icp.h.cross(&EZ), icp.i_o.column(2).into_owned());
+        m[i * n + i] = col.ang.z;
+        for j in (1..i).rev() {
+            col = steps[j].force_to_parent(&col);
+            m[i * n + j] = col.ang.z;
+            m[j * n + i] = col.ang.z;
+        }
+        let m0 = steps[0].moment_z_in_parent(&col);
+        m[i * n] = m0;
+        m[i] = m0;
+        beyond = Some(icp);
+    }
+}
+
+/// The tool's acceleration bias `Jdot qd` (classical, in the frames' coordinates: what
+/// [`crate::kinematics::bias_acceleration`] returns) from the last link's velocity and
+/// acceleration that [`mass_and_bias_in_link_frames`] left in its own frame, the tool's:
+/// with gravity taken out of `a` (`a_0 = [-g; 0]` reaches the last link as
+/// `-R_n^T g`), the tool origin's acceleration is `a_lin + omega x v_lin`, turned into
+/// the frames' axes by the tool's rotation.
+pub fn tool_bias_after_link_terms(model: &ArmModel, data: &ArmData) -> Motion {
+    let n = model.dof();
+    let (v, a) = (&data.v[n - 1], &data.a[n - 1]);
+    let r = &data.frame[n].rot;
+    let lin = a.lin + r.tr_mul(&frames_gravity(model, &data.frame)) + v.ang.cross(&v.lin);
+    Motion::new(r * lin, r * a.ang)
+}
+
+/// [`kinetic_energy`] and [`potential_energy`] (J) from the link velocities that
+/// [`mass_and_bias_in_link_frames`] left, with `last` the last link's inertia it was
+/// given (the kinetic energy of a body fixed to the tool is then included, its potential
+/// energy is not: the potential is the arm's own, from the frames).
+pub fn energy_after_link_terms(model: &ArmModel, data: &ArmData, last: &SpatialInertia) -> (f64, f64) {
+    let n = model.dof();
+    let kinetic = (0..n)
+        .map(|i| if i + 1 == n { last } else { &model.inertia[i] }.kinetic_energy(&data.v[i]))
+        .sum();
+    (kinetic, potential_after_kinematics(model, data))
+}
+
 /// [`kinetic_energy`] and [`potential_energy`] (J) from the base-frame link velocities
 /// and inertias that [`mass_and_bias_after_kinematics`] left (kinetic energy is the same
 /// `1/2 v . I v` in any coordinates) and the frames.
@@ -991,6 +1089,62 @@ mod tests {
                 // and the potential is the world's: against potential_energy (its own pass)
                 let u = potential_energy(&model, &mut ArmData::new(&model), &q);
                 assert!((u - ew.1).abs() < 1e-12 * (1.0 + u.abs()));
+            }
+        }
+    }
+
+    /// The link-frame pass (what the plant runs, robot 1 with the plate as the last link's
+    /// extra inertia) against the RNEA of the heavier arm (its bias, and the mass matrix
+    /// by columns, `M e_j = rnea(e_j) - rnea(0)`, which the CRBA's composite transforms
+    /// take no part in) and `1/2 qd^T M qd` against the kinetic energy by link velocities
+    /// and general pose transforms; the tool bias against the frames' own recursion and
+    /// the energies against theirs. On frames in world coordinates of tilted bases under
+    /// another g, as the plant runs them (the tool bias then in world axes), and on base
+    /// frames. Dropping the tip (using the model's last link) fails every comparison.
+    #[test]
+    fn link_frame_pass_equals_the_rnea_of_the_arm_with_its_tip() {
+        let tilted = Pose::new(crate::spatial::rot_from_rpy(&Vec3::new(0.4, -0.7, 2.1)), Vec3::new(0.3, -0.2, 0.6));
+        let mut arms = base_frame_models();
+        arms.push(ArmModel::puma560().with_base(tilted).unwrap());
+        arms.push(ArmModel::paper().with_base(tilted).unwrap().with_gravity(3.7).unwrap());
+        let tip = SpatialInertia::from_com(0.8, &Vec3::new(0.05, -0.1, 0.2), &Mat3::new(0.02, 0.001, 0.0, 0.001, 0.03, -0.002, 0.0, -0.002, 0.01));
+        for model in arms {
+            let n = model.dof();
+            let mut heavier = model.clone();
+            heavier.inertia[n - 1] = model.inertia[n - 1].plus(&tip);
+            let last = heavier.inertia[n - 1];
+            let (mut d, mut w) = (ArmData::new(&model), ArmData::new(&model));
+            let mut rng = Rng(29);
+            let zero = vec![0.0; n];
+            for trial in 0..12 {
+                let q = rng.vec(n, -3.0, 3.0);
+                let qd = rng.vec(n, -2.0, 2.0);
+                let world = trial % 2 == 0;
+                let origin = if world { model.base } else { Pose::identity() };
+                crate::kinematics::forward_kinematics_from(&model, &mut w, &q, &origin);
+                mass_and_bias_in_link_frames(&model, &mut w, &qd, &last);
+                let h = tau_rnea(&heavier, &mut d, &q, &qd, &zero);
+                let g = tau_rnea(&heavier, &mut d, &q, &zero, &zero);
+                let m = DMatrix::from_fn(n, n, |r, c| {
+                    let mut e = zero.clone();
+                    e[c] = 1.0;
+                    tau_rnea(&heavier, &mut d, &q, &zero, &e)[r] - g[r]
+                });
+                let name = &model.name;
+                assert!((&w.mass_matrix - &m).amax() < 1e-12 * (1.0 + m.amax()), "{name}: M differs");
+                assert!((&w.tau - &h).amax() < 1e-12 * scale(&h), "{name}: C qd + g differs");
+                let (t, u) = energy_after_link_terms(&model, &w, &last);
+                let quad = 0.5 * dv(&qd).dot(&(&m * dv(&qd)));
+                let t_ref = kinetic_energy(&heavier, &mut d, &q, &qd);
+                assert!((t - quad).abs() < 1e-12 * (1.0 + quad) && (t - t_ref).abs() < 1e-12 * (1.0 + t_ref), "{name}: kinetic energy");
+                let mut frames = ArmData::new(&model);
+                crate::kinematics::forward_kinematics_from(&model, &mut frames, &q, &origin);
+                let u_ref = potential_energy(&model, &mut ArmData::new(&model), &q);
+                assert!((u - u_ref).abs() < 1e-12 * (1.0 + u_ref.abs()), "{name}: potential energy");
+                let bias = tool_bias_after_link_terms(&model, &w);
+                let reference = crate::kinematics::bias_acceleration(&model, &mut frames, &qd);
+                let e = (bias - reference).to_vector().norm();
+                assert!(e < 1e-12 * (1.0 + reference.to_vector().norm()), "{name}: tool bias off by {e:.1e}");
             }
         }
     }

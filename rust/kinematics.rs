@@ -161,10 +161,19 @@ pub struct DhStep {
     pub sa: f64,
     pub a: f64,
     pub d: f64,
+    /// `alpha != 0` (not `sa == 0 && ca == 1`), decided once here instead of at each of
+    /// the dozen frame changes a pass makes across the joint.
+    pub twisted: bool,
 }
 
 impl DhStep {
-    pub const IDENTITY: DhStep = DhStep { ct: 1.0, st: 0.0, ca: 1.0, sa: 0.0, a: 0.0, d: 0.0 };
+    pub const IDENTITY: DhStep = DhStep { ct: 1.0, st: 0.0, ca: 1.0, sa: 0.0, a: 0.0, d: 0.0, twisted: false };
+
+    /// The step of `cos`/`sin` of the joint angle `theta` and twist `alpha`, offsets `a`, `d`.
+    #[inline(always)]
+    pub fn new(ct: f64, st: f64, ca: f64, sa: f64, a: f64, d: f64) -> DhStep {
+        DhStep { ct, st, ca, sa, a, d, twisted: !(sa == 0.0 && ca == 1.0) }
+    }
 
     /// As a [`Pose`] (what [`dh_pose`] returns).
     #[inline]
@@ -188,7 +197,7 @@ impl DhStep {
 
     #[inline(always)]
     fn no_twist(&self) -> bool {
-        self.sa == 0.0 && self.ca == 1.0
+        !self.twisted
     }
 
     #[inline(always)]
@@ -223,6 +232,34 @@ impl DhStep {
         // (a, 0, d) x l
         let ang = Vec3::new(n.x - self.d * l.y, n.y + (self.d * l.x - self.a * l.z), n.z + self.a * l.y);
         Force::new(self.rz(&l), self.rz(&ang))
+    }
+
+    /// The z component of the moment of [`DhStep::force_to_parent`] (what joint i's
+    /// torque is read from), without the rest of the transform: the last change of frame
+    /// of a chain of them, at the base joint, needs only this.
+    #[inline(always)]
+    pub fn moment_z_in_parent(&self, f: &Force) -> f64 {
+        // Rz leaves z alone; (a, 0, d) x l adds a l_y.
+        if self.no_twist() {
+            f.ang.z + self.a * f.lin.y
+        } else {
+            (self.sa * f.ang.y + self.ca * f.ang.z) + self.a * (self.ca * f.lin.y - self.sa * f.lin.z)
+        }
+    }
+
+    /// The `zz` entry of [`DhStep::inertia_to_parent`]'s rotational inertia (the mass
+    /// matrix's entry of the base joint) without the rest of the transform.
+    #[inline(always)]
+    pub fn inertia_zz_in_parent(&self, inertia: &SpatialInertia) -> f64 {
+        let i = &inertia.i_o;
+        let zz = if self.no_twist() {
+            i[(2, 2)]
+        } else {
+            let (c, s) = (self.ca, self.sa);
+            s * s * i[(1, 1)] + c * c * i[(2, 2)] + 2.0 * c * s * i[(2, 1)]
+        };
+        // The shift by (a, 0, d) and Rz (which leaves zz alone); Rx leaves h.x alone.
+        zz + self.a * (2.0 * inertia.h.x + inertia.mass * self.a)
     }
 
     /// [`crate::dynamics::inertia_to_parent`] by this transform (the CRBA's composite
@@ -282,7 +319,7 @@ impl DhStep {
 #[inline]
 pub fn dh_pose(j: &crate::model::DhJoint, q: f64) -> Pose {
     let ((sa, ca), (st, ct)) = (j.alpha.sin_cos(), crate::trig::sin_cos(q + j.offset));
-    DhStep { ct, st, ca, sa, a: j.a, d: j.d }.pose()
+    DhStep::new(ct, st, ca, sa, j.a, j.d).pose()
 }
 
 /// Fills `data.joint_dh` and `data.frame` for joint angles `q` (n).
@@ -309,6 +346,14 @@ pub fn forward_frames_from(model: &ArmModel, data: &mut ArmData, q: &[f64], orig
     frames_pass::<false>(model, data, q, origin);
 }
 
+/// [`forward_kinematics`] in other coordinates, as [`forward_frames_from`]: the frames
+/// from `origin` and the link-frame `data.joint_dh` (which do not depend on it). What the
+/// plant's evaluator runs: world frames for the Jacobians, DH factors for the link-frame
+/// dynamics (`dynamics::mass_and_bias_in_link_frames`).
+pub fn forward_kinematics_from(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
+    frames_pass::<true>(model, data, q, origin);
+}
+
 #[inline(always)]
 fn frames_pass<const JOINT_POSES: bool>(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
     data.frame[0] = *origin;
@@ -316,7 +361,7 @@ fn frames_pass<const JOINT_POSES: bool>(model: &ArmModel, data: &mut ArmData, q:
         let (sa, ca) = model.alpha_sin_cos[i];
         let (st, ct) = crate::trig::sin_cos(q[i] + j.offset);
         if JOINT_POSES {
-            data.joint_dh[i] = DhStep { ct, st, ca, sa, a: j.a, d: j.d };
+            data.joint_dh[i] = DhStep::new(ct, st, ca, sa, j.a, j.d);
         }
         // frame_{i+1} = frame_i Rz(theta) Tz(d) Tx(a) Rx(alpha) by columns: the two
         // rotations about coordinate axes each mix two columns, 24 flops instead of a
@@ -596,6 +641,32 @@ pub(crate) mod tests {
         }
     }
 
+    /// The base joint's shortcuts against the whole transforms they are parts of, at
+    /// random angles and twists (half of them zero, which takes the untwisted branch),
+    /// with and without the offsets.
+    #[test]
+    fn dh_base_joint_shortcuts_are_parts_of_the_whole_transforms() {
+        let mut rng = Rng(43);
+        for k in 0..64 {
+            let (theta, alpha) = (rng.vec(1, -3.0, 3.0)[0], if k % 2 == 0 { 0.0 } else { rng.vec(1, -3.0, 3.0)[0] });
+            let a = if k % 4 < 2 { 0.0 } else { rng.vec(1, -0.5, 0.5)[0] };
+            let d = if k % 8 < 4 { 0.0 } else { rng.vec(1, -0.5, 0.5)[0] };
+            let step = DhStep::new(theta.cos(), theta.sin(), alpha.cos(), alpha.sin(), a, d);
+            assert_eq!(step.twisted, alpha != 0.0);
+            let x = rng.vec(9, -1.0, 1.0);
+            let f = Force::new(Vec3::new(x[0], x[1], x[2]), Vec3::new(x[3], x[4], x[5]));
+            let full = f.to_parent(&step.pose());
+            assert!((step.moment_z_in_parent(&f) - full.ang.z).abs() < 1e-14, "moment z, case {k}");
+            let body = SpatialInertia::from_com(
+                0.5 + x[6].abs(),
+                &Vec3::new(x[6], x[7], x[8]),
+                &Mat3::new(0.3, 0.02, -0.01, 0.02, 0.25, 0.03, -0.01, 0.03, 0.2),
+            );
+            let zz = crate::dynamics::inertia_to_parent(&body, &step.pose()).i_o[(2, 2)];
+            assert!((step.inertia_zz_in_parent(&body) - zz).abs() < 1e-14, "inertia zz, case {k}");
+        }
+    }
+
     /// The inertia transform by DH factors at twists other than the presets' (0 and
     /// +-pi/2, where `cos alpha sin alpha` is 0 or 6e-17 and hides half of the rotation
     /// about x), with `a`, `d` and `alpha` each exactly 0 or not: against the general
@@ -607,7 +678,7 @@ pub(crate) mod tests {
             let (theta, alpha) = (rng.vec(1, -3.0, 3.0)[0], if k % 2 == 0 { 0.0 } else { rng.vec(1, -3.0, 3.0)[0] });
             let a = if k % 4 < 2 { 0.0 } else { rng.vec(1, -0.5, 0.5)[0] };
             let d = if k % 8 < 4 { 0.0 } else { rng.vec(1, -0.5, 0.5)[0] };
-            let step = DhStep { ct: theta.cos(), st: theta.sin(), ca: alpha.cos(), sa: alpha.sin(), a, d };
+            let step = DhStep::new(theta.cos(), theta.sin(), alpha.cos(), alpha.sin(), a, d);
             let c = rng.vec(3, -0.3, 0.3);
             let body = SpatialInertia::from_com(
                 0.5 + c[0].abs(),

@@ -307,11 +307,11 @@ impl Plant {
         let (violation, velocity_violation) = self.violation_from_data();
         let (mut kinetic, mut potential) = (0.0, 0.0);
         for i in 0..2 {
-            let (t, u) = dynamics::energy_after_base_terms(&model.arms[i], &data.arm[i]);
+            let (t, u) = dynamics::energy_after_link_terms(&model.arms[i], &data.arm[i], &data.last_link[i]);
             kinetic += t;
             potential += u;
         }
-        // Robot 1's base-frame inertias carry the plate (its last link's), so the kinetic
+        // Robot 1's last link carries the plate (data.last_link), so the kinetic
         // energy above includes the plate's; its potential energy is not in the arm's.
         let ip = plate_world_inertia(model, &data.object);
         potential += model.gravity() * (ip.mass * data.object.pos.z + ip.h.z);
@@ -908,7 +908,8 @@ mod tests {
             assert_eq!(a.ready, Start::Posed);
         }
         let mut b = a.clone();
-        b.data.arm[1].frame[3].pos.x += 1e-6;
+        // The link-frame dynamics read the kept DH factors (the Jacobians, the frames).
+        b.data.arm[1].joint_dh[3].d += 1e-6;
         step_both(&mut a, &mut b, &tau);
         assert_ne!(a.state, b.state);
         let mut b = a.clone();
