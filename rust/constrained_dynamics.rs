@@ -25,9 +25,9 @@ use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew
 /// Workspace of one constrained-dynamics evaluation. All fields written by [`evaluate`].
 #[derive(Debug, Clone)]
 pub struct PlantData {
-    /// Each arm's workspace, its frames in world coordinates
-    /// ([`kinematics::forward_frames_from`] the arm's base pose), and so its Jacobian and
-    /// base-frame dynamics terms.
+    /// Each arm's workspace: its frames in world coordinates, and so its Jacobian, and
+    /// its DH factors ([`kinematics::forward_kinematics_from`] the arm's base pose); the
+    /// link-frame velocities, accelerations and wrenches of its mass-and-bias pass.
     pub arm: [ArmData; 2],
     /// (6 x n_i) world Jacobian of tool i.
     pub jw: [Matrix6xX<f64>; 2],
@@ -68,10 +68,10 @@ pub struct PlantData {
 
     // ---- set by PlantData::new from the model (a PlantData belongs to its model, as its
     // shapes do) ----
-    /// Each arm's last link's spatial inertia in its own frame (the tool's), robot 1's
-    /// with the plate, which is welded to it, added (the plate about the tool origin in
-    /// tool axes): what the mass-and-bias pass takes for that link.
-    pub last_link: [SpatialInertia; 2],
+    /// (n_i) each arm's link inertias in their own frames, robot 1's last link (the
+    /// tool's frame) with the plate, which is welded to it, added (about the tool origin,
+    /// tool axes): what the mass-and-bias pass takes.
+    pub link_inertia: [Vec<SpatialInertia>; 2],
 }
 
 impl PlantData {
@@ -99,10 +99,11 @@ impl PlantData {
             s_chol: Cholesky6 { l: Matrix6::identity(), inv_diag: [1.0; 6] },
             lambda: Vector6::zeros(),
             // The object frame is at g1^-1 in tool 1's frame.
-            last_link: [
-                a1.inertia[n1 - 1].plus(&dynamics::inertia_to_parent(&model.payload.spatial, &model.grasps[0].inverse())),
-                a2.inertia[n2 - 1],
-            ],
+            link_inertia: {
+                let mut with_plate = a1.inertia.clone();
+                with_plate[n1 - 1] = with_plate[n1 - 1].plus(&dynamics::inertia_to_parent(&model.payload.spatial, &model.grasps[0].inverse()));
+                [with_plate, a2.inertia.clone()]
+            },
         }
     }
 }
@@ -139,7 +140,7 @@ pub(crate) enum Terms {
     /// Everything [`kinematics_at`] writes, the tool biases by their own recursion.
     Bias,
     /// The same, and each arm's mass matrix and bias
-    /// ([`dynamics::mass_and_bias_after_kinematics`]), whose velocity and acceleration
+    /// ([`dynamics::mass_and_bias_in_link_frames`]), whose velocity and acceleration
     /// pass gives the tool biases: what [`prepare`] needs.
     Dynamics,
 }
@@ -210,7 +211,7 @@ pub(crate) fn chain_rates(model: &DualArmModel, data: &mut PlantData, qd: &[f64]
             Terms::Poses => continue,
             Terms::Bias => kinematics::bias_acceleration(arm, ad, qdi),
             Terms::Dynamics => {
-                dynamics::mass_and_bias_in_link_frames(arm, ad, qdi, &data.last_link[i]);
+                dynamics::mass_and_bias_in_link_frames(arm, ad, qdi, &data.link_inertia[i]);
                 dynamics::tool_bias_after_link_terms(arm, ad)
             }
         };

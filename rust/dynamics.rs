@@ -181,28 +181,14 @@ pub(crate) fn inertia_to_parent(inertia: &SpatialInertia, pose: &Pose) -> Spatia
 /// CRBA on an already computed `data.joint_dh`.
 fn crba_from_poses(model: &ArmModel, data: &mut ArmData) {
     let n = model.dof();
-    let steps = &data.joint_dh[..n];
-    let composite = &mut data.composite[..n];
-    composite.copy_from_slice(&model.inertia[..n]);
-    let m = &mut data.mass_matrix.as_mut_slice()[..n * n];
-    for i in (0..n).rev() {
-        // The subtree of link i in frame i-1, where joint i's axis is e_z.
-        let ic = steps[i].inertia_to_parent(&composite[i]);
-        if i > 0 {
-            let c = &mut composite[i - 1];
-            c.mass += ic.mass;
-            c.h += ic.h;
-            c.i_o += ic.i_o;
-        }
-        // Composite wrench Ic s, carried down the chain: M_ji = s_j . (its moment in frame j-1).
-        let mut f = Force::new(-ic.h.cross(&EZ), ic.i_o.column(2).into_owned());
-        m[i * n + i] = f.ang.z;
-        for j in (0..i).rev() {
-            f = steps[j].force_to_parent(&f);
-            m[i * n + j] = f.ang.z;
-            m[j * n + i] = f.ang.z;
-        }
-    }
+    link_frame_backward::<false>(
+        &data.joint_dh[..n],
+        &model.inertia,
+        &mut [],
+        &mut [],
+        &mut data.composite[..n],
+        &mut data.mass_matrix.as_mut_slice()[..n * n],
+    );
 }
 
 /// Composite rigid body algorithm: `data.mass_matrix` (symmetric, both triangles) and
@@ -331,7 +317,8 @@ fn potential_after_kinematics(model: &ArmModel, data: &ArmData) -> f64 {
 /// Gravity in the coordinates `frames` are in: those of DH frame 0's parent, which is the
 /// base after [`forward_kinematics`] (`frames[0]` the identity: `gravity_base` itself) and
 /// the world after [`crate::kinematics::forward_frames_from`] the base pose. What the
-/// base-frame algorithms start from (`a_0 = [-g; 0]`), so that they hold in either.
+/// base-frame algorithms start from (`a_0 = [-g; 0]`), so that they hold in either, and
+/// what [`tool_bias_after_link_terms`] takes out of the last link's acceleration.
 #[inline]
 fn frames_gravity(model: &ArmModel, frames: &[Pose]) -> Vec3 {
     frames[0].rot * model.gravity_base
@@ -479,9 +466,9 @@ pub fn tool_bias_after_base_terms(model: &ArmModel, data: &ArmData) -> Motion {
 
 /// The joint-space inertia `data.mass_matrix` (both triangles) and bias
 /// `data.tau = C qd + g` from one pass in the links' own frames on the DH factors
-/// `data.joint_dh` of an earlier forward-kinematics pass, with `last` as the last link's
-/// spatial inertia (its own, or with a body fixed to the tool added: the plant's robot 1
-/// carrying the plate). Out: the RNEA at `qdd = 0` (`v_i = X_i (v_{i-1} + s qd_i)`,
+/// `data.joint_dh` of an earlier forward-kinematics pass, for the links' spatial
+/// inertias `inertias` (n, each about its link frame: the model's, or with a body fixed
+/// to the tool added to the last: the plant's robot 1 carrying the plate). Out: the RNEA at `qdd = 0` (`v_i = X_i (v_{i-1} + s qd_i)`,
 /// `a_i = X_i (a_{i-1} + v_{i-1} x s qd_i)` from `a_0 = [-g; 0]`,
 /// `f_i = I_i a_i + v_i x* I_i v_i`); back: the CRBA's composites moved across each joint
 /// by its DH factors ([`DhStep::inertia_to_parent`]) and the wrenches and composite
@@ -491,11 +478,10 @@ pub fn tool_bias_after_base_terms(model: &ArmModel, data: &ArmData) -> Motion {
 /// about a tenth fewer instructions. Writes `mass_matrix`, `tau`, `v`, `a` (gravity
 /// included), `f` and `composite` (composite inertia of links i..n in frame i); `v_r` is
 /// not written.
-pub fn mass_and_bias_in_link_frames(model: &ArmModel, data: &mut ArmData, qd: &[f64], last: &SpatialInertia) {
+pub fn mass_and_bias_in_link_frames(model: &ArmModel, data: &mut ArmData, qd: &[f64], inertias: &[SpatialInertia]) {
     let n = model.dof();
     let steps = &data.joint_dh[..n];
-    let inertias = &model.inertia[..n];
-    let inertia = |i: usize| if i + 1 == n { last } else { &inertias[i] };
+    let inertias = &inertias[..n];
     let qd = &qd[..n];
     let (v_out, a_out, f) = (&mut data.v[..n], &mut data.a[..n], &mut data.f[..n]);
     let mut v_prev = Motion::ZERO;
@@ -504,7 +490,7 @@ pub fn mass_and_bias_in_link_frames(model: &ArmModel, data: &mut ArmData, qd: &[
         let step = &steps[i];
         let v = step.motion_to_child(&v_prev.plus_joint(qd[i]));
         let a = step.motion_to_child(&(a_prev + v_prev.cross_joint(qd[i])));
-        let li = inertia(i);
+        let li = &inertias[i];
         f[i] = li.mul(&a) + v.cross_force(&li.mul(&v));
         v_out[i] = v;
         a_out[i] = a;
@@ -512,26 +498,50 @@ pub fn mass_and_bias_in_link_frames(model: &ArmModel, data: &mut ArmData, qd: &[
         a_prev = a;
     }
     let tau = &mut data.tau.as_mut_slice()[..n];
-    let composite = &mut data.composite[..n];
-    let m = &mut data.mass_matrix.as_mut_slice()[..n * n];
-    // The subtree beyond link i, in frame i (none beyond the last link).
-    let mut beyond: Option<SpatialInertia> = None;
+    link_frame_backward::<true>(steps, inertias, f, tau, &mut data.composite[..n], &mut data.mass_matrix.as_mut_slice()[..n * n]);
+}
+
+/// The backward pass in link frames on the DH factors `steps` (n): the composites
+/// `composite[i]` of `inertias` (links i..n, in frame i), the CRBA's mass matrix `m`
+/// (n x n, both triangles) from each composite's wrench for a unit rate carried down the
+/// chain, and with `BIAS` the RNEA's: the body wrenches `f` summed down the chain and the
+/// joint torques `tau` read from them (without it `f` and `tau` are not touched). One body
+/// for [`crba_after_kinematics`] and [`mass_and_bias_in_link_frames`]. The base joint needs
+/// only z entries in frame 0 ([`DhStep::moment_z_in_parent`],
+/// [`DhStep::inertia_zz_in_parent`]).
+#[inline(always)]
+fn link_frame_backward<const BIAS: bool>(
+    steps: &[DhStep],
+    inertias: &[SpatialInertia],
+    f: &mut [Force],
+    tau: &mut [f64],
+    composite: &mut [SpatialInertia],
+    m: &mut [f64],
+) {
+    let n = steps.len();
+    let (inertias, composite, m) = (&inertias[..n], &mut composite[..n], &mut m[..n * n]);
+    // Cut to n up front (one check each), unless they are not read.
+    let (f, tau) = if BIAS { (&mut f[..n], &mut tau[..n]) } else { (f, tau) };
+    // The subtree beyond link i, in frame i (nothing beyond the last link: adding zeros
+    // is exact).
+    let mut beyond = SpatialInertia { mass: 0.0, h: Vec3::zeros(), i_o: Mat3::zeros() };
     for i in (0..n).rev() {
-        let ic = match &beyond {
-            Some(b) => inertia(i).plus(b),
-            None => *inertia(i),
-        };
+        let ic = inertias[i].plus(&beyond);
         composite[i] = ic;
         let step = &steps[i];
         if i == 0 {
             // Only joint 1's torque and M_11 are left: the z entries in frame 0.
-            tau[0] = step.moment_z_in_parent(&f[0]);
+            if BIAS {
+                tau[0] = step.moment_z_in_parent(&f[0]);
+            }
             m[0] = step.inertia_zz_in_parent(&ic);
             break;
         }
-        let fp = step.force_to_parent(&f[i]);
-        tau[i] = fp.ang.z;
-        f[i - 1] += fp;
+        if BIAS {
+            let fp = step.force_to_parent(&f[i]);
+            tau[i] = fp.ang.z;
+            f[i - 1] += fp;
+        }
         // The subtree in frame i-1, where joint i's axis is e_z; its wrench for a unit
         // rate of joint i, carried down: M_ji = s_j . (its moment in frame j-1).
         let icp = step.inertia_to_parent(&ic);
@@ -545,7 +555,7 @@ pub fn mass_and_bias_in_link_frames(model: &ArmModel, data: &mut ArmData, qd: &[
         let m0 = steps[0].moment_z_in_parent(&col);
         m[i * n] = m0;
         m[i] = m0;
-        beyond = Some(icp);
+        beyond = icp;
     }
 }
 
@@ -564,14 +574,12 @@ pub fn tool_bias_after_link_terms(model: &ArmModel, data: &ArmData) -> Motion {
 }
 
 /// [`kinetic_energy`] and [`potential_energy`] (J) from the link velocities that
-/// [`mass_and_bias_in_link_frames`] left, with `last` the last link's inertia it was
-/// given (the kinetic energy of a body fixed to the tool is then included, its potential
-/// energy is not: the potential is the arm's own, from the frames).
-pub fn energy_after_link_terms(model: &ArmModel, data: &ArmData, last: &SpatialInertia) -> (f64, f64) {
+/// [`mass_and_bias_in_link_frames`] left, with the `inertias` it was given (the kinetic
+/// energy of a body fixed to the tool is then included, its potential energy is not: the
+/// potential is the arm's own, from the frames).
+pub fn energy_after_link_terms(model: &ArmModel, data: &ArmData, inertias: &[SpatialInertia]) -> (f64, f64) {
     let n = model.dof();
-    let kinetic = (0..n)
-        .map(|i| if i + 1 == n { last } else { &model.inertia[i] }.kinetic_energy(&data.v[i]))
-        .sum();
+    let kinetic = inertias[..n].iter().zip(&data.v[..n]).map(|(i, v)| i.kinetic_energy(v)).sum();
     (kinetic, potential_after_kinematics(model, data))
 }
 
@@ -1112,7 +1120,7 @@ mod tests {
             let n = model.dof();
             let mut heavier = model.clone();
             heavier.inertia[n - 1] = model.inertia[n - 1].plus(&tip);
-            let last = heavier.inertia[n - 1];
+            let with_tip = heavier.inertia.clone();
             let (mut d, mut w) = (ArmData::new(&model), ArmData::new(&model));
             let mut rng = Rng(29);
             let zero = vec![0.0; n];
@@ -1122,7 +1130,7 @@ mod tests {
                 let world = trial % 2 == 0;
                 let origin = if world { model.base } else { Pose::identity() };
                 crate::kinematics::forward_kinematics_from(&model, &mut w, &q, &origin);
-                mass_and_bias_in_link_frames(&model, &mut w, &qd, &last);
+                mass_and_bias_in_link_frames(&model, &mut w, &qd, &with_tip);
                 let h = tau_rnea(&heavier, &mut d, &q, &qd, &zero);
                 let g = tau_rnea(&heavier, &mut d, &q, &zero, &zero);
                 let m = DMatrix::from_fn(n, n, |r, c| {
@@ -1133,7 +1141,7 @@ mod tests {
                 let name = &model.name;
                 assert!((&w.mass_matrix - &m).amax() < 1e-12 * (1.0 + m.amax()), "{name}: M differs");
                 assert!((&w.tau - &h).amax() < 1e-12 * scale(&h), "{name}: C qd + g differs");
-                let (t, u) = energy_after_link_terms(&model, &w, &last);
+                let (t, u) = energy_after_link_terms(&model, &w, &with_tip);
                 let quad = 0.5 * dv(&qd).dot(&(&m * dv(&qd)));
                 let t_ref = kinetic_energy(&heavier, &mut d, &q, &qd);
                 assert!((t - quad).abs() < 1e-12 * (1.0 + quad) && (t - t_ref).abs() < 1e-12 * (1.0 + t_ref), "{name}: kinetic energy");

@@ -340,8 +340,7 @@ pub fn forward_frames(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
 /// [`jacobian`], the tool and [`bias_acceleration`] are in the world, and the base-frame
 /// dynamics (`dynamics::mass_and_bias_after_kinematics` and the functions after it) work
 /// in world coordinates, gravity included (they take it in the frames' coordinates,
-/// `frame[0].rot * gravity_base`). What the plant's evaluator runs: no world Jacobian to
-/// rotate, no tool pose to compose.
+/// `frame[0].rot * gravity_base`): no world Jacobian to rotate, no tool pose to compose.
 pub fn forward_frames_from(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
     frames_pass::<false>(model, data, q, origin);
 }

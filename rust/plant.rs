@@ -307,11 +307,11 @@ impl Plant {
         let (violation, velocity_violation) = self.violation_from_data();
         let (mut kinetic, mut potential) = (0.0, 0.0);
         for i in 0..2 {
-            let (t, u) = dynamics::energy_after_link_terms(&model.arms[i], &data.arm[i], &data.last_link[i]);
+            let (t, u) = dynamics::energy_after_link_terms(&model.arms[i], &data.arm[i], &data.link_inertia[i]);
             kinetic += t;
             potential += u;
         }
-        // Robot 1's last link carries the plate (data.last_link), so the kinetic
+        // Robot 1's last link carries the plate (data.link_inertia), so the kinetic
         // energy above includes the plate's; its potential energy is not in the arm's.
         let ip = plate_world_inertia(model, &data.object);
         potential += model.gravity() * (ip.mass * data.object.pos.z + ip.h.z);
