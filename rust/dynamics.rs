@@ -106,13 +106,13 @@ fn wrench_pass<const SLOTINE_LI: bool>(model: &ArmModel, data: &mut ArmData) {
         };
         f[i] = inertia.mul(&a[i]) + bias;
     }
-    for i in (0..n).rev() {
+    for i in (1..n).rev() {
         let fp = steps[i].force_to_parent(&f[i]);
         tau[i] = fp.ang.z;
-        if i > 0 {
-            f[i - 1] += fp;
-        }
+        f[i - 1] += fp;
     }
+    // The base joint's torque is the z moment in frame 0, nothing else of the transform.
+    tau[0] = steps[0].moment_z_in_parent(&f[0]);
 }
 
 /// Recursive Newton-Euler: `data.tau = M qdd + C qd + g`. Also fills `data.joint_dh`,
@@ -299,7 +299,7 @@ pub fn potential_energy(model: &ArmModel, data: &mut ArmData, q: &[f64]) -> f64 
 fn potential_after_kinematics(model: &ArmModel, data: &ArmData) -> f64 {
     let g_world = model.base.rot * model.gravity_base;
     // The world position of the frames' coordinates: the base's after forward
-    // kinematics, the world's own after `forward_frames_from` the base pose.
+    // kinematics, the world's own after `forward_kinematics_from` the base pose.
     let origin = model.base.compose(&data.frame[0].inverse());
     let lift = -g_world.dot(&origin.pos);
     let g = frames_gravity(model, &data.frame);
@@ -316,168 +316,30 @@ fn potential_after_kinematics(model: &ArmModel, data: &ArmData) -> f64 {
 
 /// Gravity in the coordinates `frames` are in: those of DH frame 0's parent, which is the
 /// base after [`forward_kinematics`] (`frames[0]` the identity: `gravity_base` itself) and
-/// the world after [`crate::kinematics::forward_frames_from`] the base pose. What the
-/// base-frame algorithms start from (`a_0 = [-g; 0]`), so that they hold in either, and
-/// what [`tool_bias_after_link_terms`] takes out of the last link's acceleration.
+/// the world after [`crate::kinematics::forward_kinematics_from`] the base pose. What the
+/// potential energy is measured against, and what [`tool_bias_after_link_terms`] takes
+/// out of the last link's acceleration (`a_0 = [-g; 0]`), so that both hold in either.
 #[inline]
 fn frames_gravity(model: &ArmModel, frames: &[Pose]) -> Vec3 {
     frames[0].rot * model.gravity_base
-}
-
-/// The joint-space inertia `data.mass_matrix` and bias `data.tau = C qd + g` of the arm
-/// at the frames an earlier forward-kinematics pass wrote, with every spatial quantity in
-/// the base frame's Plücker coordinates (at the base origin) instead of each link's own:
-/// joint i's motion subspace is `s_i = [p_i x z_i; z_i]` from frame i's pose, so the
-/// recursions need no change of frame per link (Featherstone 2008, §5.3 and §6.2, in base
-/// coordinates): `v_i = v_{i-1} + s_i qd_i`, `a_i = a_{i-1} + v_i x s_i qd_i` from
-/// `a_0 = [-g; 0]`, `f_i = I_i a_i + v_i x* I_i v_i`, `tau_i = s_i . sum_{k >= i} f_k`;
-/// `M_ji = s_j . (sum_{k >= i} I_k) s_i`. The link inertias are moved to the base once
-/// and shared by both. The same numbers as [`crba`] and [`rnea`] at `qdd = 0` (tests), at
-/// about half their cost: what the closed-chain evaluator runs four times a step. Writes
-/// `s_base`, `inertia_base`, `v_base`, `a_base`, `composite` (base-frame composites)
-/// and `f`.
-pub fn mass_and_bias_after_kinematics(model: &ArmModel, data: &mut ArmData, qd: &[f64]) {
-    base_frame_pass::<false>(model, data, qd, qd, qd, Gravity::Included, None);
-}
-
-/// [`mass_and_bias_after_kinematics`] with a body rigidly fixed to the tool: its spatial
-/// inertia `tip` (about the tool origin, tool axes) is part of the last link's, so the
-/// mass matrix, the bias (gravity included) and `inertia_base` are those of the arm
-/// carrying it, at no cost beyond one sum of inertias. What the plant runs for robot 1,
-/// which the plate is welded to.
-pub fn mass_and_bias_with_tip_after_kinematics(model: &ArmModel, data: &mut ArmData, qd: &[f64], tip: &SpatialInertia) {
-    base_frame_pass::<false>(model, data, qd, qd, qd, Gravity::Included, Some(tip));
-}
-
-/// [`mass_and_bias_after_kinematics`] with the Slotine-Li body wrenches in place of the
-/// RNEA's: `data.mass_matrix` and `data.tau = M qdd_r + C(q, qd) qd_r [+ g]` (the numbers
-/// of [`crba_after_kinematics`] and [`slotine_li_after_kinematics`], tests) from one pass
-/// that moves each link inertia to the base once for both, instead of the CRBA's
-/// composite transforms and the recursion's four changes of frame per link: what a law
-/// that needs the object inertia and the model force at one sample runs (robust with
-/// inertia weights). In base coordinates the reference acceleration is
-/// `a_i = a_{i-1} + s_i qdd_r_i + v_i x s_i qd_r_i` and the body wrench
-/// `I (a - v x v_r / 2) + (v x* I v_r + v_r x* I v) / 2`. Writes `mass_matrix`, `tau`,
-/// `s_base`, `inertia_base`, `v_base`, `a_base` (here the reference acceleration, so
-/// [`tool_bias_after_base_terms`] does not apply), `composite` and `f`.
-pub fn mass_and_slotine_li_after_kinematics(
-    model: &ArmModel,
-    data: &mut ArmData,
-    qd: &[f64],
-    qd_r: &[f64],
-    qdd_r: &[f64],
-    gravity: Gravity,
-) {
-    base_frame_pass::<true>(model, data, qd, qd_r, qdd_r, gravity, None);
-}
-
-/// The body of [`mass_and_bias_after_kinematics`] (`SLOTINE_LI = false`: `qd_r` and
-/// `qdd_r` are not read, the wrench is the RNEA's `I a + v x* I v`) and of
-/// [`mass_and_slotine_li_after_kinematics`]; one body so that the two cannot drift apart.
-/// `tip`: a body fixed to the tool, part of the last link.
-#[inline(always)]
-fn base_frame_pass<const SLOTINE_LI: bool>(
-    model: &ArmModel,
-    data: &mut ArmData,
-    qd: &[f64],
-    qd_r: &[f64],
-    qdd_r: &[f64],
-    gravity: Gravity,
-    tip: Option<&SpatialInertia>,
-) {
-    let n = model.dof();
-    let frames = &data.frame[..n + 1];
-    let (s_out, i_out) = (&mut data.s_base[..n], &mut data.inertia_base[..n]);
-    let (v_out, a_out) = (&mut data.v_base[..n], &mut data.a_base[..n]);
-    let f = &mut data.f[..n];
-    let qd = &qd[..n];
-    // The RNEA's instantiation never reads the reference rates.
-    let (qd_r, qdd_r) = if SLOTINE_LI { (&qd_r[..n], &qdd_r[..n]) } else { (qd_r, qdd_r) };
-    let mut v = Motion::ZERO;
-    let mut v_r = Motion::ZERO;
-    let mut a = match gravity {
-        Gravity::Included => Motion::new(-frames_gravity(model, frames), Vec3::zeros()),
-        Gravity::Excluded => Motion::ZERO,
-    };
-    for i in 0..n {
-        let fr = &frames[i];
-        let z = fr.rot.column(2).into_owned();
-        let s = Motion::new(fr.pos.cross(&z), z);
-        let sqd = s * qd[i];
-        v = v + sqd;
-        if SLOTINE_LI {
-            let s_qdr = s * qd_r[i];
-            v_r = v_r + s_qdr;
-            a = a + s * qdd_r[i] + v.cross(&s_qdr);
-        } else {
-            a = a + v.cross(&sqd);
-        }
-        let inertia = match tip {
-            Some(t) if i + 1 == n => inertia_to_parent(&model.inertia[i].plus(t), &frames[i + 1]),
-            _ => inertia_to_parent(&model.inertia[i], &frames[i + 1]),
-        };
-        f[i] = if SLOTINE_LI {
-            inertia.mul(&(a - v.cross(&v_r) * 0.5)) + (v.cross_force(&inertia.mul(&v_r)) + v_r.cross_force(&inertia.mul(&v))) * 0.5
-        } else {
-            inertia.mul(&a) + v.cross_force(&inertia.mul(&v))
-        };
-        s_out[i] = s;
-        i_out[i] = inertia;
-        v_out[i] = v;
-        a_out[i] = a;
-    }
-    let tau = &mut data.tau.as_mut_slice()[..n];
-    let composite = &mut data.composite[..n];
-    let m = &mut data.mass_matrix.as_mut_slice()[..n * n];
-    for i in (0..n).rev() {
-        let mut ic = i_out[i];
-        if i + 1 < n {
-            let (fi, fnext) = f.split_at_mut(i + 1);
-            fi[i] += fnext[0];
-            let c = &composite[i + 1];
-            ic.mass += c.mass;
-            ic.h += c.h;
-            ic.i_o += c.i_o;
-        }
-        composite[i] = ic;
-        tau[i] = s_out[i].dot(&f[i]);
-        let fs = ic.mul(&s_out[i]);
-        for j in 0..=i {
-            let mji = s_out[j].dot(&fs);
-            m[i * n + j] = mji;
-            m[j * n + i] = mji;
-        }
-    }
-}
-
-/// The tool's acceleration bias `Jdot qd` (classical, base frame: what
-/// [`crate::kinematics::bias_acceleration`] returns) from the spatial velocity and
-/// acceleration of the last link that [`mass_and_bias_after_kinematics`] left: with
-/// gravity taken out of `a`, the tool point's acceleration is
-/// `a_lin + alpha x p + omega x (v + omega x p)`.
-pub fn tool_bias_after_base_terms(model: &ArmModel, data: &ArmData) -> Motion {
-    let n = model.dof();
-    let (v, a) = (&data.v_base[n - 1], &data.a_base[n - 1]);
-    let p = &data.frame[n].pos;
-    let acc_lin = a.lin + frames_gravity(model, &data.frame);
-    let v_tool = v.lin + v.ang.cross(p);
-    Motion::new(acc_lin + a.ang.cross(p) + v.ang.cross(&v_tool), a.ang)
 }
 
 /// The joint-space inertia `data.mass_matrix` (both triangles) and bias
 /// `data.tau = C qd + g` from one pass in the links' own frames on the DH factors
 /// `data.joint_dh` of an earlier forward-kinematics pass, for the links' spatial
 /// inertias `inertias` (n, each about its link frame: the model's, or with a body fixed
-/// to the tool added to the last: the plant's robot 1 carrying the plate). Out: the RNEA at `qdd = 0` (`v_i = X_i (v_{i-1} + s qd_i)`,
+/// to the tool added to the last: the plant's robot 1 carrying the plate). Out: the RNEA
+/// at `qdd = 0` (`v_i = X_i (v_{i-1} + s qd_i)`,
 /// `a_i = X_i (a_{i-1} + v_{i-1} x s qd_i)` from `a_0 = [-g; 0]`,
 /// `f_i = I_i a_i + v_i x* I_i v_i`); back: the CRBA's composites moved across each joint
 /// by its DH factors ([`DhStep::inertia_to_parent`]) and the wrenches and composite
 /// columns carried down by them ([`DhStep::force_to_parent`]), in one loop. Each joint's
-/// transform mixes two coordinates at a time where the base-frame pass
-/// ([`mass_and_bias_after_kinematics`]) turns every link inertia by a full rotation:
-/// about a tenth fewer instructions. Writes `mass_matrix`, `tau`, `v`, `a` (gravity
-/// included), `f` and `composite` (composite inertia of links i..n in frame i); `v_r` is
-/// not written.
+/// change of frame mixes two coordinates at a time, where a pass in base coordinates
+/// (Featherstone 2008, §5.3) turns every link inertia by a full rotation first: that
+/// form, which the evaluator ran before, took a tenth more instructions. What the
+/// closed-chain evaluator runs four times a step. Writes `mass_matrix`, `tau`, `v`, `a`
+/// (gravity included), `f` and `composite` (composite inertia of links i..n in frame i);
+/// `v_r` is not written.
 pub fn mass_and_bias_in_link_frames(model: &ArmModel, data: &mut ArmData, qd: &[f64], inertias: &[SpatialInertia]) {
     let n = model.dof();
     let steps = &data.joint_dh[..n];
@@ -580,15 +442,6 @@ pub fn tool_bias_after_link_terms(model: &ArmModel, data: &ArmData) -> Motion {
 pub fn energy_after_link_terms(model: &ArmModel, data: &ArmData, inertias: &[SpatialInertia]) -> (f64, f64) {
     let n = model.dof();
     let kinetic = inertias[..n].iter().zip(&data.v[..n]).map(|(i, v)| i.kinetic_energy(v)).sum();
-    (kinetic, potential_after_kinematics(model, data))
-}
-
-/// [`kinetic_energy`] and [`potential_energy`] (J) from the base-frame link velocities
-/// and inertias that [`mass_and_bias_after_kinematics`] left (kinetic energy is the same
-/// `1/2 v . I v` in any coordinates) and the frames.
-pub fn energy_after_base_terms(model: &ArmModel, data: &ArmData) -> (f64, f64) {
-    let n = model.dof();
-    let kinetic = data.inertia_base[..n].iter().zip(&data.v_base[..n]).map(|(i, v)| i.kinetic_energy(v)).sum();
     (kinetic, potential_after_kinematics(model, data))
 }
 
@@ -791,6 +644,23 @@ pub fn slotine_li_after_kinematics(
     slotine_li_on_poses(model, data, &model.inertia, qd, qd_r, qdd_r, gravity);
 }
 
+/// [`slotine_li_after_kinematics`] and [`crba_after_kinematics`] in one pass out and one
+/// back (the CRBA's composites, the Slotine-Li wrenches and the composite columns carried
+/// down together, [`mass_and_bias_in_link_frames`]'s backward pass): `data.mass_matrix`
+/// and `data.tau = M qdd_r + C(q, qd) qd_r [+ g]`, what a law that needs the object
+/// inertia and the model force at one sample runs (robust with inertia weights). Writes
+/// what both write.
+pub fn mass_and_slotine_li_in_link_frames(
+    model: &ArmModel,
+    data: &mut ArmData,
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    gravity: Gravity,
+) {
+    slotine_li_on_poses_with::<true, _>(model, data, &model.inertia, qd, qd_r, qdd_r, gravity, |_, _, _, _, _| {});
+}
+
 /// [`slotine_li_after_kinematics`] (gravity included) for the links' spatial inertias
 /// `inertias` (n, about each link frame, e.g. an adaptive estimate) instead of the
 /// model's: `data.tau = Y(q, qd, qd_r, qdd_r) rho` for the parameters `rho` of
@@ -821,7 +691,7 @@ fn slotine_li_on_poses(
     qdd_r: &[f64],
     gravity: Gravity,
 ) {
-    slotine_li_on_poses_with(model, data, inertias, qd, qd_r, qdd_r, gravity, |_, _, _, _, _| {});
+    slotine_li_on_poses_with::<false, _>(model, data, inertias, qd, qd_r, qdd_r, gravity, |_, _, _, _, _| {});
 }
 
 /// [`slotine_li_with_inertias_after_kinematics`] and
@@ -842,7 +712,7 @@ pub fn slotine_li_and_regressor_transpose_after_kinematics(
     let n = model.dof();
     let (u, out) = (&u[..n], &mut out[..10 * n]);
     let mut w = Motion::ZERO;
-    slotine_li_on_poses_with(model, data, inertias, qd, qd_r, qdd_r, Gravity::Included, |i, step, v, v_r, a| {
+    slotine_li_on_poses_with::<false, _>(model, data, inertias, qd, qd_r, qdd_r, Gravity::Included, |i, step, v, v_r, a| {
         w = step.motion_to_child(&w.plus_joint(u[i]));
         out[10 * i..10 * i + 10].copy_from_slice(&body_regressor_transpose(v, v_r, a, &w));
     });
@@ -852,7 +722,7 @@ pub fn slotine_li_and_regressor_transpose_after_kinematics(
 /// as each link's rates are found (link frame).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn slotine_li_on_poses_with<F: FnMut(usize, &DhStep, &Motion, &Motion, &Motion)>(
+fn slotine_li_on_poses_with<const MASS: bool, F: FnMut(usize, &DhStep, &Motion, &Motion, &Motion)>(
     model: &ArmModel,
     data: &mut ArmData,
     inertias: &[SpatialInertia],
@@ -886,11 +756,17 @@ fn slotine_li_on_poses_with<F: FnMut(usize, &DhStep, &Motion, &Motion, &Motion)>
         per_link(i, step, &v, &v_r, &a);
     }
     let tau = &mut data.tau.as_mut_slice()[..n];
+    if MASS {
+        // The CRBA's composites of the same inertias in the same loop back.
+        link_frame_backward::<true>(steps, inertias, f_out, tau, &mut data.composite[..n], &mut data.mass_matrix.as_mut_slice()[..n * n]);
+        return;
+    }
     let mut carried = Force::ZERO;
-    for i in (0..n).rev() {
+    for i in (1..n).rev() {
         carried = steps[i].force_to_parent(&(carried + f_out[i]));
         tau[i] = carried.ang.z;
     }
+    tau[0] = steps[0].moment_z_in_parent(&(carried + f_out[0]));
 }
 
 /// `out = Y(q, qd, qd_r, qdd_r)^T u` (10 n) for joint-space weights `u` (n), after
@@ -957,6 +833,7 @@ mod tests {
         let qd = [0.5, -0.2, 0.3, 0.1, -0.6];
         let qdd = [0.2, 0.1, -0.3, 0.4, 0.05];
         let tau = [0.3, -0.1, 0.2, 0.0, 0.1];
+        let inertias = model.inertia.clone();
         // Warm up once so that nothing lazily initialised is counted.
         rnea(&model, &mut d, &q, &qd, &qdd);
         let before = crate::alloc_counter::allocations();
@@ -969,8 +846,10 @@ mod tests {
         let _ = kinetic_energy(&model, &mut d, &q, &qd);
         let _ = potential_energy(&model, &mut d, &q);
         regressor(&model, &mut d, &q, &qd, &qdd, &qd);
-        mass_and_bias_after_kinematics(&model, &mut d, &qd);
-        let _ = energy_after_base_terms(&model, &d);
+        mass_and_bias_in_link_frames(&model, &mut d, &qd, &inertias);
+        let _ = tool_bias_after_link_terms(&model, &d);
+        let _ = energy_after_link_terms(&model, &d, &inertias);
+        mass_and_slotine_li_in_link_frames(&model, &mut d, &qd, &qdd, &qd, Gravity::Included);
         let n = crate::alloc_counter::allocations() - before;
         assert_eq!(n, 0, "the dynamics kernels allocated {n} times");
     }
@@ -992,8 +871,9 @@ mod tests {
         vec![paper, paper2, ArmModel::puma560()]
     }
 
-    /// What the base-frame passes are checked on: [`models`] and a PUMA under another g.
-    fn base_frame_models() -> Vec<ArmModel> {
+    /// What the fused link-frame passes are checked on: [`models`] and a PUMA under
+    /// another g.
+    fn checked_models() -> Vec<ArmModel> {
         let mut m = models();
         m.push(ArmModel::puma560().with_gravity(3.7).unwrap());
         m
@@ -1032,75 +912,6 @@ mod tests {
         assert!((direct - via_child).to_vector().norm() < 1e-13);
     }
 
-    /// A body fixed to the tool, given to the base-frame pass, is the same as the body
-    /// added to the last link's inertia of the model: against the link-frame CRBA and RNEA
-    /// of that heavier arm (the plant's robot 1 carrying the plate).
-    #[test]
-    fn a_tip_body_is_part_of_the_last_link() {
-        for model in models() {
-            let n = model.dof();
-            let tip = SpatialInertia::from_com(0.8, &Vec3::new(0.05, -0.1, 0.2), &Mat3::new(0.02, 0.001, 0.0, 0.001, 0.03, -0.002, 0.0, -0.002, 0.01));
-            let mut heavier = model.clone();
-            heavier.inertia[n - 1] = model.inertia[n - 1].plus(&tip);
-            let (mut d, mut b) = (ArmData::new(&model), ArmData::new(&model));
-            let mut rng = Rng(7);
-            for _ in 0..10 {
-                let q = rng.vec(n, -3.0, 3.0);
-                let qd = rng.vec(n, -2.0, 2.0);
-                let m = mass(&heavier, &mut d, &q);
-                let h = tau_rnea(&heavier, &mut d, &q, &qd, &vec![0.0; n]);
-                forward_kinematics(&model, &mut b, &q);
-                mass_and_bias_with_tip_after_kinematics(&model, &mut b, &qd, &tip);
-                assert!((&b.mass_matrix - &m).amax() < 1e-12 * (1.0 + m.amax()), "M differs");
-                assert!((&b.tau - &h).amax() < 1e-12 * scale(&h), "C qd + g differs");
-                // and the arm without it is lighter: the tip did something
-                mass_and_bias_after_kinematics(&model, &mut b, &qd);
-                assert!((&b.mass_matrix - &m).amax() > 1e-6);
-            }
-        }
-    }
-
-    /// The base-frame algorithms on frames in world coordinates (`forward_frames_from` the
-    /// base pose, as the plant runs them) against the same on base frames: the same mass
-    /// matrix and bias (joint space does not see coordinates), the tool bias rotated by
-    /// the base, the same energies; on a base rotated about a general axis and lifted,
-    /// where gravity in the frames' coordinates differs from `gravity_base` (a pass that
-    /// kept `gravity_base` fails every bias comparison).
-    #[test]
-    fn base_frame_terms_hold_in_world_coordinates() {
-        let tilted = Pose::new(crate::spatial::rot_from_rpy(&Vec3::new(0.4, -0.7, 2.1)), Vec3::new(0.3, -0.2, 0.6));
-        let mut arms = models();
-        arms.push(ArmModel::puma560().with_base(tilted).unwrap());
-        arms.push(ArmModel::paper().with_base(tilted).unwrap().with_gravity(3.7).unwrap());
-        for model in arms {
-            let n = model.dof();
-            let (mut b, mut w) = (ArmData::new(&model), ArmData::new(&model));
-            let mut rng = Rng(23);
-            let tip = SpatialInertia::from_com(0.4, &Vec3::new(0.02, 0.05, -0.1), &Mat3::new(0.01, 0.0, 0.001, 0.0, 0.02, 0.0, 0.001, 0.0, 0.015));
-            for _ in 0..10 {
-                let q = rng.vec(n, -3.0, 3.0);
-                let qd = rng.vec(n, -2.0, 2.0);
-                forward_kinematics(&model, &mut b, &q);
-                crate::kinematics::forward_frames_from(&model, &mut w, &q, &model.base);
-                let tool = model.base.compose(b.tool());
-                assert!((w.tool().pos - tool.pos).norm() < 1e-14 && (w.tool().rot - tool.rot).norm() < 1e-14);
-                mass_and_bias_with_tip_after_kinematics(&model, &mut b, &qd, &tip);
-                mass_and_bias_with_tip_after_kinematics(&model, &mut w, &qd, &tip);
-                assert!((&b.mass_matrix - &w.mass_matrix).amax() < 1e-12 * (1.0 + b.mass_matrix.amax()), "{}: M", model.name);
-                assert!((&b.tau - &w.tau).amax() < 1e-12 * scale(&b.tau), "{}: C qd + g", model.name);
-                let (tb, tw) = (tool_bias_after_base_terms(&model, &b), tool_bias_after_base_terms(&model, &w));
-                let r = &model.base.rot;
-                let e = (Motion::new(r * tb.lin, r * tb.ang) - tw).to_vector().norm();
-                assert!(e < 1e-12 * (1.0 + tb.to_vector().norm()), "{}: tool bias off by {e:.1e}", model.name);
-                let (eb, ew) = (energy_after_base_terms(&model, &b), energy_after_base_terms(&model, &w));
-                assert!((eb.0 - ew.0).abs() < 1e-12 * (1.0 + eb.0.abs()) && (eb.1 - ew.1).abs() < 1e-12 * (1.0 + eb.1.abs()), "{}: energies {eb:?} vs {ew:?}", model.name);
-                // and the potential is the world's: against potential_energy (its own pass)
-                let u = potential_energy(&model, &mut ArmData::new(&model), &q);
-                assert!((u - ew.1).abs() < 1e-12 * (1.0 + u.abs()));
-            }
-        }
-    }
-
     /// The link-frame pass (what the plant runs, robot 1 with the plate as the last link's
     /// extra inertia) against the RNEA of the heavier arm (its bias, and the mass matrix
     /// by columns, `M e_j = rnea(e_j) - rnea(0)`, which the CRBA's composite transforms
@@ -1112,7 +923,7 @@ mod tests {
     #[test]
     fn link_frame_pass_equals_the_rnea_of_the_arm_with_its_tip() {
         let tilted = Pose::new(crate::spatial::rot_from_rpy(&Vec3::new(0.4, -0.7, 2.1)), Vec3::new(0.3, -0.2, 0.6));
-        let mut arms = base_frame_models();
+        let mut arms = checked_models();
         arms.push(ArmModel::puma560().with_base(tilted).unwrap());
         arms.push(ArmModel::paper().with_base(tilted).unwrap().with_gravity(3.7).unwrap());
         let tip = SpatialInertia::from_com(0.8, &Vec3::new(0.05, -0.1, 0.2), &Mat3::new(0.02, 0.001, 0.0, 0.001, 0.03, -0.002, 0.0, -0.002, 0.01));
@@ -1157,12 +968,13 @@ mod tests {
         }
     }
 
-    /// The base-frame pass with Slotine-Li wrenches against the link-frame CRBA and the
-    /// link-frame recursion, and against `M qdd_r + C qd_r + g` with the Coriolis matrix,
-    /// both gravities, on the paper arm, the paper's second arm and a PUMA with another g.
+    /// The fused mass and Slotine-Li pass against the CRBA and the Slotine-Li recursion
+    /// run apart, and against `M qdd_r + C qd_r + g` with the Coriolis matrix (which
+    /// shares no code with either), both gravities, on the paper arm, the paper's second
+    /// arm, a PUMA and a PUMA under another g.
     #[test]
-    fn base_frame_slotine_li_equals_the_crba_and_the_link_frame_recursion() {
-        for model in base_frame_models() {
+    fn fused_mass_and_slotine_li_equals_the_crba_and_the_recursion() {
+        for model in checked_models() {
             let n = model.dof();
             let mut d = ArmData::new(&model);
             let mut b = ArmData::new(&model);
@@ -1184,44 +996,10 @@ mod tests {
                     by_matrices += &d.gravity;
                 }
                 forward_kinematics(&model, &mut b, &q);
-                mass_and_slotine_li_after_kinematics(&model, &mut b, &qd, &qd_r, &qdd_r, gravity);
+                mass_and_slotine_li_in_link_frames(&model, &mut b, &qd, &qd_r, &qdd_r, gravity);
                 assert!((&b.mass_matrix - &m).amax() < 1e-12 * (1.0 + m.amax()), "M differs");
                 assert!((&b.tau - &sl).amax() < 1e-12 * scale(&sl), "Slotine-Li form differs from the recursion");
                 assert!((&b.tau - &by_matrices).amax() < 1e-11 * scale(&by_matrices), "differs from M qdd_r + C qd_r + g");
-            }
-        }
-    }
-
-    #[test]
-    fn base_frame_terms_equal_the_link_frame_crba_rnea_and_energies() {
-        for model in base_frame_models() {
-            let n = model.dof();
-            let mut d = ArmData::new(&model);
-            let mut b = ArmData::new(&model);
-            let mut rng = Rng(23);
-            for _ in 0..20 {
-                let q = rng.vec(n, -3.0, 3.0);
-                let qd = rng.vec(n, -2.0, 2.0);
-                let m = mass(&model, &mut d, &q);
-                let h = tau_rnea(&model, &mut d, &q, &qd, &vec![0.0; n]);
-                forward_kinematics(&model, &mut b, &q);
-                mass_and_bias_after_kinematics(&model, &mut b, &qd);
-                assert!((&b.mass_matrix - &m).amax() < 1e-12 * (1.0 + m.amax()), "M differs");
-                assert!((&b.tau - &h).amax() < 1e-12 * scale(&h), "C qd + g differs");
-                let (t, u) = energy_after_base_terms(&model, &b);
-                let t_ref = kinetic_energy(&model, &mut d, &q, &qd);
-                let u_ref = potential_energy(&model, &mut d, &q);
-                assert!((t - t_ref).abs() < 1e-12 * (1.0 + t_ref.abs()));
-                assert!((u - u_ref).abs() < 1e-12 * (1.0 + u_ref.abs()));
-                let bias = tool_bias_after_base_terms(&model, &b);
-                // Against the O(n) recursion over the frames (itself checked against
-                // Jdot qd of the differentiated Jacobian in kinematics.rs).
-                forward_kinematics(&model, &mut d, &q);
-                let reference_at_q = crate::kinematics::bias_acceleration(&model, &mut d, &qd);
-                assert!((bias - reference_at_q).to_vector().norm() < 1e-12 * (1.0 + reference_at_q.to_vector().norm()), "tool bias differs");
-                // 1/2 qd^T M qd is the kinetic energy too.
-                let quad = 0.5 * dv(&qd).dot(&(&m * dv(&qd)));
-                assert!((t - quad).abs() < 1e-12 * (1.0 + quad));
             }
         }
     }

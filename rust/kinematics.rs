@@ -58,19 +58,9 @@ pub struct ArmData {
     pub regressor: DMatrix<f64>,
     /// (n) scratch vector.
     pub scratch: DVector<f64>,
-    /// (n) composite inertia of the subtree at link i, in frame i (CRBA; in the base
-    /// frame after dynamics::mass_and_bias_after_kinematics).
+    /// (n) composite inertia of the subtree at link i, in frame i (the CRBA and the
+    /// link-frame mass passes).
     pub composite: Vec<crate::spatial::SpatialInertia>,
-
-    // ---- computed by dynamics::mass_and_bias_after_kinematics (base Plücker coordinates) ----
-    /// (n) motion subspace of joint i, `[p x z; z]` of its axis, at the base origin.
-    pub s_base: Vec<Motion>,
-    /// (n) spatial inertia of link i about the base origin, base axes.
-    pub inertia_base: Vec<crate::spatial::SpatialInertia>,
-    /// (n) spatial velocity of link i at the base origin.
-    pub v_base: Vec<Motion>,
-    /// (n) spatial acceleration of link i at `qdd = 0`, gravity included (`a_0 = [-g; 0]`).
-    pub a_base: Vec<Motion>,
 }
 
 impl ArmData {
@@ -102,10 +92,6 @@ impl ArmData {
             regressor: DMatrix::zeros(n, 10 * n),
             scratch: DVector::zeros(n),
             composite: model.inertia.clone(),
-            s_base: vec![Motion::ZERO; n],
-            inertia_base: model.inertia.clone(),
-            v_base: vec![Motion::ZERO; n],
-            a_base: vec![Motion::ZERO; n],
         }
     }
 
@@ -325,43 +311,26 @@ pub fn dh_pose(j: &crate::model::DhJoint, q: f64) -> Pose {
 /// Fills `data.joint_dh` and `data.frame` for joint angles `q` (n).
 /// `q` is trusted to have length n; public callers use [`forward_kinematics_checked`].
 pub fn forward_kinematics(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
-    frames_pass::<true>(model, data, q, &Pose::identity());
+    frames_pass(model, data, q, &Pose::identity());
 }
 
-/// [`forward_kinematics`] without `data.joint_dh` (left as it was): the base-frame
-/// algorithms (the plant's evaluator, Jacobians, the base-frame mass-and-bias pass) read
-/// only `data.frame`.
-pub fn forward_frames(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
-    frames_pass::<false>(model, data, q, &Pose::identity());
-}
-
-/// [`forward_frames`] in other coordinates: `data.frame[0] = origin` (the base's pose in
-/// them) and every frame after it in them. With `origin = model.base` the frames, the
-/// [`jacobian`], the tool and [`bias_acceleration`] are in the world, and the base-frame
-/// dynamics (`dynamics::mass_and_bias_after_kinematics` and the functions after it) work
-/// in world coordinates, gravity included (they take it in the frames' coordinates,
-/// `frame[0].rot * gravity_base`): no world Jacobian to rotate, no tool pose to compose.
-pub fn forward_frames_from(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
-    frames_pass::<false>(model, data, q, origin);
-}
-
-/// [`forward_kinematics`] in other coordinates, as [`forward_frames_from`]: the frames
-/// from `origin` and the link-frame `data.joint_dh` (which do not depend on it). What the
+/// [`forward_kinematics`] in other coordinates: `data.frame[0] = origin` (the base's pose
+/// in them) and every frame after it in them; `data.joint_dh` does not depend on it. With
+/// `origin = model.base` the frames, the [`jacobian`], the tool and [`bias_acceleration`]
+/// are in the world: no world Jacobian to rotate, no tool pose to compose. What the
 /// plant's evaluator runs: world frames for the Jacobians, DH factors for the link-frame
 /// dynamics (`dynamics::mass_and_bias_in_link_frames`).
 pub fn forward_kinematics_from(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
-    frames_pass::<true>(model, data, q, origin);
+    frames_pass(model, data, q, origin);
 }
 
 #[inline(always)]
-fn frames_pass<const JOINT_POSES: bool>(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
+fn frames_pass(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
     data.frame[0] = *origin;
     for (i, j) in model.joints.iter().enumerate() {
         let (sa, ca) = model.alpha_sin_cos[i];
         let (st, ct) = crate::trig::sin_cos(q[i] + j.offset);
-        if JOINT_POSES {
-            data.joint_dh[i] = DhStep::new(ct, st, ca, sa, j.a, j.d);
-        }
+        data.joint_dh[i] = DhStep::new(ct, st, ca, sa, j.a, j.d);
         // frame_{i+1} = frame_i Rz(theta) Tz(d) Tx(a) Rx(alpha) by columns: the two
         // rotations about coordinate axes each mix two columns, 24 flops instead of a
         // 3 x 3 product's 45 (FK runs ten times per closed-chain evaluation).

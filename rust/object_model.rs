@@ -1002,7 +1002,7 @@ fn force_after_kinematics(
         );
         match pass {
             ArmPass::SlotineLi => dynamics::slotine_li_after_kinematics(arm, ad, qd, qd_r, qdd_r, dynamics::Gravity::Included),
-            ArmPass::MassAndSlotineLi => dynamics::mass_and_slotine_li_after_kinematics(arm, ad, qd, qd_r, qdd_r, dynamics::Gravity::Included),
+            ArmPass::MassAndSlotineLi => dynamics::mass_and_slotine_li_in_link_frames(arm, ad, qd, qd_r, qdd_r, dynamics::Gravity::Included),
         }
         data.body_force.as_mut_slice()[off..off + ni].copy_from_slice(ad.tau.as_slice());
     }
