@@ -295,26 +295,13 @@ pub(crate) fn prepare_after_poses(model: &DualArmModel, data: &mut PlantData, qd
             during: "plant dynamics",
             detail: format!("the mass matrix of {} is not positive definite (pivot {})", model.arms[i].name, j + 1),
         })?;
-        // L_i Z_i = Phi_i^T, row by row of Z_i: z_k = (phi_k - sum_{r<k} L_kr z_r) / L_kk,
-        // here column-oriented (z_k final, then subtracted from the rows below it), by
-        // the pivot's reciprocal.
-        let l = data.m[i].as_slice();
-        let inv_diag = data.m_inv_diag[i].as_slice();
-        let zt = &mut data.zt.as_mut_slice()[6 * off..6 * (off + ni)];
-        for k in 0..ni {
-            let col = &l[k * ni..(k + 1) * ni];
-            let (done, rest) = zt.split_at_mut(6 * (k + 1));
-            let zk = &mut done[6 * k..];
-            let r = inv_diag[k];
-            for v in zk.iter_mut() {
-                *v *= r;
-            }
-            for (zr, lrk) in rest.chunks_exact_mut(6).zip(&col[k + 1..]) {
-                for (a, b) in zr.iter_mut().zip(zk.iter()) {
-                    *a -= lrk * b;
-                }
-            }
-        }
+        // L_i Z_i = Phi_i^T, on the rows of Z_i (the columns of zt).
+        linalg::forward_substitute_rows6_inv(
+            data.m[i].as_slice(),
+            data.m_inv_diag[i].as_slice(),
+            ni,
+            &mut data.zt.as_mut_slice()[6 * off..6 * (off + ni)],
+        );
     }
     // S = sum over the rows z_c of Z of z_c z_c^T.
     let s = linalg::gram_lower6(data.zt.as_slice());

@@ -341,7 +341,12 @@ fn frames_gravity(model: &ArmModel, frames: &[Pose]) -> Vec3 {
 /// (gravity included), `f` and `composite` (composite inertia of links i..n in frame i);
 /// `v_r` is not written.
 pub fn mass_and_bias_in_link_frames(model: &ArmModel, data: &mut ArmData, qd: &[f64], inertias: &[SpatialInertia]) {
-    let n = model.dof();
+    // The body for each joint count as a literal: its loops unrolled.
+    crate::linalg::for_small_sizes!(mass_and_bias_body, model.dof(), model, data, qd, inertias)
+}
+
+#[inline(always)]
+fn mass_and_bias_body(model: &ArmModel, data: &mut ArmData, qd: &[f64], inertias: &[SpatialInertia], n: usize) {
     let steps = &data.joint_dh[..n];
     let inertias = &inertias[..n];
     let qd = &qd[..n];

@@ -324,20 +324,27 @@ pub fn forward_kinematics_from(model: &ArmModel, data: &mut ArmData, q: &[f64], 
     frames_pass(model, data, q, origin);
 }
 
-#[inline(always)]
 fn frames_pass(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
-    data.frame[0] = *origin;
-    for (i, j) in model.joints.iter().enumerate() {
-        let (sa, ca) = model.alpha_sin_cos[i];
+    // The body for each joint count as a literal: its loop unrolled.
+    crate::linalg::for_small_sizes!(frames_body, model.dof(), model, data, q, origin)
+}
+
+#[inline(always)]
+fn frames_body(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose, n: usize) {
+    let (joints, alpha_sin_cos, q) = (&model.joints[..n], &model.alpha_sin_cos[..n], &q[..n]);
+    let (frames, steps) = (&mut data.frame[..n + 1], &mut data.joint_dh[..n]);
+    frames[0] = *origin;
+    for (i, j) in joints.iter().enumerate() {
+        let (sa, ca) = alpha_sin_cos[i];
         let (st, ct) = crate::trig::sin_cos(q[i] + j.offset);
-        data.joint_dh[i] = DhStep::new(ct, st, ca, sa, j.a, j.d);
+        steps[i] = DhStep::new(ct, st, ca, sa, j.a, j.d);
         // frame_{i+1} = frame_i Rz(theta) Tz(d) Tx(a) Rx(alpha) by columns: the two
         // rotations about coordinate axes each mix two columns, 24 flops instead of a
         // 3 x 3 product's 45 (FK runs ten times per closed-chain evaluation).
         // The DH constants that are exactly 0 (alpha, a, d: most of them in the presets)
         // are skipped: products by zero are not folded in floating point, and adding or
         // multiplying by them would only reproduce the same numbers.
-        let f = &data.frame[i];
+        let f = &frames[i];
         let (c0, c1, c2) = (f.rot.column(0), f.rot.column(1), f.rot.column(2));
         let x = c0 * ct + c1 * st;
         let y = c1 * ct - c0 * st;
@@ -353,7 +360,7 @@ fn frames_pass(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
         } else {
             crate::spatial::Mat3::from_columns(&[x, y * ca + c2 * sa, c2 * ca - y * sa])
         };
-        data.frame[i + 1] = Pose { rot, pos };
+        frames[i + 1] = Pose { rot, pos };
     }
 }
 
@@ -366,10 +373,14 @@ pub fn forward_kinematics_checked(model: &ArmModel, data: &mut ArmData, q: &[f64
 
 /// Fills `data.jacobian` (base frame) from `data.frame`; call after `forward_kinematics`.
 pub fn jacobian(model: &ArmModel, data: &mut ArmData) {
-    let n = model.dof();
+    crate::linalg::for_small_sizes!(jacobian_body, model.dof(), model, data)
+}
+
+#[inline(always)]
+fn jacobian_body(_model: &ArmModel, data: &mut ArmData, n: usize) {
     let frames = &data.frame[..n + 1];
     let p_tool = frames[n].pos;
-    for (f, col) in frames[..n].iter().zip(data.jacobian.as_mut_slice().chunks_exact_mut(6)) {
+    for (f, col) in frames[..n].iter().zip(data.jacobian.as_mut_slice()[..6 * n].chunks_exact_mut(6)) {
         let z = f.rot.column(2).into_owned();
         let lin = z.cross(&(p_tool - f.pos));
         col[..3].copy_from_slice(lin.as_slice());

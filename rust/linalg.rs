@@ -27,6 +27,7 @@ macro_rules! for_small_sizes {
         }
     };
 }
+pub(crate) use for_small_sizes;
 
 /// [`cholesky_in_place`] on an `n x n` column-major slice (left-looking).
 pub fn cholesky_slice(a: &mut [f64], n: usize) -> Result<(), usize> {
@@ -118,6 +119,34 @@ fn back_inv_body(ls: &[f64], inv_diag: &[f64], y: &mut [f64], n: usize) {
     for (i, col) in ls[..n * n].chunks_exact(n).enumerate().rev() {
         let dot: f64 = y[i + 1..].iter().zip(&col[i + 1..]).map(|(x, l)| x * l).sum();
         y[i] = (y[i] - dot) * inv_diag[i];
+    }
+}
+
+/// [`forward_substitute_inv`] on six right-hand sides at once, kept as rows: `L Z = B`
+/// for `B` (n x 6) given transposed in `bt` (6 x n column-major, column r is row r of
+/// `B`), which becomes `Z^T`. Column-oriented (row k of Z final, then taken from the rows
+/// below it), every step on whole 6-vectors: the closed-chain evaluator's
+/// `Z = L^-1 Phi^T` for each arm.
+pub fn forward_substitute_rows6_inv(ls: &[f64], inv_diag: &[f64], n: usize, bt: &mut [f64]) {
+    for_small_sizes!(forward_rows6_body, n, ls, inv_diag, bt)
+}
+
+#[inline(always)]
+fn forward_rows6_body(ls: &[f64], inv_diag: &[f64], bt: &mut [f64], n: usize) {
+    let (ls, inv_diag, bt) = (&ls[..n * n], &inv_diag[..n], &mut bt[..6 * n]);
+    for k in 0..n {
+        let col = &ls[k * n..(k + 1) * n];
+        let (done, rest) = bt.split_at_mut(6 * (k + 1));
+        let zk = &mut done[6 * k..];
+        let r = inv_diag[k];
+        for v in zk.iter_mut() {
+            *v *= r;
+        }
+        for (zr, lrk) in rest.chunks_exact_mut(6).zip(&col[k + 1..]) {
+            for (a, b) in zr.iter_mut().zip(zk.iter()) {
+                *a -= lrk * b;
+            }
+        }
     }
 }
 
@@ -375,6 +404,13 @@ mod tests {
                 back_substitute_inv(l.as_slice(), &inv, n, &mut x);
                 let expected = reference.solve(&DVector::from_column_slice(&b));
                 assert!((DVector::from_column_slice(&x) - &expected).norm() < 1e-12 * (1.0 + expected.norm()), "n = {n}");
+                // Six right-hand sides kept as rows: L Z = B with B^T (6 x n) in place,
+                // against nalgebra's triangular solve with the reference factor.
+                let bt = nalgebra::Matrix6xX::<f64>::from_fn(n, |r, c| ((r * 7 + c * 3) as f64 * 0.37).cos());
+                let mut zt = bt.clone();
+                forward_substitute_rows6_inv(l.as_slice(), &inv, n, zt.as_mut_slice());
+                let z = lr.solve_lower_triangular(&bt.transpose()).unwrap();
+                assert!((zt.transpose() - &z).amax() < 1e-12 * (1.0 + z.amax()), "rows, n = {n}");
                 if n == 6 {
                     let mut lower = Matrix6::<f64>::zeros();
                     for c in 0..6 {
