@@ -29,8 +29,6 @@ pub struct PlantData {
     /// its DH factors ([`kinematics::forward_kinematics_from`] the arm's base pose); the
     /// link-frame velocities, accelerations and wrenches of its mass-and-bias pass.
     pub arm: [ArmData; 2],
-    /// (6 x n_i) world Jacobian of tool i.
-    pub jw: [Matrix6xX<f64>; 2],
     /// World `Jdot qd` of tool i.
     pub jw_dot_qd: [Motion; 2],
     /// Pose of each tool in the world.
@@ -81,7 +79,6 @@ impl PlantData {
         let n = n1 + n2;
         PlantData {
             arm: [ArmData::new(a1), ArmData::new(a2)],
-            jw: [Matrix6xX::zeros(n1), Matrix6xX::zeros(n2)],
             jw_dot_qd: [Motion::ZERO; 2],
             tool: [Pose::identity(); 2],
             object: Pose::identity(),
@@ -108,14 +105,13 @@ impl PlantData {
     }
 }
 
+/// `m x` for a 6 x n map `m` (column-major: each column a whole 6-vector).
 fn motion_of(m: &Matrix6xX<f64>, x: &[f64]) -> Motion {
-    let mut o = [0.0; 6];
-    for (c, xc) in x.iter().enumerate() {
-        for (k, ok) in o.iter_mut().enumerate() {
-            *ok += m[(k, c)] * xc;
-        }
+    let mut o = Vector6::zeros();
+    for (col, xc) in m.as_slice().chunks_exact(6).zip(x) {
+        o += Vector6::from_column_slice(col) * *xc;
     }
-    Motion::from_slice(&o)
+    Motion::from_slice(o.as_slice())
 }
 
 /// Transport of a twist from a point to another at offset `d` (world): `[v + w x d; w]`.
@@ -155,9 +151,9 @@ pub(crate) fn chain_kinematics(model: &DualArmModel, data: &mut PlantData, q: &[
 }
 
 /// The configuration's part of the chain kinematics, which the rates do not touch: each
-/// arm's frames (not its link-frame `joint_dh`, which no base-frame algorithm reads), Jacobians (`data.arm[i]`, `data.jw`) and tool pose (`data.tool`), the
-/// object pose (`data.object`), its Jacobian through arm 1 (`data.jo`, 6 x n1) and the
-/// grasp constraint Jacobian (`data.phi`, 6 x N).
+/// arm's frames (world coordinates), DH factors and Jacobian (`data.arm[i]`) and tool
+/// pose (`data.tool`), the object pose (`data.object`), its Jacobian through arm 1
+/// (`data.jo`, 6 x n1) and the grasp constraint Jacobian (`data.phi`, 6 x N).
 pub(crate) fn chain_poses(model: &DualArmModel, data: &mut PlantData, q: &[f64]) {
     let n1 = model.arms[0].dof();
     let (q1, q2) = q.split_at(n1);
@@ -167,32 +163,26 @@ pub(crate) fn chain_poses(model: &DualArmModel, data: &mut PlantData, q: &[f64])
         // In world coordinates from the start (the frames, the Jacobian, the tool).
         kinematics::forward_kinematics_from(arm, ad, qi, &arm.base);
         kinematics::jacobian(arm, ad);
-        data.jw[i].copy_from(&ad.jacobian);
         data.tool[i] = *ad.tool();
     }
     let g1inv = model.grasps[0].inverse();
     data.object = data.tool[0].compose(&g1inv);
     let r = data.object.pos - data.tool[0].pos;
-    for (jw, jo) in data.jw[0].as_slice().chunks_exact(6).zip(data.jo.as_mut_slice().chunks_exact_mut(6)) {
-        // The twist at the object origin: v + w x r.
-        let col = shift(&Motion::from_slice(jw), &r);
-        jo[..3].copy_from_slice(col.lin.as_slice());
-        jo[3..].copy_from_slice(col.ang.as_slice());
-    }
-    // Grasp 2: J2 qd2 = A(d) V_O.
+    // Grasp 2: J2 qd2 = A(d) V_O, with V_O = Jo qd1.
     let d = data.tool[1].pos - data.object.pos;
     let n2 = model.arms[1].dof();
     let (phi1, phi2) = data.phi.as_mut_slice().split_at_mut(6 * n1);
-    for (jo, phi) in data.jo.as_slice().chunks_exact(6).zip(phi1.chunks_exact_mut(6)) {
-        let col = shift(&Motion::from_slice(jo), &d);
-        for (p, v) in phi[..3].iter_mut().zip(col.lin.as_slice()) {
-            *p = -v;
-        }
-        for (p, v) in phi[3..].iter_mut().zip(col.ang.as_slice()) {
-            *p = -v;
-        }
+    let j1 = &data.arm[0].jacobian.as_slice()[..6 * n1];
+    for ((jw, jo), phi) in j1.chunks_exact(6).zip(data.jo.as_mut_slice().chunks_exact_mut(6)).zip(phi1.chunks_exact_mut(6)) {
+        // The twist at the object origin, v + w x r, and at tool 2's, negated.
+        let col = shift(&Motion::from_slice(jw), &r);
+        jo[..3].copy_from_slice(col.lin.as_slice());
+        jo[3..].copy_from_slice(col.ang.as_slice());
+        let at2 = shift(&col, &d);
+        phi[..3].copy_from_slice((-at2.lin).as_slice());
+        phi[3..].copy_from_slice((-at2.ang).as_slice());
     }
-    phi2[..6 * n2].copy_from_slice(data.jw[1].as_slice());
+    phi2[..6 * n2].copy_from_slice(&data.arm[1].jacobian.as_slice()[..6 * n2]);
 }
 
 /// The rates' part of the chain kinematics at `qd`, after [`chain_poses`] at the same
@@ -219,7 +209,7 @@ pub(crate) fn chain_rates(model: &DualArmModel, data: &mut PlantData, qd: &[f64]
         data.jw_dot_qd[i] = b;
     }
     let r = data.object.pos - data.tool[0].pos;
-    let v1 = motion_of(&data.jw[0], qd1);
+    let v1 = motion_of(&data.arm[0].jacobian, qd1);
     data.object_twist = shift(&v1, &r);
     let w = data.object_twist.ang;
     let b1 = data.jw_dot_qd[0];

@@ -180,7 +180,11 @@ pub(crate) fn inertia_to_parent(inertia: &SpatialInertia, pose: &Pose) -> Spatia
 
 /// CRBA on an already computed `data.joint_dh`.
 fn crba_from_poses(model: &ArmModel, data: &mut ArmData) {
-    let n = model.dof();
+    crate::linalg::for_small_sizes!(crba_body, model.dof(), model, data)
+}
+
+#[inline(always)]
+fn crba_body(model: &ArmModel, data: &mut ArmData, n: usize) {
     link_frame_backward::<false>(
         &data.joint_dh[..n],
         &model.inertia,
@@ -735,9 +739,25 @@ fn slotine_li_on_poses_with<const MASS: bool, F: FnMut(usize, &DhStep, &Motion, 
     qd_r: &[f64],
     qdd_r: &[f64],
     gravity: Gravity,
-    mut per_link: F,
+    per_link: F,
 ) {
-    let n = model.dof();
+    // The body for each joint count as a literal: its loops unrolled.
+    crate::linalg::for_small_sizes!(slotine_li_body::<MASS, F>, model.dof(), model, data, inertias, qd, qd_r, qdd_r, gravity, per_link)
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn slotine_li_body<const MASS: bool, F: FnMut(usize, &DhStep, &Motion, &Motion, &Motion)>(
+    model: &ArmModel,
+    data: &mut ArmData,
+    inertias: &[SpatialInertia],
+    qd: &[f64],
+    qd_r: &[f64],
+    qdd_r: &[f64],
+    gravity: Gravity,
+    mut per_link: F,
+    n: usize,
+) {
     let mut v = Motion::ZERO;
     let mut v_r = Motion::ZERO;
     let mut a = match gravity {

@@ -83,9 +83,12 @@ impl Start {
 /// O(dt^4) (a passive run's energy drift falls ~16x when dt halves, plant.rs tests).
 #[derive(Debug, Clone)]
 pub struct Rk4 {
+    /// (n) the configuration of stages 2-4.
     stage_q: DVector<f64>,
-    stage_qd: DVector<f64>,
+    /// (n) the stage velocities of stages 2-4 (`kq[0]` is unused: stage 1's is `qd`),
+    /// which are the rates of `q` the step sums.
     kq: [DVector<f64>; 4],
+    /// (n) the stage accelerations.
     kv: [DVector<f64>; 4],
 }
 
@@ -95,7 +98,6 @@ impl Rk4 {
         let z = || DVector::zeros(n);
         Rk4 {
             stage_q: z(),
-            stage_qd: z(),
             kq: [z(), z(), z(), z()],
             kv: [z(), z(), z(), z()],
         }
@@ -125,29 +127,25 @@ impl Integrator for Rk4 {
     ) -> Result<()> {
         let n = q.len();
         let c = [0.0, 0.5 * dt, 0.5 * dt, dt];
-        for s in 0..4 {
-            if s == 0 {
-                self.stage_q.copy_from(q);
-                self.stage_qd.copy_from(qd);
-            } else {
-                // On slices cut to n: the loops index without bounds checks.
-                let (kq, kv) = (&self.kq[s - 1].as_slice()[..n], &self.kv[s - 1].as_slice()[..n]);
-                let (sq, sqd) = (&mut self.stage_q.as_mut_slice()[..n], &mut self.stage_qd.as_mut_slice()[..n]);
-                let (q, qd) = (&q.as_slice()[..n], &qd.as_slice()[..n]);
-                for r in 0..n {
-                    sq[r] = q[r] + c[s] * kq[r];
-                    sqd[r] = qd[r] + c[s] * kv[r];
-                }
+        start.complete(model, data, q.as_slice(), qd.as_slice(), tau)?;
+        self.kv[0].copy_from(&data.qdd);
+        for s in 1..4 {
+            // On slices cut to n: the loops index without bounds checks. Stage 1's
+            // velocity is qd itself.
+            let (q, qd) = (&q.as_slice()[..n], &qd.as_slice()[..n]);
+            let kv = &self.kv[s - 1].as_slice()[..n];
+            let (done, rest) = self.kq.split_at_mut(s);
+            let kq_prev = if s == 1 { qd } else { &done[s - 1].as_slice()[..n] };
+            let (sq, sqd) = (&mut self.stage_q.as_mut_slice()[..n], &mut rest[0].as_mut_slice()[..n]);
+            for r in 0..n {
+                sq[r] = q[r] + c[s] * kq_prev[r];
+                sqd[r] = qd[r] + c[s] * kv[r];
             }
-            if s == 0 {
-                start.complete(model, data, q.as_slice(), qd.as_slice(), tau)?;
-            } else {
-                evaluate(model, data, self.stage_q.as_slice(), self.stage_qd.as_slice(), tau)?;
-            }
-            self.kq[s].copy_from(&self.stage_qd);
+            evaluate(model, data, self.stage_q.as_slice(), self.kq[s].as_slice(), tau)?;
             self.kv[s].copy_from(&data.qdd);
         }
-        let [k0, k1, k2, k3] = self.kq.each_ref().map(|k| &k.as_slice()[..n]);
+        let k0 = &qd.as_slice()[..n];
+        let [_, k1, k2, k3] = self.kq.each_ref().map(|k| &k.as_slice()[..n]);
         let [v0, v1, v2, v3] = self.kv.each_ref().map(|k| &k.as_slice()[..n]);
         let (nq, nqd) = (&mut new_q.as_mut_slice()[..n], &mut new_qd.as_mut_slice()[..n]);
         let (q, qd) = (&q.as_slice()[..n], &qd.as_slice()[..n]);

@@ -15,15 +15,15 @@ pub fn cholesky_in_place(a: &mut DMatrix<f64>) -> Result<(), usize> {
 /// each inlined copy has constant loop bounds the compiler unrolls and checks once, and
 /// with the size as a variable beyond.
 macro_rules! for_small_sizes {
-    ($f:ident, $n:expr, $($arg:expr),*) => {
+    ($f:expr, $n:expr, $($arg:expr),*) => {
         match $n {
-            1 => $f($($arg,)* 1),
-            2 => $f($($arg,)* 2),
-            3 => $f($($arg,)* 3),
-            4 => $f($($arg,)* 4),
-            5 => $f($($arg,)* 5),
-            6 => $f($($arg,)* 6),
-            n => $f($($arg,)* n),
+            1 => ($f)($($arg,)* 1),
+            2 => ($f)($($arg,)* 2),
+            3 => ($f)($($arg,)* 3),
+            4 => ($f)($($arg,)* 4),
+            5 => ($f)($($arg,)* 5),
+            6 => ($f)($($arg,)* 6),
+            n => ($f)($($arg,)* n),
         }
     };
 }

@@ -572,7 +572,7 @@ mod tests {
             for r in 0..ni {
                 let mut jtf = 0.0;
                 for k in 0..6 {
-                    jtf += p.data.jw[i][(k, r)] * fw[k];
+                    jtf += p.data.arm[i].jacobian[(k, r)] * fw[k];
                 }
                 let res = ad.tau[r] - tau[off + r] - jtf;
                 assert!(res.abs() < 1e-9, "arm {} joint {}: residual {res:.3e}", i + 1, r + 1);
