@@ -20,6 +20,7 @@ use crate::dynamics;
 use crate::error::{Error, Result};
 use crate::kinematics::{self, ArmData};
 use crate::linalg::{self, Cholesky6};
+use crate::trig;
 use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew, Force, Motion, Pose, SpatialInertia, Vec3};
 
 /// Workspace of one constrained-dynamics evaluation. All fields written by [`evaluate`].
@@ -31,6 +32,9 @@ pub struct PlantData {
     pub arm: [ArmData; 2],
     /// World `Jdot qd` of tool i.
     pub jw_dot_qd: [Motion; 2],
+    /// (n_i) `(sin, cos)` of each arm's joint angles plus offsets, computed for both arms
+    /// at once (joint i of each in one pair): what the forward kinematics start from.
+    pub joint_trig: [Vec<(f64, f64)>; 2],
     /// Pose of each tool in the world.
     pub tool: [Pose; 2],
     /// Pose of the object frame in the world (from robot 1's tool and grasp 1).
@@ -80,6 +84,7 @@ impl PlantData {
         PlantData {
             arm: [ArmData::new(a1), ArmData::new(a2)],
             jw_dot_qd: [Motion::ZERO; 2],
+            joint_trig: [vec![(0.0, 1.0); n1], vec![(0.0, 1.0); n2]],
             tool: [Pose::identity(); 2],
             object: Pose::identity(),
             object_twist: Motion::ZERO,
@@ -157,11 +162,26 @@ pub(crate) fn chain_kinematics(model: &DualArmModel, data: &mut PlantData, q: &[
 pub(crate) fn chain_poses(model: &DualArmModel, data: &mut PlantData, q: &[f64]) {
     let n1 = model.arms[0].dof();
     let (q1, q2) = q.split_at(n1);
-    for (i, qi) in [q1, q2].into_iter().enumerate() {
+    // Both arms' joint angles' sines and cosines, joint i of each side by side.
+    let n2 = model.arms[1].dof();
+    let both = n1.min(n2);
+    let [t1, t2] = &mut data.joint_trig;
+    let (j1, j2) = (&model.arms[0].joints[..n1], &model.arms[1].joints[..n2]);
+    let (t1, t2, q2) = (&mut t1[..n1], &mut t2[..n2], &q2[..n2]);
+    for i in 0..both {
+        [t1[i], t2[i]] = trig::sin_cos_pair([q1[i] + j1[i].offset, q2[i] + j2[i].offset]);
+    }
+    for i in both..n1 {
+        t1[i] = trig::sin_cos(q1[i] + j1[i].offset);
+    }
+    for i in both..n2 {
+        t2[i] = trig::sin_cos(q2[i] + j2[i].offset);
+    }
+    for i in 0..2 {
         let arm = &model.arms[i];
         let ad = &mut data.arm[i];
         // In world coordinates from the start (the frames, the Jacobian, the tool).
-        kinematics::forward_kinematics_from(arm, ad, qi, &arm.base);
+        kinematics::forward_kinematics_from_trig(arm, ad, &data.joint_trig[i], &arm.base);
         kinematics::jacobian(arm, ad);
         data.tool[i] = *ad.tool();
     }
@@ -170,7 +190,6 @@ pub(crate) fn chain_poses(model: &DualArmModel, data: &mut PlantData, q: &[f64])
     let r = data.object.pos - data.tool[0].pos;
     // Grasp 2: J2 qd2 = A(d) V_O, with V_O = Jo qd1.
     let d = data.tool[1].pos - data.object.pos;
-    let n2 = model.arms[1].dof();
     let (phi1, phi2) = data.phi.as_mut_slice().split_at_mut(6 * n1);
     let j1 = &data.arm[0].jacobian.as_slice()[..6 * n1];
     for ((jw, jo), phi) in j1.chunks_exact(6).zip(data.jo.as_mut_slice().chunks_exact_mut(6)).zip(phi1.chunks_exact_mut(6)) {

@@ -325,18 +325,34 @@ pub fn forward_kinematics_from(model: &ArmModel, data: &mut ArmData, q: &[f64], 
 }
 
 fn frames_pass(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
+    let q = &q[..model.dof()];
+    let trig = |i: usize, j: &crate::model::DhJoint| crate::trig::sin_cos(q[i] + j.offset);
     // The body for each joint count as a literal: its loop unrolled.
-    crate::linalg::for_small_sizes!(frames_body, model.dof(), model, data, q, origin)
+    crate::linalg::for_small_sizes!(frames_body, model.dof(), model, data, trig, origin)
+}
+
+/// [`forward_kinematics_from`] with the joint angles given as `trig[i] = (sin, cos)` of
+/// `q_i + offset_i` (n), computed by the caller: the plant computes both arms' at once
+/// ([`crate::trig::sin_cos_pair`]).
+pub fn forward_kinematics_from_trig(model: &ArmModel, data: &mut ArmData, trig: &[(f64, f64)], origin: &Pose) {
+    let trig = &trig[..model.dof()];
+    crate::linalg::for_small_sizes!(frames_body, model.dof(), model, data, |i: usize, _: &crate::model::DhJoint| trig[i], origin)
 }
 
 #[inline(always)]
-fn frames_body(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose, n: usize) {
-    let (joints, alpha_sin_cos, q) = (&model.joints[..n], &model.alpha_sin_cos[..n], &q[..n]);
+fn frames_body(
+    model: &ArmModel,
+    data: &mut ArmData,
+    trig: impl Fn(usize, &crate::model::DhJoint) -> (f64, f64),
+    origin: &Pose,
+    n: usize,
+) {
+    let (joints, alpha_sin_cos) = (&model.joints[..n], &model.alpha_sin_cos[..n]);
     let (frames, steps) = (&mut data.frame[..n + 1], &mut data.joint_dh[..n]);
     frames[0] = *origin;
     for (i, j) in joints.iter().enumerate() {
         let (sa, ca) = alpha_sin_cos[i];
-        let (st, ct) = crate::trig::sin_cos(q[i] + j.offset);
+        let (st, ct) = trig(i, j);
         steps[i] = DhStep::new(ct, st, ca, sa, j.a, j.d);
         // frame_{i+1} = frame_i Rz(theta) Tz(d) Tx(a) Rx(alpha) by columns: the two
         // rotations about coordinate axes each mix two columns, 24 flops instead of a

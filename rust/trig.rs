@@ -43,6 +43,15 @@ const C: [f64; 6] = [
     -1.135_964_755_778_819_482_65e-11,
 ];
 
+/// The quadrant `k mod 4` from `x 2/pi + ROUNDER`: that sum lies in `[2^52, 2^53)`,
+/// where a double's unit in the last place is 1, so its last mantissa bits are those of
+/// the integer `k` (two's complement for a negative `k`, `|k| < 2^17` here). No
+/// float-to-integer conversion.
+#[inline(always)]
+fn quadrant(rounded: f64) -> u64 {
+    rounded.to_bits() & 3
+}
+
 /// `(sin x, cos x)`.
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
@@ -52,7 +61,8 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     }
     // Round to the nearest integer by adding and removing 1.5 * 2^52 (ties to even):
     // `f64::round` is a library call on the baseline x86-64 target.
-    let k = (x * std::f64::consts::FRAC_2_PI + ROUNDER) - ROUNDER;
+    let rounded = x * std::f64::consts::FRAC_2_PI + ROUNDER;
+    let k = rounded - ROUNDER;
     let r = ((x - k * PIO2_HI) - k * PIO2_MID) - k * PIO2_LO;
     let z = r * r;
     let s = r + r * z * (S[0] + z * (S[1] + z * (S[2] + z * (S[3] + z * (S[4] + z * S[5])))));
@@ -62,13 +72,91 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     let hz = 0.5 * z;
     let w = 1.0 - hz;
     let c = w + (((1.0 - w) - hz) + tail);
-    // The quadrant k mod 4 (k is an exact integer below 2^17 here).
-    match (k as i64) & 3 {
+    match quadrant(rounded) {
         0 => (s, c),
         1 => (c, -s),
         2 => (-s, -c),
         _ => (-c, s),
     }
+}
+
+/// [`sin_cos`] of two angles at once, lane by lane the same operations in the same
+/// order (bit for bit the same results, tested): on x86-64 the reduction and both
+/// polynomials run on SSE2's two-wide registers (part of every x86-64 processor), one
+/// instruction for both lanes; elsewhere lane by lane. The plant pairs joint i of robot 1
+/// with joint i of robot 2. Either argument beyond [`REDUCED_RANGE`] (or NaN) sends both
+/// to [`sin_cos`].
+#[inline]
+pub fn sin_cos_pair(x: [f64; 2]) -> [(f64, f64); 2] {
+    if !(x[0].abs() < REDUCED_RANGE && x[1].abs() < REDUCED_RANGE) {
+        return [sin_cos(x[0]), sin_cos(x[1])];
+    }
+    let (rounded, s, c) = reduced_pair(x);
+    let mut out = [(0.0, 0.0); 2];
+    for l in 0..2 {
+        // Quadrant q: odd swaps sin and cos; sin is negated in quadrants 2 and 3, cos in
+        // 1 and 2 (what sin_cos's match does).
+        let q = quadrant(rounded[l]);
+        let (a, b) = if q & 1 != 0 { (c[l], s[l]) } else { (s[l], c[l]) };
+        out[l] = (if q & 2 != 0 { -a } else { a }, if (q + 1) & 2 != 0 { -b } else { b });
+    }
+    out
+}
+
+/// `x 2/pi + ROUNDER` (whose last bits are the quadrant) and the sine and cosine of the
+/// reduced arguments of [`sin_cos`], for two arguments within [`REDUCED_RANGE`].
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[inline(always)]
+fn reduced_pair(x: [f64; 2]) -> ([f64; 2], [f64; 2], [f64; 2]) {
+    // SAFETY: these intrinsics only need SSE2, which the cfg above has: it is part of the
+    // x86-64 baseline, enabled for every x86-64 target. They read and write registers
+    // only (no memory).
+    unsafe { reduced_pair_sse2(x) }
+}
+
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[inline(always)]
+unsafe fn reduced_pair_sse2(x: [f64; 2]) -> ([f64; 2], [f64; 2], [f64; 2]) {
+    use std::arch::x86_64::{_mm_add_pd, _mm_cvtsd_f64, _mm_mul_pd, _mm_set1_pd, _mm_set_pd, _mm_sub_pd, _mm_unpackhi_pd};
+    let v = |a: f64| _mm_set1_pd(a);
+    let xv = _mm_set_pd(x[1], x[0]);
+    let rounded = _mm_add_pd(_mm_mul_pd(xv, v(std::f64::consts::FRAC_2_PI)), v(ROUNDER));
+    let k = _mm_sub_pd(rounded, v(ROUNDER));
+    let r = _mm_sub_pd(_mm_sub_pd(_mm_sub_pd(xv, _mm_mul_pd(k, v(PIO2_HI))), _mm_mul_pd(k, v(PIO2_MID))), _mm_mul_pd(k, v(PIO2_LO)));
+    let z = _mm_mul_pd(r, r);
+    // Horner from the highest coefficient, as the scalar expression nests.
+    let horner = |p: &[f64; 6]| {
+        let mut acc = v(p[5]);
+        for &coef in p[..5].iter().rev() {
+            acc = _mm_add_pd(v(coef), _mm_mul_pd(z, acc));
+        }
+        acc
+    };
+    let s = _mm_add_pd(r, _mm_mul_pd(_mm_mul_pd(r, z), horner(&S)));
+    let tail = _mm_mul_pd(_mm_mul_pd(z, z), horner(&C));
+    let hz = _mm_mul_pd(v(0.5), z);
+    let w = _mm_sub_pd(v(1.0), hz);
+    let c = _mm_add_pd(w, _mm_add_pd(_mm_sub_pd(_mm_sub_pd(v(1.0), w), hz), tail));
+    let lanes = |a| [_mm_cvtsd_f64(a), _mm_cvtsd_f64(_mm_unpackhi_pd(a, a))];
+    (lanes(rounded), lanes(s), lanes(c))
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+#[inline(always)]
+fn reduced_pair(x: [f64; 2]) -> ([f64; 2], [f64; 2], [f64; 2]) {
+    let (mut rounded, mut s, mut c) = ([0.0; 2], [0.0; 2], [0.0; 2]);
+    for l in 0..2 {
+        rounded[l] = x[l] * std::f64::consts::FRAC_2_PI + ROUNDER;
+        let k = rounded[l] - ROUNDER;
+        let r = ((x[l] - k * PIO2_HI) - k * PIO2_MID) - k * PIO2_LO;
+        let z = r * r;
+        s[l] = r + r * z * (S[0] + z * (S[1] + z * (S[2] + z * (S[3] + z * (S[4] + z * S[5])))));
+        let tail = z * z * (C[0] + z * (C[1] + z * (C[2] + z * (C[3] + z * (C[4] + z * C[5])))));
+        let hz = 0.5 * z;
+        let w = 1.0 - hz;
+        c[l] = w + (((1.0 - w) - hz) + tail);
+    }
+    (rounded, s, c)
 }
 
 #[cfg(test)]
@@ -128,6 +216,27 @@ mod tests {
         }
         let (s, c) = sin_cos(f64::NAN);
         assert!(s.is_nan() && c.is_nan());
+    }
+
+    /// The pair is [`sin_cos`] lane by lane, bit for bit, in every quadrant, at the
+    /// reduction's edges and beyond its range (where both lanes go to the scalar path).
+    #[test]
+    fn the_pair_is_two_single_calls_bit_for_bit() {
+        let mut xs: Vec<f64> = (0..20_000).map(|i| -30.0 + 3e-3 * i as f64 + 1.1e-7).collect();
+        for k in -40i32..=40 {
+            for d in [0.0, 1e-17, -1e-12, -0.7853981, 0.7853982] {
+                xs.push(k as f64 * std::f64::consts::FRAC_PI_2 + d);
+            }
+        }
+        xs.extend([0.0, -0.0, 5e-324, 9.99e4, 1.0e5, -3.3e7, f64::INFINITY, f64::NAN]);
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+        for w in xs.windows(2) {
+            let pair = sin_cos_pair([w[0], w[1]]);
+            for (l, &x) in w.iter().enumerate() {
+                let (s, c) = sin_cos(x);
+                assert!(same(pair[l].0, s) && same(pair[l].1, c), "x = {x:e} in lane {l}");
+            }
+        }
     }
 
     /// An identity the library is not consulted for: sin^2 + cos^2 = 1 to rounding, and
