@@ -28,7 +28,10 @@ use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew
 pub struct PlantData {
     /// Each arm's workspace: its frames in world coordinates, and so its Jacobian, and
     /// its DH factors ([`kinematics::forward_kinematics_from`] the arm's base pose); the
-    /// link-frame velocities, accelerations and wrenches of its mass-and-bias pass.
+    /// link-frame velocities, accelerations and wrenches of its mass-and-bias pass, its
+    /// bias `C qd + g` in `tau` and, after [`prepare`], the Cholesky factor `L_i` of its
+    /// mass matrix in `mass_matrix` (lower triangle, factored in place): robot 1's with
+    /// the plate.
     pub arm: [ArmData; 2],
     /// World `Jdot qd` of tool i.
     pub jw_dot_qd: [Motion; 2],
@@ -47,13 +50,9 @@ pub struct PlantData {
     pub object_bias: Motion,
     /// Object acceleration (classical, of the object-frame origin), world.
     pub object_acc: Motion,
-    /// (n_i x n_i) mass matrix of each arm, robot 1's including the plate; after
-    /// [`prepare`] its Cholesky factor `L_i` (lower triangle).
-    pub m: [DMatrix<f64>; 2],
-    /// (n_i) reciprocals of the diagonal of `L_i`: the solves multiply by them.
+    /// (n_i) reciprocals of the diagonal of `L_i`, the Cholesky factor of arm i's mass
+    /// matrix that [`prepare`] leaves in `arm[i].mass_matrix`: the solves multiply by them.
     pub m_inv_diag: [DVector<f64>; 2],
-    /// (n_i) bias `C qd + g` of each arm, robot 1's including the plate.
-    pub h: [DVector<f64>; 2],
     /// (6 x N) grasp-2 constraint Jacobian `Phi`.
     pub phi: DMatrix<f64>,
     /// `gamma = Phi qdd` right-hand side.
@@ -91,9 +90,7 @@ impl PlantData {
             jo: Matrix6xX::zeros(n1),
             object_bias: Motion::ZERO,
             object_acc: Motion::ZERO,
-            m: [DMatrix::zeros(n1, n1), DMatrix::zeros(n2, n2)],
             m_inv_diag: [DVector::zeros(n1), DVector::zeros(n2)],
-            h: [DVector::zeros(n1), DVector::zeros(n2)],
             phi: DMatrix::zeros(6, n),
             gamma: Vector6::zeros(),
             zt: Matrix6xX::zeros(n),
@@ -271,7 +268,7 @@ pub fn evaluate(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64
 
 /// The part of an evaluation that does not depend on the torques (nine tenths of its
 /// cost): everything [`kinematics_at`] writes, the mass matrices and biases with the
-/// plate (`data.m` factored in place, `data.h`), `data.zt` (`Z^T`) and the factor of
+/// plate (`data.arm[i].mass_matrix` factored in place, `data.arm[i].tau`), `data.zt` (`Z^T`) and the factor of
 /// `S = Z^T Z` (`data.s_chol`). A controller samples the state before it chooses the
 /// torques; the step that follows at that state needs only [`solve`].
 pub fn prepare(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64]) -> Result<()> {
@@ -284,32 +281,30 @@ pub fn prepare(model: &DualArmModel, data: &mut PlantData, q: &[f64], qd: &[f64]
 pub(crate) fn prepare_after_poses(model: &DualArmModel, data: &mut PlantData, qd: &[f64]) -> Result<()> {
     chain_rates(model, data, qd, Terms::Dynamics);
     let n1 = model.arms[0].dof();
-    for i in 0..2 {
-        // chain_rates ran each arm's mass-and-bias pass just above, robot 1's with the
-        // plate on its last link.
-        data.m[i].copy_from(&data.arm[i].mass_matrix);
-        data.h[i].copy_from(&data.arm[i].tau);
-    }
+    // chain_rates ran each arm's mass-and-bias pass just above (robot 1's with the plate
+    // on its last link): M_i in arm[i].mass_matrix, h_i = C qd + g in arm[i].tau.
     // KKT by the Cholesky factors M_i = L_i L_i^T, block by block:
     // u = L^-1 (tau - h), Z = L^-1 Phi^T, S = Z^T Z = Phi M^-1 Phi^T,
     // lambda = S^-1 (gamma - Z^T u), qdd = L^-T (u + Z lambda).
     // Z is kept transposed, `zt = Z^T` (6 x N), so that every step below works on whole
-    // 6-vectors (a column of `zt` is a row of Z); it starts as Phi.
-    data.zt.copy_from(&data.phi);
+    // 6-vectors (a column of `zt` is a row of Z).
     let offsets = [0, n1];
     for i in 0..2 {
         let ni = model.arms[i].dof();
         let off = offsets[i];
-        linalg::cholesky_slice_inv(data.m[i].as_mut_slice(), ni, data.m_inv_diag[i].as_mut_slice()).map_err(|j| Error::Singular {
+        let l = data.arm[i].mass_matrix.as_mut_slice();
+        linalg::cholesky_slice_inv(l, ni, data.m_inv_diag[i].as_mut_slice()).map_err(|j| Error::Singular {
             during: "plant dynamics",
             detail: format!("the mass matrix of {} is not positive definite (pivot {})", model.arms[i].name, j + 1),
         })?;
         // L_i Z_i = Phi_i^T, on the rows of Z_i (the columns of zt).
-        linalg::forward_substitute_rows6_inv(
-            data.m[i].as_slice(),
+        let cols = 6 * off..6 * (off + ni);
+        linalg::forward_substitute_rows6_inv_from(
+            l,
             data.m_inv_diag[i].as_slice(),
             ni,
-            &mut data.zt.as_mut_slice()[6 * off..6 * (off + ni)],
+            &data.phi.as_slice()[cols.clone()],
+            &mut data.zt.as_mut_slice()[cols],
         );
     }
     // S = sum over the rows z_c of Z of z_c z_c^T.
@@ -331,10 +326,10 @@ pub fn solve(model: &DualArmModel, data: &mut PlantData, tau: &[f64]) {
         let ni = model.arms[i].dof();
         let off = offsets[i];
         let u = &mut data.qdd.as_mut_slice()[off..off + ni];
-        for ((u, t), h) in u.iter_mut().zip(&tau[off..off + ni]).zip(data.h[i].as_slice()) {
+        for ((u, t), h) in u.iter_mut().zip(&tau[off..off + ni]).zip(data.arm[i].tau.as_slice()) {
             *u = t - h;
         }
-        linalg::forward_substitute_inv(data.m[i].as_slice(), data.m_inv_diag[i].as_slice(), ni, u);
+        linalg::forward_substitute_inv(data.arm[i].mass_matrix.as_slice(), data.m_inv_diag[i].as_slice(), ni, u);
     }
     let mut rhs = data.gamma;
     for (zc, uc) in data.zt.as_slice().chunks_exact(6).zip(data.qdd.as_slice()) {
@@ -348,7 +343,7 @@ pub fn solve(model: &DualArmModel, data: &mut PlantData, tau: &[f64]) {
     for i in 0..2 {
         let ni = model.arms[i].dof();
         let off = offsets[i];
-        linalg::back_substitute_inv(data.m[i].as_slice(), data.m_inv_diag[i].as_slice(), ni, &mut data.qdd.as_mut_slice()[off..off + ni]);
+        linalg::back_substitute_inv(data.arm[i].mass_matrix.as_slice(), data.m_inv_diag[i].as_slice(), ni, &mut data.qdd.as_mut_slice()[off..off + ni]);
     }
     let a1 = motion_of(&data.jo, &data.qdd.as_slice()[..n1]);
     data.object_acc = a1 + data.object_bias;

@@ -124,28 +124,31 @@ fn back_inv_body(ls: &[f64], inv_diag: &[f64], y: &mut [f64], n: usize) {
 
 /// [`forward_substitute_inv`] on six right-hand sides at once, kept as rows: `L Z = B`
 /// for `B` (n x 6) given transposed in `bt` (6 x n column-major, column r is row r of
-/// `B`), which becomes `Z^T`. Column-oriented (row k of Z final, then taken from the rows
-/// below it), every step on whole 6-vectors: the closed-chain evaluator's
-/// `Z = L^-1 Phi^T` for each arm.
-pub fn forward_substitute_rows6_inv(ls: &[f64], inv_diag: &[f64], n: usize, bt: &mut [f64]) {
-    for_small_sizes!(forward_rows6_body, n, ls, inv_diag, bt)
+/// `B`), `Z^T` written to `zt` (the same shape). Row by row of Z
+/// (`z_k = (b_k - sum_{r<k} L_kr z_r) / L_kk`, the subtractions in the order of r, as
+/// [`forward_substitute_inv`] takes them), every step on whole 6-vectors, reading `B`
+/// once: the closed-chain evaluator's `Z = L^-1 Phi^T` for each arm.
+pub fn forward_substitute_rows6_inv_from(ls: &[f64], inv_diag: &[f64], n: usize, bt: &[f64], zt: &mut [f64]) {
+    for_small_sizes!(forward_rows6_body, n, ls, inv_diag, bt, zt)
 }
 
 #[inline(always)]
-fn forward_rows6_body(ls: &[f64], inv_diag: &[f64], bt: &mut [f64], n: usize) {
-    let (ls, inv_diag, bt) = (&ls[..n * n], &inv_diag[..n], &mut bt[..6 * n]);
+fn forward_rows6_body(ls: &[f64], inv_diag: &[f64], bt: &[f64], zt: &mut [f64], n: usize) {
+    let (ls, inv_diag, bt, zt) = (&ls[..n * n], &inv_diag[..n], &bt[..6 * n], &mut zt[..6 * n]);
     for k in 0..n {
-        let col = &ls[k * n..(k + 1) * n];
-        let (done, rest) = bt.split_at_mut(6 * (k + 1));
-        let zk = &mut done[6 * k..];
-        let r = inv_diag[k];
-        for v in zk.iter_mut() {
-            *v *= r;
-        }
-        for (zr, lrk) in rest.chunks_exact_mut(6).zip(&col[k + 1..]) {
-            for (a, b) in zr.iter_mut().zip(zk.iter()) {
-                *a -= lrk * b;
+        let (done, rest) = zt.split_at_mut(6 * k);
+        let mut zk = [0.0; 6];
+        zk.copy_from_slice(&bt[6 * k..6 * k + 6]);
+        for (r, zr) in done.chunks_exact(6).enumerate() {
+            // L_kr: row k of column r (column-major).
+            let lkr = ls[r * n + k];
+            for (a, b) in zk.iter_mut().zip(zr) {
+                *a -= lkr * b;
             }
+        }
+        let inv = inv_diag[k];
+        for (out, a) in rest[..6].iter_mut().zip(&zk) {
+            *out = a * inv;
         }
     }
 }
@@ -407,8 +410,8 @@ mod tests {
                 // Six right-hand sides kept as rows: L Z = B with B^T (6 x n) in place,
                 // against nalgebra's triangular solve with the reference factor.
                 let bt = nalgebra::Matrix6xX::<f64>::from_fn(n, |r, c| ((r * 7 + c * 3) as f64 * 0.37).cos());
-                let mut zt = bt.clone();
-                forward_substitute_rows6_inv(l.as_slice(), &inv, n, zt.as_mut_slice());
+                let mut zt = nalgebra::Matrix6xX::<f64>::zeros(n);
+                forward_substitute_rows6_inv_from(l.as_slice(), &inv, n, bt.as_slice(), zt.as_mut_slice());
                 let z = lr.solve_lower_triangular(&bt.transpose()).unwrap();
                 assert!((zt.transpose() - &z).amax() < 1e-12 * (1.0 + z.amax()), "rows, n = {n}");
                 if n == 6 {

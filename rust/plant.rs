@@ -959,7 +959,7 @@ mod tests {
         let mut b = a.clone();
         a.sample_object_state().unwrap();
         b.sample_object_state().unwrap();
-        b.data.h[1][0] += 1.0;
+        b.data.arm[1].tau[0] += 1.0;
         step_both(&mut a, &mut b, &tau);
         assert_ne!(a.state, b.state);
         let before = crate::alloc_counter::allocations();
