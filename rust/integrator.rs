@@ -128,7 +128,7 @@ impl Integrator for Rk4 {
         let n = q.len();
         let c = [0.0, 0.5 * dt, 0.5 * dt, dt];
         start.complete(model, data, q.as_slice(), qd.as_slice(), tau)?;
-        self.kv[0].copy_from(&data.qdd);
+        self.kv[0].as_mut_slice().copy_from_slice(data.qdd.as_slice());
         for s in 1..4 {
             // On slices cut to n: the loops index without bounds checks. Stage 1's
             // velocity is qd itself.
@@ -142,7 +142,7 @@ impl Integrator for Rk4 {
                 sqd[r] = qd[r] + c[s] * kv[r];
             }
             evaluate(model, data, self.stage_q.as_slice(), self.kq[s].as_slice(), tau)?;
-            self.kv[s].copy_from(&data.qdd);
+            self.kv[s].as_mut_slice().copy_from_slice(data.qdd.as_slice());
         }
         let k0 = &qd.as_slice()[..n];
         let [_, k1, k2, k3] = self.kq.each_ref().map(|k| &k.as_slice()[..n]);

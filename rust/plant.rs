@@ -227,8 +227,8 @@ impl Plant {
                 detail: "the state became non-finite".into(),
             });
         }
-        self.state.q.copy_from(&self.new_q);
-        self.state.qd.copy_from(&self.new_qd);
+        self.state.q.as_mut_slice().copy_from_slice(self.new_q.as_slice());
+        self.state.qd.as_mut_slice().copy_from_slice(self.new_qd.as_slice());
         self.state.t += dt;
         self.steps += 1;
         self.last_tau.copy_from_slice(tau);
@@ -272,7 +272,7 @@ impl Plant {
 
     /// What `data` holds at the current state ([`Start::Fresh`] if it is of another).
     fn ready_at_state(&self) -> Start {
-        if self.ready != Start::Fresh && self.ready_q == self.state.q && self.ready_qd == self.state.qd {
+        if self.ready != Start::Fresh && self.ready_q.as_slice() == self.state.q.as_slice() && self.ready_qd.as_slice() == self.state.qd.as_slice() {
             self.ready
         } else {
             Start::Fresh
@@ -289,8 +289,8 @@ impl Plant {
 
     fn mark_ready(&mut self, what: Start) {
         self.ready = what;
-        self.ready_q.copy_from(&self.state.q);
-        self.ready_qd.copy_from(&self.state.qd);
+        self.ready_q.as_mut_slice().copy_from_slice(self.state.q.as_slice());
+        self.ready_qd.as_mut_slice().copy_from_slice(self.state.qd.as_slice());
     }
 
     /// Everything a log row reports at the current state under the applied torques `tau`

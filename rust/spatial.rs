@@ -453,12 +453,13 @@ pub fn body_regressor(v: &Motion, w: &Motion, a: &Motion) -> [Force; 10] {
 
 /// Rotation `Rz(yaw) Ry(pitch) Rx(roll)`.
 pub fn rot_from_rpy(rpy: &Vec3) -> Mat3 {
-    rot_from_sin_cos(rpy.x.sin_cos(), rpy.y.sin_cos(), rpy.z.sin_cos())
+    rot_from_sin_cos(crate::trig::sin_cos(rpy.x), crate::trig::sin_cos(rpy.y), crate::trig::sin_cos(rpy.z))
 }
 
 /// The sines and cosines of roll, pitch and yaw: one evaluation of the trigonometry for
 /// [`rot_from_rpy`], [`rpy_rate_matrix`] and [`rpy_rate_matrix_dot`] at the same angles
-/// (the same operations, so the same bits).
+/// (the same operations, so the same bits). All of them take [`crate::trig::sin_cos`]
+/// (an object's angles are sampled with every control step).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RpyTrig {
     roll: (f64, f64),
@@ -469,9 +470,9 @@ pub struct RpyTrig {
 impl RpyTrig {
     pub fn new(rpy: &Vec3) -> RpyTrig {
         RpyTrig {
-            roll: rpy.x.sin_cos(),
-            pitch: rpy.y.sin_cos(),
-            yaw: rpy.z.sin_cos(),
+            roll: crate::trig::sin_cos(rpy.x),
+            pitch: crate::trig::sin_cos(rpy.y),
+            yaw: crate::trig::sin_cos(rpy.z),
         }
     }
 
@@ -513,7 +514,7 @@ pub fn rpy_from_rot(r: &Mat3) -> Vec3 {
 
 /// `E(rpy)` with `omega = E(rpy) rpy_dot` (world-frame angular velocity), DESIGN.md §2.
 pub fn rpy_rate_matrix(rpy: &Vec3) -> Mat3 {
-    rate_from_sin_cos(rpy.y.sin_cos(), rpy.z.sin_cos())
+    rate_from_sin_cos(crate::trig::sin_cos(rpy.y), crate::trig::sin_cos(rpy.z))
 }
 
 #[inline]
@@ -523,7 +524,7 @@ fn rate_from_sin_cos((sp, cp): (f64, f64), (sy, cy): (f64, f64)) -> Mat3 {
 
 /// `d/dt E(rpy)` along `rpy_dot`.
 pub fn rpy_rate_matrix_dot(rpy: &Vec3, rpy_dot: &Vec3) -> Mat3 {
-    rate_dot_from_sin_cos(rpy.y.sin_cos(), rpy.z.sin_cos(), rpy_dot)
+    rate_dot_from_sin_cos(crate::trig::sin_cos(rpy.y), crate::trig::sin_cos(rpy.z), rpy_dot)
 }
 
 #[inline]
