@@ -946,10 +946,10 @@ pub fn object_force(
 
 /// After [`object_kinematics`] at the same state: `m_bar` of [`object_inertia`] and the
 /// model force of [`object_force`] at once (the same numbers to rounding, tests), each
-/// arm's mass matrix and Slotine-Li force from one base-frame pass
-/// ([`dynamics::mass_and_slotine_li_after_kinematics`]) that moves every link inertia
-/// once for both: what a law needing `M_bar` and the model force at one sample costs
-/// (robust with inertia weights). Writes what both write. No allocation.
+/// arm's mass matrix and Slotine-Li force from one link-frame pass
+/// ([`dynamics::mass_and_slotine_li_in_link_frames`]: the CRBA's composites carried back
+/// with the recursion's wrenches): what a law needing `M_bar` and the model force at one
+/// sample costs (robust with inertia weights). Writes what both write. No allocation.
 pub fn object_inertia_and_force(
     model: &DualArmModel,
     data: &mut ObjectModelData,
@@ -968,7 +968,7 @@ pub fn object_inertia_and_force(
 enum ArmPass {
     /// The link-frame recursion alone.
     SlotineLi,
-    /// The base-frame pass that also writes the arm's mass matrix.
+    /// The fused link-frame pass that also writes the arm's mass matrix.
     MassAndSlotineLi,
 }
 
@@ -1712,7 +1712,7 @@ mod tests {
         }
     }
 
-    /// `M_bar` and the model force from the one base-frame pass per arm equal the dense
+    /// `M_bar` and the model force from the one fused pass per arm equal the dense
     /// object model's `M_bar` and `M_bar zeta_dot + C_bar zeta + G_bar`, under two
     /// gravities, for the paper pair, two PUMAs and the mixed pair, also where the dense
     /// tangent map holds `Gamma` (no block factors); and they allocate nothing.

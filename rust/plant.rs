@@ -849,7 +849,7 @@ mod tests {
         let f = q.grasp_wrenches_under(&tau).unwrap();
         assert_eq!(obs.squeeze, internal_wrench(&q.data, &f).0);
         assert_eq!((obs.violation, obs.velocity_violation), q.constraint_violation());
-        // The log row's energies come from the base-frame terms of the evaluation, the
+        // The log row's energies come from the link-frame terms of the evaluation, the
         // query's from each body's own twist: the same to rounding.
         let (kinetic, potential) = q.energy();
         assert!((obs.kinetic - kinetic).abs() < 1e-13 * (1.0 + kinetic.abs()), "{} vs {kinetic}", obs.kinetic);

@@ -84,7 +84,7 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 /// order (bit for bit the same results, tested): on x86-64 the reduction and both
 /// polynomials run on SSE2's two-wide registers (part of every x86-64 processor), one
 /// instruction for both lanes; elsewhere lane by lane. The plant pairs joint i of robot 1
-/// with joint i of robot 2. Either argument beyond [`REDUCED_RANGE`] (or NaN) sends both
+/// with joint i of robot 2. Either argument beyond `REDUCED_RANGE` (or NaN) sends both
 /// to [`sin_cos`].
 #[inline]
 pub fn sin_cos_pair(x: [f64; 2]) -> [(f64, f64); 2] {
@@ -104,7 +104,7 @@ pub fn sin_cos_pair(x: [f64; 2]) -> [(f64, f64); 2] {
 }
 
 /// `x 2/pi + ROUNDER` (whose last bits are the quadrant) and the sine and cosine of the
-/// reduced arguments of [`sin_cos`], for two arguments within [`REDUCED_RANGE`].
+/// reduced arguments of [`sin_cos`], for two arguments within `REDUCED_RANGE`.
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
 #[inline(always)]
 fn reduced_pair(x: [f64; 2]) -> ([f64; 2], [f64; 2], [f64; 2]) {
