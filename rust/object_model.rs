@@ -1609,6 +1609,47 @@ mod tests {
         m
     }
 
+    /// The plant's closed-chain evaluation (joint space, Lagrange multiplier, the plate in
+    /// robot 1's last link, both arms' joint angles' trigonometry paired) against this
+    /// object-space model's prediction `xi_ddot` for the same torques, on the PUMA pair
+    /// (6 + 6 joints, every angle paired) and the mixed pair (6 + 5: robot 1's last joint
+    /// alone), at states moving near the reference pose. (The mixed pair's dependent
+    /// coordinate is a function of the free ones, and accelerates with them.)
+    #[test]
+    fn the_plant_of_other_pairs_moves_as_the_object_model_predicts() {
+        use crate::constrained_dynamics::{object_acceleration, object_coordinates};
+        use crate::plant::Plant;
+        for model in [puma_pair(), mixed_pair()] {
+            let nq = model.joint_count();
+            let x0 = model.reference_pose;
+            for s in [0.0, 2.0] {
+                // From rest at the reference pose, moving after a few steps under torques
+                // off the holding ones (two patterns).
+                let mut plant = Plant::new(model.clone(), x0.as_slice(), &[0.0; 6], None).unwrap();
+                let tau: Vec<f64> = (0..nq).map(|r| 0.3 * ((r as f64) * 1.3 + s).sin()).collect();
+                for _ in 0..20 {
+                    plant.step(&tau, 1e-3).unwrap();
+                }
+                plant.evaluate(&tau).unwrap();
+                let (xp, xdp) = object_coordinates(&plant.data).unwrap();
+                let xdd = object_acceleration(&plant.data).unwrap();
+                let mut od = ObjectModelData::new(&model);
+                let n1 = model.arms[0].dof();
+                od.chain.q[0].copy_from_slice(&plant.state.q.as_slice()[..n1]);
+                od.chain.q[1].copy_from_slice(&plant.state.q.as_slice()[n1..]);
+                od.chain.x0 = xp;
+                let xi: Vec<f64> = model.free.free.iter().map(|&i| xp[i]).collect();
+                let xid: Vec<f64> = model.free.free.iter().map(|&i| xdp[i]).collect();
+                object_model(&model, &mut od, &xi, &xid).unwrap();
+                let pred = predicted_acceleration(&od, &xid, &tau).unwrap();
+                for (j, &i) in model.free.free.iter().enumerate() {
+                    assert!((pred[j] - xdd[i]).abs() < 1e-8 * (1.0 + xdd[i].abs()), "coordinate {i}: model {} plant {}", pred[j], xdd[i]);
+                }
+                assert!(xdd.norm() > 1e-3, "nothing moved: the check would pass on zeros");
+            }
+        }
+    }
+
     /// States `(xi, xi_dot, zeta, zeta_dot)` of `model` near its reference pose.
     fn states_of(model: &DualArmModel) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>)> {
         if model.free.free.len() == 4 {
