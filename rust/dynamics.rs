@@ -728,7 +728,10 @@ pub fn slotine_li_and_regressor_transpose_after_kinematics(
 }
 
 /// The body of [`slotine_li_on_poses`], calling `per_link(i, step_i, v_i, v_r_i, a_i)`
-/// as each link's rates are found (link frame).
+/// as each link's rates are found (link frame); with `MASS` the way back is
+/// [`link_frame_backward`], which also writes the mass matrix and the composites of
+/// `inertias` ([`mass_and_slotine_li_in_link_frames`]). Dispatches on the joint count to
+/// `slotine_li_body`, the same parameters and `n` a literal.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn slotine_li_on_poses_with<const MASS: bool, F: FnMut(usize, &DhStep, &Motion, &Motion, &Motion)>(
