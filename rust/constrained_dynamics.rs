@@ -27,7 +27,7 @@ use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew
 #[derive(Debug, Clone)]
 pub struct PlantData {
     /// Each arm's workspace: its frames in world coordinates, and so its Jacobian, and
-    /// its DH factors ([`kinematics::forward_kinematics_from`] the arm's base pose); the
+    /// its DH factors ([`kinematics::forward_kinematics_from_trig`] the arm's base pose); the
     /// link-frame velocities, accelerations and wrenches of its mass-and-bias pass, its
     /// bias `C qd + g` in `tau` and, after [`prepare`], the Cholesky factor `L_i` of its
     /// mass matrix in `mass_matrix` (lower triangle, factored in place): robot 1's with

@@ -317,9 +317,10 @@ pub fn forward_kinematics(model: &ArmModel, data: &mut ArmData, q: &[f64]) {
 /// [`forward_kinematics`] in other coordinates: `data.frame[0] = origin` (the base's pose
 /// in them) and every frame after it in them; `data.joint_dh` does not depend on it. With
 /// `origin = model.base` the frames, the [`jacobian`], the tool and [`bias_acceleration`]
-/// are in the world: no world Jacobian to rotate, no tool pose to compose. What the
-/// plant's evaluator runs: world frames for the Jacobians, DH factors for the link-frame
-/// dynamics (`dynamics::mass_and_bias_in_link_frames`).
+/// are in the world: no world Jacobian to rotate, no tool pose to compose; world frames
+/// for the Jacobians, DH factors for the link-frame dynamics
+/// (`dynamics::mass_and_bias_in_link_frames`). The plant's evaluator runs the same from
+/// both arms' angles at once ([`forward_kinematics_from_trig`]).
 pub fn forward_kinematics_from(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
     frames_pass(model, data, q, origin);
 }
@@ -389,11 +390,11 @@ pub fn forward_kinematics_checked(model: &ArmModel, data: &mut ArmData, q: &[f64
 
 /// Fills `data.jacobian` (base frame) from `data.frame`; call after `forward_kinematics`.
 pub fn jacobian(model: &ArmModel, data: &mut ArmData) {
-    crate::linalg::for_small_sizes!(jacobian_body, model.dof(), model, data)
+    crate::linalg::for_small_sizes!(jacobian_body, model.dof(), data)
 }
 
 #[inline(always)]
-fn jacobian_body(_model: &ArmModel, data: &mut ArmData, n: usize) {
+fn jacobian_body(data: &mut ArmData, n: usize) {
     let frames = &data.frame[..n + 1];
     let p_tool = frames[n].pos;
     for (f, col) in frames[..n].iter().zip(data.jacobian.as_mut_slice()[..6 * n].chunks_exact_mut(6)) {
@@ -636,6 +637,16 @@ pub(crate) mod tests {
         }
     }
 
+    /// Case k of the DH-factor tests: a random angle, and the twist, `a` and `d` each
+    /// exactly 0 in half of the cases (alternating so that every combination occurs);
+    /// returns the step and `[theta, alpha, a, d]`.
+    fn random_step(rng: &mut Rng, k: usize) -> (DhStep, [f64; 4]) {
+        let (theta, alpha) = (rng.vec(1, -3.0, 3.0)[0], if k % 2 == 0 { 0.0 } else { rng.vec(1, -3.0, 3.0)[0] });
+        let a = if k % 4 < 2 { 0.0 } else { rng.vec(1, -0.5, 0.5)[0] };
+        let d = if k % 8 < 4 { 0.0 } else { rng.vec(1, -0.5, 0.5)[0] };
+        (DhStep::new(theta.cos(), theta.sin(), alpha.cos(), alpha.sin(), a, d), [theta, alpha, a, d])
+    }
+
     /// The base joint's shortcuts against the whole transforms they are parts of, at
     /// random angles and twists (half of them zero, which takes the untwisted branch),
     /// with and without the offsets.
@@ -643,10 +654,7 @@ pub(crate) mod tests {
     fn dh_base_joint_shortcuts_are_parts_of_the_whole_transforms() {
         let mut rng = Rng(43);
         for k in 0..64 {
-            let (theta, alpha) = (rng.vec(1, -3.0, 3.0)[0], if k % 2 == 0 { 0.0 } else { rng.vec(1, -3.0, 3.0)[0] });
-            let a = if k % 4 < 2 { 0.0 } else { rng.vec(1, -0.5, 0.5)[0] };
-            let d = if k % 8 < 4 { 0.0 } else { rng.vec(1, -0.5, 0.5)[0] };
-            let step = DhStep::new(theta.cos(), theta.sin(), alpha.cos(), alpha.sin(), a, d);
+            let (step, [_, alpha, _, _]) = random_step(&mut rng, k);
             assert_eq!(step.twisted, alpha != 0.0);
             let x = rng.vec(9, -1.0, 1.0);
             let f = Force::new(Vec3::new(x[0], x[1], x[2]), Vec3::new(x[3], x[4], x[5]));
@@ -670,10 +678,7 @@ pub(crate) mod tests {
     fn dh_inertia_transform_at_any_twist() {
         let mut rng = Rng(41);
         for k in 0..64 {
-            let (theta, alpha) = (rng.vec(1, -3.0, 3.0)[0], if k % 2 == 0 { 0.0 } else { rng.vec(1, -3.0, 3.0)[0] });
-            let a = if k % 4 < 2 { 0.0 } else { rng.vec(1, -0.5, 0.5)[0] };
-            let d = if k % 8 < 4 { 0.0 } else { rng.vec(1, -0.5, 0.5)[0] };
-            let step = DhStep::new(theta.cos(), theta.sin(), alpha.cos(), alpha.sin(), a, d);
+            let (step, [theta, alpha, a, d]) = random_step(&mut rng, k);
             let c = rng.vec(3, -0.3, 0.3);
             let body = SpatialInertia::from_com(
                 0.5 + c[0].abs(),
