@@ -20,6 +20,7 @@ use crate::dynamics;
 use crate::error::{Error, Result};
 use crate::kinematics::{self, ArmData};
 use crate::linalg::{self, Cholesky6};
+use crate::pair::Pair;
 use crate::trig;
 use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew, Force, Motion, Pose, SpatialInertia, Vec3};
 
@@ -66,6 +67,9 @@ pub struct PlantData {
     pub s_chol: Cholesky6,
     /// Multiplier: wrench of the payload on robot 2's tool, world, at its origin.
     pub lambda: Vector6<f64>,
+    /// Both arms' link terms side by side when their mass-and-bias passes run as one
+    /// ([`PlantData::link_inertia_pairs`]; shapes of n = 0 otherwise).
+    pub pair: dynamics::PairData,
 
     // ---- set by PlantData::new from the model (a PlantData belongs to its model, as its
     // shapes do) ----
@@ -73,6 +77,12 @@ pub struct PlantData {
     /// tool's frame) with the plate, which is welded to it, added (about the tool origin,
     /// tool axes): what the mass-and-bias pass takes.
     pub link_inertia: [Vec<SpatialInertia>; 2],
+    /// (n) `link_inertia` of both arms side by side (arm i in lane i) when the arms have
+    /// the same joint count n, at most [`dynamics::PAIR_MAX_DOF`] (both presets' pairs):
+    /// the evaluator then runs both arms' mass-and-bias passes as one
+    /// ([`dynamics::mass_and_bias_in_link_frames_pair`], the same results bit for bit for
+    /// about half the instructions). `None` otherwise: one arm at a time.
+    pub link_inertia_pairs: Option<Vec<SpatialInertia<Pair>>>,
 }
 
 impl PlantData {
@@ -80,6 +90,13 @@ impl PlantData {
         let [a1, a2] = &model.arms;
         let (n1, n2) = (a1.dof(), a2.dof());
         let n = n1 + n2;
+        // The object frame is at g1^-1 in tool 1's frame.
+        let link_inertia = {
+            let mut with_plate = a1.inertia.clone();
+            with_plate[n1 - 1] = with_plate[n1 - 1].plus(&dynamics::inertia_to_parent(&model.payload.spatial, &model.grasps[0].inverse()));
+            [with_plate, a2.inertia.clone()]
+        };
+        let link_inertia_pairs = dynamics::pair_inertias([&link_inertia[0], &link_inertia[1]]);
         PlantData {
             arm: [ArmData::new(a1), ArmData::new(a2)],
             jw_dot_qd: [Motion::ZERO; 2],
@@ -97,12 +114,9 @@ impl PlantData {
             qdd: DVector::zeros(n),
             s_chol: Cholesky6 { l: Matrix6::identity(), inv_diag: [1.0; 6] },
             lambda: Vector6::zeros(),
-            // The object frame is at g1^-1 in tool 1's frame.
-            link_inertia: {
-                let mut with_plate = a1.inertia.clone();
-                with_plate[n1 - 1] = with_plate[n1 - 1].plus(&dynamics::inertia_to_parent(&model.payload.spatial, &model.grasps[0].inverse()));
-                [with_plate, a2.inertia.clone()]
-            },
+            pair: dynamics::PairData::new(if link_inertia_pairs.is_some() { n1 } else { 0 }),
+            link_inertia,
+            link_inertia_pairs,
         }
     }
 }
@@ -210,6 +224,14 @@ pub(crate) fn chain_poses(model: &DualArmModel, data: &mut PlantData, q: &[f64])
 pub(crate) fn chain_rates(model: &DualArmModel, data: &mut PlantData, qd: &[f64], terms: Terms) {
     let n1 = model.arms[0].dof();
     let (qd1, qd2) = qd.split_at(n1);
+    let paired = match (&data.link_inertia_pairs, terms) {
+        (Some(inertias), Terms::Dynamics) => {
+            let [a1, a2] = &mut data.arm;
+            dynamics::mass_and_bias_in_link_frames_pair([&model.arms[0], &model.arms[1]], [a1, a2], [qd1, qd2], inertias, &mut data.pair);
+            true
+        }
+        _ => false,
+    };
     for (i, qdi) in [qd1, qd2].into_iter().enumerate() {
         let arm = &model.arms[i];
         let ad = &mut data.arm[i];
@@ -217,7 +239,9 @@ pub(crate) fn chain_rates(model: &DualArmModel, data: &mut PlantData, qd: &[f64]
             Terms::Poses => continue,
             Terms::Bias => kinematics::bias_acceleration(arm, ad, qdi),
             Terms::Dynamics => {
-                dynamics::mass_and_bias_in_link_frames(arm, ad, qdi, &data.link_inertia[i]);
+                if !paired {
+                    dynamics::mass_and_bias_in_link_frames(arm, ad, qdi, &data.link_inertia[i]);
+                }
                 dynamics::tool_bias_after_link_terms(arm, ad)
             }
         };

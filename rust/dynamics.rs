@@ -25,6 +25,8 @@ use crate::error::{check_vector, Error, Result};
 use crate::kinematics::{forward_kinematics, ArmData, DhStep};
 use crate::linalg::{back_substitute_inv, cholesky_slice_inv, forward_substitute_inv};
 use crate::model::{ArmModel, Link};
+use crate::pair::{Lane, Pair};
+use nalgebra::Vector3;
 use crate::spatial::{body_regressor, coriolis_wrench, skew, Force, Mat3, Motion, Pose, SpatialInertia, Vec3};
 
 /// Whether the gravity torques are part of a Slotine-Li evaluation.
@@ -185,7 +187,7 @@ fn crba_from_poses(model: &ArmModel, data: &mut ArmData) {
 
 #[inline(always)]
 fn crba_body(model: &ArmModel, data: &mut ArmData, n: usize) {
-    link_frame_backward::<false>(
+    link_frame_backward::<false, f64>(
         &data.joint_dh[..n],
         &model.inertia,
         &mut [],
@@ -353,23 +355,169 @@ pub fn mass_and_bias_in_link_frames(model: &ArmModel, data: &mut ArmData, qd: &[
 fn mass_and_bias_body(model: &ArmModel, data: &mut ArmData, qd: &[f64], inertias: &[SpatialInertia], n: usize) {
     let steps = &data.joint_dh[..n];
     let inertias = &inertias[..n];
-    let qd = &qd[..n];
-    let (v_out, a_out, f) = (&mut data.v[..n], &mut data.a[..n], &mut data.f[..n]);
-    let mut v_prev = Motion::ZERO;
-    let mut a_prev = Motion::new(-model.gravity_base, Vec3::zeros());
+    let (v_out, a_out) = (&mut data.v[..n], &mut data.a[..n]);
+    let f = &mut data.f[..n];
+    link_frame_forward(steps, inertias, &qd[..n], -model.gravity_base, f, |i, v, a| {
+        v_out[i] = *v;
+        a_out[i] = *a;
+    });
+    let tau = &mut data.tau.as_mut_slice()[..n];
+    link_frame_backward::<true, f64>(steps, inertias, f, tau, &mut data.composite[..n], &mut data.mass_matrix.as_mut_slice()[..n * n]);
+}
+
+/// The RNEA's outward pass at `qdd = 0` in link frames on the DH factors `steps` (n):
+/// `v_i = X_i (v_{i-1} + s qd_i)`, `a_i = X_i (a_{i-1} + v_{i-1} x s qd_i)` from
+/// `a_0 = [gravity_up; 0]` (minus gravity, in the frames' coordinates), and the body
+/// wrenches `f_i = I_i a_i + v_i x* I_i v_i`; `store(i, v_i, a_i)` gets each link's
+/// velocity and acceleration. On `f64` (one arm) or on pairs (two arms at once).
+#[inline(always)]
+fn link_frame_forward<T: Lane>(
+    steps: &[DhStep<T>],
+    inertias: &[SpatialInertia<T>],
+    qd: &[T],
+    gravity_up: Vector3<T>,
+    f: &mut [Force<T>],
+    mut store: impl FnMut(usize, &Motion<T>, &Motion<T>),
+) {
+    let n = steps.len();
+    let (inertias, qd, f) = (&inertias[..n], &qd[..n], &mut f[..n]);
+    let mut v_prev = Motion::zero();
+    let mut a_prev = Motion::new(gravity_up, Vector3::zeros());
     for i in 0..n {
         let step = &steps[i];
         let v = step.motion_to_child(&v_prev.plus_joint(qd[i]));
         let a = step.motion_to_child(&(a_prev + v_prev.cross_joint(qd[i])));
         let li = &inertias[i];
         f[i] = li.mul(&a) + v.cross_force(&li.mul(&v));
-        v_out[i] = v;
-        a_out[i] = a;
+        store(i, &v, &a);
         v_prev = v;
         a_prev = a;
     }
-    let tau = &mut data.tau.as_mut_slice()[..n];
-    link_frame_backward::<true>(steps, inertias, f, tau, &mut data.composite[..n], &mut data.mass_matrix.as_mut_slice()[..n * n]);
+}
+
+/// Largest joint count [`mass_and_bias_in_link_frames_pair`] takes (the arms of the
+/// presets have 5 or 6); the plant runs longer arms one at a time.
+pub const PAIR_MAX_DOF: usize = 6;
+
+/// Workspace of [`mass_and_bias_in_link_frames_pair`]: both arms' link terms side by
+/// side, arm i in lane i. Shapes for arms of n joints, set by [`PairData::new`].
+#[derive(Debug, Clone)]
+pub struct PairData {
+    /// (n) joint i's DH factors of both arms.
+    pub steps: Vec<DhStep<Pair>>,
+    /// (n) joint rates.
+    pub qd: Vec<Pair>,
+    /// (n) link wrenches, then summed down the chain (link frames).
+    pub f: Vec<Force<Pair>>,
+    /// (n) composite inertias of links i..n in frame i.
+    pub composite: Vec<SpatialInertia<Pair>>,
+    /// (n x n, column-major) mass matrices.
+    pub m: Vec<Pair>,
+    /// (n) biases `C qd + g`.
+    pub tau: Vec<Pair>,
+}
+
+impl PairData {
+    pub fn new(n: usize) -> PairData {
+        let zero = Pair::splat(0.0);
+        PairData {
+            steps: vec![DhStep::pair([&DhStep::IDENTITY; 2]); n],
+            qd: vec![zero; n],
+            f: vec![Force::zero(); n],
+            composite: vec![SpatialInertia::zero(); n],
+            m: vec![zero; n * n],
+            tau: vec![zero; n],
+        }
+    }
+}
+
+/// The link inertias of two arms side by side (arm i in lane i), for
+/// [`mass_and_bias_in_link_frames_pair`]: `None` unless both have the same joint count,
+/// at most [`PAIR_MAX_DOF`].
+pub fn pair_inertias(inertias: [&[SpatialInertia]; 2]) -> Option<Vec<SpatialInertia<Pair>>> {
+    let n = inertias[0].len();
+    if n != inertias[1].len() || n == 0 || n > PAIR_MAX_DOF {
+        return None;
+    }
+    let p = |a: f64, b: f64| Pair::new(a, b);
+    Some(
+        inertias[0]
+            .iter()
+            .zip(inertias[1])
+            .map(|(a, b)| SpatialInertia {
+                mass: p(a.mass, b.mass),
+                h: a.h.zip_map(&b.h, p),
+                i_o: a.i_o.zip_map(&b.i_o, p),
+            })
+            .collect(),
+    )
+}
+
+/// [`mass_and_bias_in_link_frames`] of two arms with the same joint count n (at most
+/// [`PAIR_MAX_DOF`]) at once: the same recursion on pairs, arm i in lane i, which gives
+/// each arm's scalar result bit for bit (tested) for about the instructions of one
+/// (`crate::pair`). `inertias` are both arms' link inertias side by side
+/// ([`pair_inertias`]). Writes each arm's `mass_matrix` (both triangles), `tau`, `v` and
+/// `a`, and `pair`; each arm's `f` and `composite` are not written (they are in `pair`).
+pub fn mass_and_bias_in_link_frames_pair(
+    models: [&ArmModel; 2],
+    data: [&mut ArmData; 2],
+    qd: [&[f64]; 2],
+    inertias: &[SpatialInertia<Pair>],
+    pair: &mut PairData,
+) {
+    let n = models[0].dof();
+    debug_assert!(n == models[1].dof() && n <= PAIR_MAX_DOF && pair.steps.len() == n);
+    crate::linalg::for_small_sizes!(mass_and_bias_pair_body, n, models, data, qd, inertias, pair)
+}
+
+#[inline(always)]
+fn mass_and_bias_pair_body(
+    models: [&ArmModel; 2],
+    data: [&mut ArmData; 2],
+    qd: [&[f64]; 2],
+    inertias: &[SpatialInertia<Pair>],
+    pair: &mut PairData,
+    n: usize,
+) {
+    let [d0, d1] = data;
+    let (s0, s1) = (&d0.joint_dh[..n], &d1.joint_dh[..n]);
+    let (qd0, qd1) = (&qd[0][..n], &qd[1][..n]);
+    let (steps, qdp) = (&mut pair.steps[..n], &mut pair.qd[..n]);
+    for i in 0..n {
+        steps[i] = DhStep::pair([&s0[i], &s1[i]]);
+        qdp[i] = Pair::new(qd0[i], qd1[i]);
+    }
+    let (g0, g1) = (&models[0].gravity_base, &models[1].gravity_base);
+    let gravity_up = Vector3::new(Pair::new(-g0.x, -g1.x), Pair::new(-g0.y, -g1.y), Pair::new(-g0.z, -g1.z));
+    let (v0, a0) = (&mut d0.v[..n], &mut d0.a[..n]);
+    let (v1, a1) = (&mut d1.v[..n], &mut d1.a[..n]);
+    let f = &mut pair.f[..n];
+    link_frame_forward(steps, &inertias[..n], qdp, gravity_up, f, |i, v, a| {
+        (v0[i], v1[i]) = lanes_of_motion(v);
+        (a0[i], a1[i]) = lanes_of_motion(a);
+    });
+    let (tau, m) = (&mut pair.tau[..n], &mut pair.m[..n * n]);
+    link_frame_backward::<true, Pair>(steps, &inertias[..n], f, tau, &mut pair.composite[..n], m);
+    let (m0, m1) = (&mut d0.mass_matrix.as_mut_slice()[..n * n], &mut d1.mass_matrix.as_mut_slice()[..n * n]);
+    for k in 0..n * n {
+        [m0[k], m1[k]] = m[k].lanes();
+    }
+    let (t0, t1) = (&mut d0.tau.as_mut_slice()[..n], &mut d1.tau.as_mut_slice()[..n]);
+    for i in 0..n {
+        [t0[i], t1[i]] = tau[i].lanes();
+    }
+}
+
+/// Lane 0 and lane 1 of a motion of pairs.
+#[inline(always)]
+fn lanes_of_motion(m: &Motion<Pair>) -> (Motion, Motion) {
+    let split = |v: &Vector3<Pair>| {
+        let (x, y, z) = (v.x.lanes(), v.y.lanes(), v.z.lanes());
+        (Vec3::new(x[0], y[0], z[0]), Vec3::new(x[1], y[1], z[1]))
+    };
+    let ((l0, l1), (w0, w1)) = (split(&m.lin), split(&m.ang));
+    (Motion::new(l0, w0), Motion::new(l1, w1))
 }
 
 /// The backward pass in link frames on the DH factors `steps` (n): the composites
@@ -381,13 +529,13 @@ fn mass_and_bias_body(model: &ArmModel, data: &mut ArmData, qd: &[f64], inertias
 /// only z entries in frame 0 ([`DhStep::moment_z_in_parent`],
 /// [`DhStep::inertia_zz_in_parent`]).
 #[inline(always)]
-fn link_frame_backward<const BIAS: bool>(
-    steps: &[DhStep],
-    inertias: &[SpatialInertia],
-    f: &mut [Force],
-    tau: &mut [f64],
-    composite: &mut [SpatialInertia],
-    m: &mut [f64],
+fn link_frame_backward<const BIAS: bool, T: Lane>(
+    steps: &[DhStep<T>],
+    inertias: &[SpatialInertia<T>],
+    f: &mut [Force<T>],
+    tau: &mut [T],
+    composite: &mut [SpatialInertia<T>],
+    m: &mut [T],
 ) {
     let n = steps.len();
     let (inertias, composite, m) = (&inertias[..n], &mut composite[..n], &mut m[..n * n]);
@@ -395,7 +543,8 @@ fn link_frame_backward<const BIAS: bool>(
     let (f, tau) = if BIAS { (&mut f[..n], &mut tau[..n]) } else { (f, tau) };
     // The subtree beyond link i, in frame i (nothing beyond the last link: adding zeros
     // is exact).
-    let mut beyond = SpatialInertia { mass: 0.0, h: Vec3::zeros(), i_o: Mat3::zeros() };
+    let mut beyond = SpatialInertia::zero();
+    let ez = Vector3::new(T::zero(), T::zero(), T::one());
     for i in (0..n).rev() {
         let ic = inertias[i].plus(&beyond);
         composite[i] = ic;
@@ -416,7 +565,7 @@ fn link_frame_backward<const BIAS: bool>(
         // The subtree in frame i-1, where joint i's axis is e_z; its wrench for a unit
         // rate of joint i, carried down: M_ji = s_j . (its moment in frame j-1).
         let icp = step.inertia_to_parent(&ic);
-        let mut col = Force::new(-icp.h.cross(&EZ), icp.i_o.column(2).into_owned());
+        let mut col = Force::new(-icp.h.cross(&ez), icp.i_o.column(2).into_owned());
         m[i * n + i] = col.ang.z;
         for j in (1..i).rev() {
             col = steps[j].force_to_parent(&col);
@@ -786,7 +935,7 @@ fn slotine_li_body<const MASS: bool, F: FnMut(usize, &DhStep, &Motion, &Motion, 
     let tau = &mut data.tau.as_mut_slice()[..n];
     if MASS {
         // The CRBA's composites of the same inertias in the same loop back.
-        link_frame_backward::<true>(steps, inertias, f_out, tau, &mut data.composite[..n], &mut data.mass_matrix.as_mut_slice()[..n * n]);
+        link_frame_backward::<true, f64>(steps, inertias, f_out, tau, &mut data.composite[..n], &mut data.mass_matrix.as_mut_slice()[..n * n]);
         return;
     }
     let mut carried = Force::ZERO;
@@ -938,6 +1087,85 @@ mod tests {
         let direct = ip.mul(&v);
         let via_child = i.mul(&v.to_child(&pose)).to_parent(&pose);
         assert!((direct - via_child).to_vector().norm() < 1e-13);
+    }
+
+    /// The pass on pairs is each arm's own pass, bit for bit: mass matrix, bias, link
+    /// velocities and accelerations, for the plant's pairs (robot 1 with a tip, its bases
+    /// and g differing per arm); and value for value (a zero's sign aside) for arms whose
+    /// joints differ in having a twist or an offset where the other has none (the pair
+    /// then takes the general transform in both lanes, exact in the lane that does not
+    /// need it). Swapping the lanes fails it (the arms differ).
+    #[test]
+    fn the_pair_pass_is_each_arms_pass_bit_for_bit() {
+        let tilted = Pose::new(crate::spatial::rot_from_rpy(&Vec3::new(0.4, -0.7, 2.1)), Vec3::new(0.3, -0.2, 0.6));
+        let paper = ArmModel::paper();
+        let mut plain = crate::model::ArmSpec {
+            name: "untwisted".into(),
+            joints: paper.joints.clone(),
+            links: paper.links.clone(),
+            limits: None,
+            base: tilted,
+        };
+        for (j, joint) in plain.joints.iter_mut().enumerate() {
+            match j % 3 {
+                0 => joint.alpha = 0.0,
+                1 => (joint.a, joint.d) = (0.0, 0.0),
+                _ => (joint.alpha, joint.a, joint.d) = (0.3, 0.12, -0.05),
+            }
+        }
+        let plain = ArmModel::new(plain).unwrap();
+        let puma = ArmModel::puma560();
+        let pairs = [
+            (paper.clone(), paper.with_base(robot2_base()).unwrap()),
+            (paper.clone(), plain.clone()),
+            (plain.with_gravity(3.7).unwrap(), paper.clone()),
+            (puma.clone(), puma.with_base(tilted).unwrap().with_gravity(3.7).unwrap()),
+        ];
+        let tip = SpatialInertia::from_com(0.8, &Vec3::new(0.05, -0.1, 0.2), &Mat3::new(0.02, 0.001, 0.0, 0.001, 0.03, -0.002, 0.0, -0.002, 0.01));
+        let mut rng = Rng(41);
+        for (m0, m1) in pairs {
+            // Bit for bit where both arms take the same transforms; where they do not, a
+            // zero may come out with the other sign (1 y + 0 z is y, but +0 for y = -0).
+            let shape = |m: &ArmModel| m.joints.iter().map(|j| (j.alpha == 0.0, j.a == 0.0 && j.d == 0.0)).collect::<Vec<_>>();
+            let bits = shape(&m0) == shape(&m1);
+            let same = |a: &[f64], b: &[f64]| a.len() == b.len() && a.iter().zip(b).all(|(x, y)| if bits { x.to_bits() == y.to_bits() } else { x == y });
+            let n = m0.dof();
+            let mut with_tip = m0.inertia.clone();
+            with_tip[n - 1] = with_tip[n - 1].plus(&tip);
+            let inertias = [with_tip, m1.inertia.clone()];
+            let paired = pair_inertias([&inertias[0], &inertias[1]]).expect("same joint count");
+            let models = [&m0, &m1];
+            let mut single = [ArmData::new(&m0), ArmData::new(&m1)];
+            let mut both = [ArmData::new(&m0), ArmData::new(&m1)];
+            let mut pair = PairData::new(n);
+            for _ in 0..20 {
+                let q = [rng.vec(n, -3.0, 3.0), rng.vec(n, -3.0, 3.0)];
+                let qd = [rng.vec(n, -2.0, 2.0), rng.vec(n, -2.0, 2.0)];
+                for i in 0..2 {
+                    for d in [&mut single[i], &mut both[i]] {
+                        crate::kinematics::forward_kinematics_from(models[i], d, &q[i], &models[i].base);
+                    }
+                    mass_and_bias_in_link_frames(models[i], &mut single[i], &qd[i], &inertias[i]);
+                }
+                let [b0, b1] = &mut both;
+                mass_and_bias_in_link_frames_pair(models, [b0, b1], [&qd[0], &qd[1]], &paired, &mut pair);
+                for i in 0..2 {
+                    let (s, b) = (&single[i], &both[i]);
+                    let what = format!("{} beside {}", models[i].name, models[1 - i].name);
+                    assert!(same(s.mass_matrix.as_slice(), b.mass_matrix.as_slice()), "{what}: M");
+                    assert!(same(s.tau.as_slice(), b.tau.as_slice()), "{what}: bias");
+                    for k in 0..n {
+                        assert!(same(s.v[k].to_vector().as_slice(), b.v[k].to_vector().as_slice()), "{what}: v[{k}]");
+                        assert!(same(s.a[k].to_vector().as_slice(), b.a[k].to_vector().as_slice()), "{what}: a[{k}]");
+                    }
+                }
+            }
+        }
+        // Pairs only of equal joint counts within the bound.
+        let (p5, p6) = (ArmModel::paper(), ArmModel::puma560());
+        assert!(pair_inertias([&p5.inertia, &p6.inertia]).is_none());
+        let seven: Vec<SpatialInertia> = vec![p6.inertia[0]; PAIR_MAX_DOF + 1];
+        assert!(pair_inertias([&seven, &seven]).is_none());
     }
 
     /// The link-frame pass (what the plant runs, robot 1 with the plate as the last link's

@@ -4,11 +4,12 @@
 //! `[v of the tool origin; omega]`. Callers that need the world frame rotate by
 //! `model.base.rot` (see [`ArmData::world_jacobian`]).
 
-use nalgebra::{DMatrix, DVector, Matrix6xX};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6xX, Vector3};
 
 use crate::error::{check_vector, Result};
 use crate::model::ArmModel;
-use crate::spatial::{Force, Mat3, Motion, Pose, SpatialInertia, Vec3};
+use crate::pair::{Lane, Pair};
+use crate::spatial::{Force, Motion, Pose, SpatialInertia, Vec3};
 
 /// Workspace of one arm: every algorithm of `kinematics` and `dynamics` writes here.
 /// Built once per model by [`ArmData::new`]; no algorithm allocates.
@@ -138,28 +139,28 @@ fn rotate_rows(r: &crate::spatial::Mat3, j: &Matrix6xX<f64>, out: &mut Matrix6xX
 /// an offset `(a, 0, d)` between them costs about two thirds of the 3 x 3 products of
 /// [`Motion::to_child`] and [`Force::to_parent`], and a joint with `alpha = 0` skips its
 /// second rotation. What the link-frame recursions (RNEA, CRBA, Slotine-Li, the
-/// regressor's adjoint) change frames by, once per link and pass.
+/// regressor's adjoint) change frames by, once per link and pass. Of `f64`, or of
+/// [`crate::pair::Pair`]s: two arms' joint i at once, for the recursions that run on
+/// both arms together ([`DhStep::pair`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct DhStep {
-    pub ct: f64,
-    pub st: f64,
-    pub ca: f64,
-    pub sa: f64,
-    pub a: f64,
-    pub d: f64,
-    /// `alpha != 0` (not `sa == 0 && ca == 1`), decided once here instead of at each of
-    /// the dozen frame changes a pass makes across the joint.
+pub struct DhStep<T: nalgebra::Scalar = f64> {
+    pub ct: T,
+    pub st: T,
+    pub ca: T,
+    pub sa: T,
+    pub a: T,
+    pub d: T,
+    /// `alpha != 0` (not `sa == 0 && ca == 1`) in some lane, decided once here instead of
+    /// at each of the dozen frame changes a pass makes across the joint. An untwisted
+    /// lane of a twisted pair is rotated by the identity (`1 y + 0 z`): exactly `y`.
     pub twisted: bool,
+    /// `a != 0 || d != 0` in some lane (the shift of [`DhStep::inertia_to_parent`]; adding
+    /// its terms for a lane without offset adds exact zeros).
+    pub shifted: bool,
 }
 
 impl DhStep {
-    pub const IDENTITY: DhStep = DhStep { ct: 1.0, st: 0.0, ca: 1.0, sa: 0.0, a: 0.0, d: 0.0, twisted: false };
-
-    /// The step of `cos`/`sin` of the joint angle `theta` and twist `alpha`, offsets `a`, `d`.
-    #[inline(always)]
-    pub fn new(ct: f64, st: f64, ca: f64, sa: f64, a: f64, d: f64) -> DhStep {
-        DhStep { ct, st, ca, sa, a, d, twisted: !(sa == 0.0 && ca == 1.0) }
-    }
+    pub const IDENTITY: DhStep = DhStep { ct: 1.0, st: 0.0, ca: 1.0, sa: 0.0, a: 0.0, d: 0.0, twisted: false, shifted: false };
 
     /// As a [`Pose`] (what [`dh_pose`] returns).
     #[inline]
@@ -170,15 +171,43 @@ impl DhStep {
             pos: Vec3::new(self.a * ct, self.a * st, self.d),
         }
     }
+}
 
+impl DhStep<Pair> {
+    /// Joint i of two arms side by side: `s[0]` in lane 0, `s[1]` in lane 1.
     #[inline(always)]
-    fn rz_t(&self, u: &Vec3) -> Vec3 {
-        Vec3::new(self.ct * u.x + self.st * u.y, self.ct * u.y - self.st * u.x, u.z)
+    pub fn pair(s: [&DhStep; 2]) -> DhStep<Pair> {
+        let p = |f: fn(&DhStep) -> f64| Pair::new(f(s[0]), f(s[1]));
+        DhStep {
+            ct: p(|s| s.ct),
+            st: p(|s| s.st),
+            ca: p(|s| s.ca),
+            sa: p(|s| s.sa),
+            a: p(|s| s.a),
+            d: p(|s| s.d),
+            twisted: s[0].twisted || s[1].twisted,
+            shifted: s[0].shifted || s[1].shifted,
+        }
+    }
+}
+
+impl<T: Lane> DhStep<T> {
+    /// The step of `cos`/`sin` of the joint angle `theta` and twist `alpha`, offsets `a`, `d`.
+    #[inline(always)]
+    pub fn new(ct: T, st: T, ca: T, sa: T, a: T, d: T) -> DhStep<T> {
+        let twisted = !(sa.all_eq(0.0) && ca.all_eq(1.0));
+        let shifted = !(a.all_eq(0.0) && d.all_eq(0.0));
+        DhStep { ct, st, ca, sa, a, d, twisted, shifted }
     }
 
     #[inline(always)]
-    fn rz(&self, u: &Vec3) -> Vec3 {
-        Vec3::new(self.ct * u.x - self.st * u.y, self.st * u.x + self.ct * u.y, u.z)
+    fn rz_t(&self, u: &Vector3<T>) -> Vector3<T> {
+        Vector3::new(self.ct * u.x + self.st * u.y, self.ct * u.y - self.st * u.x, u.z)
+    }
+
+    #[inline(always)]
+    fn rz(&self, u: &Vector3<T>) -> Vector3<T> {
+        Vector3::new(self.ct * u.x - self.st * u.y, self.st * u.x + self.ct * u.y, u.z)
     }
 
     #[inline(always)]
@@ -187,22 +216,22 @@ impl DhStep {
     }
 
     #[inline(always)]
-    fn rx_t(&self, u: &Vec3) -> Vec3 {
-        Vec3::new(u.x, self.ca * u.y + self.sa * u.z, self.ca * u.z - self.sa * u.y)
+    fn rx_t(&self, u: &Vector3<T>) -> Vector3<T> {
+        Vector3::new(u.x, self.ca * u.y + self.sa * u.z, self.ca * u.z - self.sa * u.y)
     }
 
     #[inline(always)]
-    fn rx(&self, u: &Vec3) -> Vec3 {
-        Vec3::new(u.x, self.ca * u.y - self.sa * u.z, self.sa * u.y + self.ca * u.z)
+    fn rx(&self, u: &Vector3<T>) -> Vector3<T> {
+        Vector3::new(u.x, self.ca * u.y - self.sa * u.z, self.sa * u.y + self.ca * u.z)
     }
 
     /// [`Motion::to_child`] by this transform: with `R = Rz Rx` and `p = Rz (a, 0, d)`,
     /// `R^T (v + w x p) = Rx^T (Rz^T v + (Rz^T w) x (a, 0, d))`.
     #[inline(always)]
-    pub fn motion_to_child(&self, m: &Motion) -> Motion {
+    pub fn motion_to_child(&self, m: &Motion<T>) -> Motion<T> {
         let (u, w) = (self.rz_t(&m.lin), self.rz_t(&m.ang));
         // w x (a, 0, d)
-        let lin = Vec3::new(u.x + w.y * self.d, u.y + (w.z * self.a - w.x * self.d), u.z - w.y * self.a);
+        let lin = Vector3::new(u.x + w.y * self.d, u.y + (w.z * self.a - w.x * self.d), u.z - w.y * self.a);
         if self.no_twist() {
             Motion::new(lin, w)
         } else {
@@ -213,10 +242,10 @@ impl DhStep {
     /// [`Force::to_parent`] by this transform: `[R f; R n + p x R f]` as
     /// `Rz [Rx f; Rx n + (a, 0, d) x Rx f]`.
     #[inline(always)]
-    pub fn force_to_parent(&self, f: &Force) -> Force {
+    pub fn force_to_parent(&self, f: &Force<T>) -> Force<T> {
         let (l, n) = if self.no_twist() { (f.lin, f.ang) } else { (self.rx(&f.lin), self.rx(&f.ang)) };
         // (a, 0, d) x l
-        let ang = Vec3::new(n.x - self.d * l.y, n.y + (self.d * l.x - self.a * l.z), n.z + self.a * l.y);
+        let ang = Vector3::new(n.x - self.d * l.y, n.y + (self.d * l.x - self.a * l.z), n.z + self.a * l.y);
         Force::new(self.rz(&l), self.rz(&ang))
     }
 
@@ -224,7 +253,7 @@ impl DhStep {
     /// torque is read from), without the rest of the transform: the last change of frame
     /// of a chain of them, at the base joint, needs only this.
     #[inline(always)]
-    pub fn moment_z_in_parent(&self, f: &Force) -> f64 {
+    pub fn moment_z_in_parent(&self, f: &Force<T>) -> T {
         // Rz leaves z alone; (a, 0, d) x l adds a l_y.
         if self.no_twist() {
             f.ang.z + self.a * f.lin.y
@@ -236,16 +265,17 @@ impl DhStep {
     /// The `zz` entry of [`DhStep::inertia_to_parent`]'s rotational inertia (the mass
     /// matrix's entry of the base joint) without the rest of the transform.
     #[inline(always)]
-    pub fn inertia_zz_in_parent(&self, inertia: &SpatialInertia) -> f64 {
+    pub fn inertia_zz_in_parent(&self, inertia: &SpatialInertia<T>) -> T {
         let i = &inertia.i_o;
+        let two = T::splat(2.0);
         let zz = if self.no_twist() {
             i[(2, 2)]
         } else {
             let (c, s) = (self.ca, self.sa);
-            s * s * i[(1, 1)] + c * c * i[(2, 2)] + 2.0 * c * s * i[(2, 1)]
+            s * s * i[(1, 1)] + c * c * i[(2, 2)] + two * c * s * i[(2, 1)]
         };
         // The shift by (a, 0, d) and Rz (which leaves zz alone); Rx leaves h.x alone.
-        zz + self.a * (2.0 * inertia.h.x + inertia.mass * self.a)
+        zz + self.a * (two * inertia.h.x + inertia.mass * self.a)
     }
 
     /// [`crate::dynamics::inertia_to_parent`] by this transform (the CRBA's composite
@@ -255,8 +285,9 @@ impl DhStep {
     /// columns, the shift has one zero coordinate): about two thirds of the flops of the
     /// general `R I R^T` and parallel-axis terms.
     #[inline(always)]
-    pub fn inertia_to_parent(&self, inertia: &SpatialInertia) -> SpatialInertia {
+    pub fn inertia_to_parent(&self, inertia: &SpatialInertia<T>) -> SpatialInertia<T> {
         let m = inertia.mass;
+        let two = T::splat(2.0);
         let i = &inertia.i_o;
         // The lower triangle, [xx, yx, zx, yy, zy, zz].
         let (mut xx, mut yx, mut zx, mut yy, mut zy, mut zz) =
@@ -266,7 +297,7 @@ impl DhStep {
             // Rx S Rx^T: rows and columns y, z rotate.
             let (c, s) = (self.ca, self.sa);
             let (cc, ss, cs) = (c * c, s * s, c * s);
-            let two_cs_zy = 2.0 * cs * zy;
+            let two_cs_zy = two * cs * zy;
             let (y2, z2) = (cc * yy + ss * zz - two_cs_zy, ss * yy + cc * zz + two_cs_zy);
             zy = cs * (yy - zz) + (cc - ss) * zy;
             (yy, zz) = (y2, z2);
@@ -276,27 +307,27 @@ impl DhStep {
         // About the point the child's origin is (a, 0, d) from (parallel axes):
         // I + 2 (h.o) 1 - h o^T - o h^T + m (|o|^2 1 - o o^T) with o = (a, 0, d).
         let (a, d) = (self.a, self.d);
-        if a != 0.0 || d != 0.0 {
-            let diag = 2.0 * (h.x * a + h.z * d) + m * (a * a + d * d);
-            xx += diag - 2.0 * h.x * a - m * a * a;
+        if self.shifted {
+            let diag = two * (h.x * a + h.z * d) + m * (a * a + d * d);
+            xx += diag - two * h.x * a - m * a * a;
             yy += diag;
-            zz += diag - 2.0 * h.z * d - m * d * d;
+            zz += diag - two * h.z * d - m * d * d;
             yx -= a * h.y;
             zx -= h.x * d + a * h.z + m * a * d;
             zy -= h.y * d;
-            h = Vec3::new(h.x + m * a, h.y, h.z + m * d);
+            h = Vector3::new(h.x + m * a, h.y, h.z + m * d);
         }
         // Rz S Rz^T: rows and columns x, y rotate.
         let (c, s) = (self.ct, self.st);
         let (cc, ss, cs) = (c * c, s * s, c * s);
-        let two_cs_yx = 2.0 * cs * yx;
+        let two_cs_yx = two * cs * yx;
         let (x2, y2) = (cc * xx + ss * yy - two_cs_yx, ss * xx + cc * yy + two_cs_yx);
         let yx2 = cs * (xx - yy) + (cc - ss) * yx;
         let (zx2, zy2) = (c * zx - s * zy, s * zx + c * zy);
         SpatialInertia {
             mass: m,
             h: self.rz(&h),
-            i_o: Mat3::new(x2, yx2, zx2, yx2, y2, zy2, zx2, zy2, zz),
+            i_o: Matrix3::new(x2, yx2, zx2, yx2, y2, zy2, zx2, zy2, zz),
         }
     }
 }
@@ -502,7 +533,7 @@ pub fn jacobian_dot_qd(data: &ArmData, qd: &[f64]) -> Motion {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::spatial::rotation_vector;
+    use crate::spatial::{rotation_vector, Mat3};
 
     /// Small deterministic generator for test inputs (xorshift64*).
     pub struct Rng(pub u64);

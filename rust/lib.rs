@@ -24,6 +24,7 @@ pub mod kinematics;
 pub mod linalg;
 pub mod model;
 pub mod object_model;
+pub mod pair;
 pub mod payload;
 pub mod plant;
 pub mod sim;

@@ -8,6 +8,8 @@
 
 use nalgebra::{Matrix3, Matrix4, Matrix6, Vector3, Vector6};
 
+use crate::pair::Lane;
+
 pub type Vec3 = Vector3<f64>;
 pub type Mat3 = Matrix3<f64>;
 
@@ -104,18 +106,63 @@ impl Pose {
     }
 }
 
-/// Twist `[linear; angular]`: velocity of the frame origin and angular velocity.
+/// Twist `[linear; angular]`: velocity of the frame origin and angular velocity. Of
+/// `f64` everywhere but in the link-frame recursions, which also run on
+/// [`crate::pair::Pair`]s (two arms at once).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Motion {
-    pub lin: Vec3,
-    pub ang: Vec3,
+pub struct Motion<T: nalgebra::Scalar = f64> {
+    pub lin: Vector3<T>,
+    pub ang: Vector3<T>,
 }
 
-/// Wrench `[force; moment about the frame origin]`.
+/// Wrench `[force; moment about the frame origin]` (of `f64` or, like [`Motion`], of
+/// pairs).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Force {
-    pub lin: Vec3,
-    pub ang: Vec3,
+pub struct Force<T: nalgebra::Scalar = f64> {
+    pub lin: Vector3<T>,
+    pub ang: Vector3<T>,
+}
+
+impl<T: Lane> Motion<T> {
+    #[inline]
+    pub fn new(lin: Vector3<T>, ang: Vector3<T>) -> Self {
+        Motion { lin, ang }
+    }
+
+    /// The zero twist.
+    #[inline]
+    pub fn zero() -> Self {
+        Motion { lin: Vector3::zeros(), ang: Vector3::zeros() }
+    }
+
+    /// `self + [0; 0, 0, x]`: a revolute joint's motion about its own z axis at rate `x`
+    /// added (the recursions' `v + s qd` in the joint's frame), without the five zero sums.
+    #[inline]
+    pub fn plus_joint(&self, x: T) -> Motion<T> {
+        Motion {
+            lin: self.lin,
+            ang: Vector3::new(self.ang.x, self.ang.y, self.ang.z + x),
+        }
+    }
+
+    /// `self x [0; 0, 0, x]` ([`Motion::cross`] with a z-axis joint's motion at rate `x`):
+    /// four products instead of eighteen (floating-point products by zero are not folded).
+    #[inline]
+    pub fn cross_joint(&self, x: T) -> Motion<T> {
+        Motion {
+            lin: Vector3::new(self.lin.y * x, -(self.lin.x * x), T::zero()),
+            ang: Vector3::new(self.ang.y * x, -(self.ang.x * x), T::zero()),
+        }
+    }
+
+    /// Force cross product `self x* f` (Featherstone's `crf`).
+    #[inline]
+    pub fn cross_force(&self, f: &Force<T>) -> Force<T> {
+        Force {
+            lin: self.ang.cross(&f.lin),
+            ang: self.ang.cross(&f.ang) + self.lin.cross(&f.lin),
+        }
+    }
 }
 
 impl Motion {
@@ -124,46 +171,12 @@ impl Motion {
         ang: Vec3::new(0.0, 0.0, 0.0),
     };
 
-    #[inline]
-    pub fn new(lin: Vec3, ang: Vec3) -> Self {
-        Motion { lin, ang }
-    }
-
     /// Motion cross product `self x m` (Featherstone's `crm`).
     #[inline]
     pub fn cross(&self, m: &Motion) -> Motion {
         Motion {
             lin: self.ang.cross(&m.lin) + self.lin.cross(&m.ang),
             ang: self.ang.cross(&m.ang),
-        }
-    }
-
-    /// `self + [0; 0, 0, x]`: a revolute joint's motion about its own z axis at rate `x`
-    /// added (the recursions' `v + s qd` in the joint's frame), without the five zero sums.
-    #[inline]
-    pub fn plus_joint(&self, x: f64) -> Motion {
-        Motion {
-            lin: self.lin,
-            ang: Vec3::new(self.ang.x, self.ang.y, self.ang.z + x),
-        }
-    }
-
-    /// `self x [0; 0, 0, x]` ([`Motion::cross`] with a z-axis joint's motion at rate `x`):
-    /// four products instead of eighteen (floating-point products by zero are not folded).
-    #[inline]
-    pub fn cross_joint(&self, x: f64) -> Motion {
-        Motion {
-            lin: Vec3::new(self.lin.y * x, -(self.lin.x * x), 0.0),
-            ang: Vec3::new(self.ang.y * x, -(self.ang.x * x), 0.0),
-        }
-    }
-
-    /// Force cross product `self x* f` (Featherstone's `crf`).
-    #[inline]
-    pub fn cross_force(&self, f: &Force) -> Force {
-        Force {
-            lin: self.ang.cross(&f.lin),
-            ang: self.ang.cross(&f.ang) + self.lin.cross(&f.lin),
         }
     }
 
@@ -207,10 +220,10 @@ impl Motion {
     }
 }
 
-impl std::ops::Add for Motion {
-    type Output = Motion;
+impl<T: Lane> std::ops::Add for Motion<T> {
+    type Output = Motion<T>;
     #[inline]
-    fn add(self, o: Motion) -> Motion {
+    fn add(self, o: Motion<T>) -> Motion<T> {
         Motion {
             lin: self.lin + o.lin,
             ang: self.ang + o.ang,
@@ -218,10 +231,10 @@ impl std::ops::Add for Motion {
     }
 }
 
-impl std::ops::Sub for Motion {
-    type Output = Motion;
+impl<T: Lane> std::ops::Sub for Motion<T> {
+    type Output = Motion<T>;
     #[inline]
-    fn sub(self, o: Motion) -> Motion {
+    fn sub(self, o: Motion<T>) -> Motion<T> {
         Motion {
             lin: self.lin - o.lin,
             ang: self.ang - o.ang,
@@ -240,16 +253,24 @@ impl std::ops::Mul<f64> for Motion {
     }
 }
 
+impl<T: Lane> Force<T> {
+    #[inline]
+    pub fn new(lin: Vector3<T>, ang: Vector3<T>) -> Self {
+        Force { lin, ang }
+    }
+
+    /// The zero wrench.
+    #[inline]
+    pub fn zero() -> Self {
+        Force { lin: Vector3::zeros(), ang: Vector3::zeros() }
+    }
+}
+
 impl Force {
     pub const ZERO: Force = Force {
         lin: Vec3::new(0.0, 0.0, 0.0),
         ang: Vec3::new(0.0, 0.0, 0.0),
     };
-
-    #[inline]
-    pub fn new(lin: Vec3, ang: Vec3) -> Self {
-        Force { lin, ang }
-    }
 
     /// This wrench, given in the child frame at `pose`, expressed in the parent frame
     /// (moment taken about the parent origin).
@@ -286,10 +307,10 @@ impl Force {
     }
 }
 
-impl std::ops::Add for Force {
-    type Output = Force;
+impl<T: Lane> std::ops::Add for Force<T> {
+    type Output = Force<T>;
     #[inline]
-    fn add(self, o: Force) -> Force {
+    fn add(self, o: Force<T>) -> Force<T> {
         Force {
             lin: self.lin + o.lin,
             ang: self.ang + o.ang,
@@ -297,10 +318,10 @@ impl std::ops::Add for Force {
     }
 }
 
-impl std::ops::Sub for Force {
-    type Output = Force;
+impl<T: Lane> std::ops::Sub for Force<T> {
+    type Output = Force<T>;
     #[inline]
-    fn sub(self, o: Force) -> Force {
+    fn sub(self, o: Force<T>) -> Force<T> {
         Force {
             lin: self.lin - o.lin,
             ang: self.ang - o.ang,
@@ -308,9 +329,9 @@ impl std::ops::Sub for Force {
     }
 }
 
-impl std::ops::AddAssign for Force {
+impl<T: Lane> std::ops::AddAssign for Force<T> {
     #[inline]
-    fn add_assign(&mut self, o: Force) {
+    fn add_assign(&mut self, o: Force<T>) {
         self.lin += o.lin;
         self.ang += o.ang;
     }
@@ -329,12 +350,40 @@ impl std::ops::Mul<f64> for Force {
 
 /// Spatial inertia of a rigid body about a frame origin, in that frame:
 /// mass `m`, first moment `h = m c` and rotational inertia `i_o` about the origin.
-/// These are the ten standard inertial parameters, DESIGN.md §3.10.
+/// These are the ten standard inertial parameters, DESIGN.md §3.10. Of `f64`, or of
+/// pairs in the link-frame recursions (like [`Motion`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SpatialInertia {
-    pub mass: f64,
-    pub h: Vec3,
-    pub i_o: Mat3,
+pub struct SpatialInertia<T: nalgebra::Scalar = f64> {
+    pub mass: T,
+    pub h: Vector3<T>,
+    pub i_o: Matrix3<T>,
+}
+
+impl<T: Lane> SpatialInertia<T> {
+    /// The inertia of two bodies rigidly joined, both given about the same frame.
+    #[inline]
+    pub fn plus(&self, other: &SpatialInertia<T>) -> SpatialInertia<T> {
+        SpatialInertia {
+            mass: self.mass + other.mass,
+            h: self.h + other.h,
+            i_o: self.i_o + other.i_o,
+        }
+    }
+
+    /// Momentum `I v`.
+    #[inline]
+    pub fn mul(&self, v: &Motion<T>) -> Force<T> {
+        Force {
+            lin: v.lin * self.mass - self.h.cross(&v.ang),
+            ang: self.h.cross(&v.lin) + self.i_o * v.ang,
+        }
+    }
+
+    /// The zero inertia (no body).
+    #[inline]
+    pub fn zero() -> Self {
+        SpatialInertia { mass: T::zero(), h: Vector3::zeros(), i_o: Matrix3::zeros() }
+    }
 }
 
 impl SpatialInertia {
@@ -346,16 +395,6 @@ impl SpatialInertia {
             mass,
             h: com * mass,
             i_o: i_c - s * s * mass,
-        }
-    }
-
-    /// The inertia of two bodies rigidly joined, both given about the same frame.
-    #[inline]
-    pub fn plus(&self, other: &SpatialInertia) -> SpatialInertia {
-        SpatialInertia {
-            mass: self.mass + other.mass,
-            h: self.h + other.h,
-            i_o: self.i_o + other.i_o,
         }
     }
 
@@ -373,15 +412,6 @@ impl SpatialInertia {
             mass: p[0],
             h: Vec3::new(p[1], p[2], p[3]),
             i_o: Mat3::new(p[4], p[5], p[6], p[5], p[7], p[8], p[6], p[8], p[9]),
-        }
-    }
-
-    /// Momentum `I v`.
-    #[inline]
-    pub fn mul(&self, v: &Motion) -> Force {
-        Force {
-            lin: v.lin * self.mass - self.h.cross(&v.ang),
-            ang: self.h.cross(&v.lin) + self.i_o * v.ang,
         }
     }
 
