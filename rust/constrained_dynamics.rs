@@ -67,9 +67,9 @@ pub struct PlantData {
     pub s_chol: Cholesky6,
     /// Multiplier: wrench of the payload on robot 2's tool, world, at its origin.
     pub lambda: Vector6<f64>,
-    /// Both arms' link terms side by side when their mass-and-bias passes run as one
-    /// ([`PlantData::link_inertia_pairs`]; shapes of n = 0 otherwise).
-    pub pair: dynamics::PairData,
+    /// Both arms side by side when their recursions run as one (with
+    /// [`PlantData::link_inertia_pairs`]; `None` when those are).
+    pub pair: Option<kinematics::PairData>,
 
     // ---- set by PlantData::new from the model (a PlantData belongs to its model, as its
     // shapes do) ----
@@ -114,7 +114,7 @@ impl PlantData {
             qdd: DVector::zeros(n),
             s_chol: Cholesky6 { l: Matrix6::identity(), inv_diag: [1.0; 6] },
             lambda: Vector6::zeros(),
-            pair: dynamics::PairData::new(if link_inertia_pairs.is_some() { n1 } else { 0 }),
+            pair: link_inertia_pairs.as_ref().and_then(|_| kinematics::PairData::new([a1, a2])),
             link_inertia,
             link_inertia_pairs,
         }
@@ -224,10 +224,10 @@ pub(crate) fn chain_poses(model: &DualArmModel, data: &mut PlantData, q: &[f64])
 pub(crate) fn chain_rates(model: &DualArmModel, data: &mut PlantData, qd: &[f64], terms: Terms) {
     let n1 = model.arms[0].dof();
     let (qd1, qd2) = qd.split_at(n1);
-    let paired = match (&data.link_inertia_pairs, terms) {
-        (Some(inertias), Terms::Dynamics) => {
+    let paired = match (&data.link_inertia_pairs, &mut data.pair, terms) {
+        (Some(inertias), Some(pair), Terms::Dynamics) => {
             let [a1, a2] = &mut data.arm;
-            dynamics::mass_and_bias_in_link_frames_pair([&model.arms[0], &model.arms[1]], [a1, a2], [qd1, qd2], inertias, &mut data.pair);
+            dynamics::mass_and_bias_in_link_frames_pair([&model.arms[0], &model.arms[1]], [a1, a2], [qd1, qd2], inertias, pair);
             true
         }
         _ => false,

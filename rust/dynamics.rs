@@ -22,7 +22,7 @@
 //! first. None of the kernels allocates.
 
 use crate::error::{check_vector, Error, Result};
-use crate::kinematics::{forward_kinematics, ArmData, DhStep};
+use crate::kinematics::{forward_kinematics, ArmData, DhStep, PairData};
 use crate::linalg::{back_substitute_inv, cholesky_slice_inv, forward_substitute_inv};
 use crate::model::{ArmModel, Link};
 use crate::pair::{Lane, Pair};
@@ -395,48 +395,12 @@ fn link_frame_forward<T: Lane>(
     }
 }
 
-/// Largest joint count [`mass_and_bias_in_link_frames_pair`] takes (the arms of the
-/// presets have 5 or 6); the plant runs longer arms one at a time.
-pub const PAIR_MAX_DOF: usize = 6;
-
-/// Workspace of [`mass_and_bias_in_link_frames_pair`]: both arms' link terms side by
-/// side, arm i in lane i. Shapes for arms of n joints, set by [`PairData::new`].
-#[derive(Debug, Clone)]
-pub struct PairData {
-    /// (n) joint i's DH factors of both arms.
-    pub steps: Vec<DhStep<Pair>>,
-    /// (n) joint rates.
-    pub qd: Vec<Pair>,
-    /// (n) link wrenches, then summed down the chain (link frames).
-    pub f: Vec<Force<Pair>>,
-    /// (n) composite inertias of links i..n in frame i.
-    pub composite: Vec<SpatialInertia<Pair>>,
-    /// (n x n, column-major) mass matrices.
-    pub m: Vec<Pair>,
-    /// (n) biases `C qd + g`.
-    pub tau: Vec<Pair>,
-}
-
-impl PairData {
-    pub fn new(n: usize) -> PairData {
-        let zero = Pair::splat(0.0);
-        PairData {
-            steps: vec![DhStep::pair([&DhStep::IDENTITY; 2]); n],
-            qd: vec![zero; n],
-            f: vec![Force::zero(); n],
-            composite: vec![SpatialInertia::zero(); n],
-            m: vec![zero; n * n],
-            tau: vec![zero; n],
-        }
-    }
-}
-
 /// The link inertias of two arms side by side (arm i in lane i), for
 /// [`mass_and_bias_in_link_frames_pair`]: `None` unless both have the same joint count,
-/// at most [`PAIR_MAX_DOF`].
+/// at most [`crate::kinematics::PAIR_MAX_DOF`].
 pub fn pair_inertias(inertias: [&[SpatialInertia]; 2]) -> Option<Vec<SpatialInertia<Pair>>> {
     let n = inertias[0].len();
-    if n != inertias[1].len() || n == 0 || n > PAIR_MAX_DOF {
+    if n != inertias[1].len() || n == 0 || n > crate::kinematics::PAIR_MAX_DOF {
         return None;
     }
     let p = |a: f64, b: f64| Pair::new(a, b);
@@ -454,7 +418,7 @@ pub fn pair_inertias(inertias: [&[SpatialInertia]; 2]) -> Option<Vec<SpatialIner
 }
 
 /// [`mass_and_bias_in_link_frames`] of two arms with the same joint count n (at most
-/// [`PAIR_MAX_DOF`]) at once: the same recursion on pairs, arm i in lane i, which gives
+/// [`crate::kinematics::PAIR_MAX_DOF`]) at once: the same recursion on pairs, arm i in lane i, which gives
 /// each arm's scalar result bit for bit (tested) for about the instructions of one
 /// (`crate::pair`). `inertias` are both arms' link inertias side by side
 /// ([`pair_inertias`]). Writes each arm's `mass_matrix` (both triangles), `tau`, `v` and
@@ -467,7 +431,7 @@ pub fn mass_and_bias_in_link_frames_pair(
     pair: &mut PairData,
 ) {
     let n = models[0].dof();
-    debug_assert!(n == models[1].dof() && n <= PAIR_MAX_DOF && pair.steps.len() == n);
+    debug_assert!(n == models[1].dof() && pair.steps.len() == n);
     crate::linalg::for_small_sizes!(mass_and_bias_pair_body, n, models, data, qd, inertias, pair)
 }
 
@@ -1137,7 +1101,7 @@ mod tests {
             let models = [&m0, &m1];
             let mut single = [ArmData::new(&m0), ArmData::new(&m1)];
             let mut both = [ArmData::new(&m0), ArmData::new(&m1)];
-            let mut pair = PairData::new(n);
+            let mut pair = PairData::new([&m0, &m1]).expect("a pair");
             for _ in 0..20 {
                 let q = [rng.vec(n, -3.0, 3.0), rng.vec(n, -3.0, 3.0)];
                 let qd = [rng.vec(n, -2.0, 2.0), rng.vec(n, -2.0, 2.0)];
@@ -1164,7 +1128,7 @@ mod tests {
         // Pairs only of equal joint counts within the bound.
         let (p5, p6) = (ArmModel::paper(), ArmModel::puma560());
         assert!(pair_inertias([&p5.inertia, &p6.inertia]).is_none());
-        let seven: Vec<SpatialInertia> = vec![p6.inertia[0]; PAIR_MAX_DOF + 1];
+        let seven: Vec<SpatialInertia> = vec![p6.inertia[0]; crate::kinematics::PAIR_MAX_DOF + 1];
         assert!(pair_inertias([&seven, &seven]).is_none());
     }
 
