@@ -445,11 +445,9 @@ fn mass_and_bias_pair_body(
     n: usize,
 ) {
     let [d0, d1] = data;
-    let (s0, s1) = (&d0.joint_dh[..n], &d1.joint_dh[..n]);
-    let (qd0, qd1) = (&qd[0][..n], &qd[1][..n]);
-    let (steps, qdp) = (&mut pair.steps[..n], &mut pair.qd[..n]);
+    let steps = pair_steps(d0, d1, &mut pair.steps[..n]);
+    let (qd0, qd1, qdp) = (&qd[0][..n], &qd[1][..n], &mut pair.qd[..n]);
     for i in 0..n {
-        steps[i] = DhStep::pair([&s0[i], &s1[i]]);
         qdp[i] = Pair::new(qd0[i], qd1[i]);
     }
     let (g0, g1) = (&models[0].gravity_base, &models[1].gravity_base);
@@ -463,14 +461,49 @@ fn mass_and_bias_pair_body(
     });
     let (tau, m) = (&mut pair.tau[..n], &mut pair.m[..n * n]);
     link_frame_backward::<true, Pair>(steps, &inertias[..n], f, tau, &mut pair.composite[..n], m);
-    let (m0, m1) = (&mut d0.mass_matrix.as_mut_slice()[..n * n], &mut d1.mass_matrix.as_mut_slice()[..n * n]);
-    for k in 0..n * n {
-        [m0[k], m1[k]] = m[k].lanes();
-    }
-    let (t0, t1) = (&mut d0.tau.as_mut_slice()[..n], &mut d1.tau.as_mut_slice()[..n]);
+    split_lanes(m, &mut d0.mass_matrix.as_mut_slice()[..n * n], &mut d1.mass_matrix.as_mut_slice()[..n * n]);
+    split_lanes(tau, &mut d0.tau.as_mut_slice()[..n], &mut d1.tau.as_mut_slice()[..n]);
+}
+
+/// `steps` (n) = joint i's DH factors of both arms side by side, from each arm's
+/// `joint_dh` (an earlier forward-kinematics pass).
+#[inline(always)]
+fn pair_steps<'a>(d0: &ArmData, d1: &ArmData, steps: &'a mut [DhStep<Pair>]) -> &'a [DhStep<Pair>] {
+    let n = steps.len();
+    let (s0, s1) = (&d0.joint_dh[..n], &d1.joint_dh[..n]);
     for i in 0..n {
-        [t0[i], t1[i]] = tau[i].lanes();
+        steps[i] = DhStep::pair([&s0[i], &s1[i]]);
     }
+    steps
+}
+
+/// Lane 0 of `pairs` into `out0`, lane 1 into `out1` (all of one length).
+#[inline(always)]
+fn split_lanes(pairs: &[Pair], out0: &mut [f64], out1: &mut [f64]) {
+    let n = pairs.len();
+    let (out0, out1) = (&mut out0[..n], &mut out1[..n]);
+    for k in 0..n {
+        [out0[k], out1[k]] = pairs[k].lanes();
+    }
+}
+
+/// [`crba_after_kinematics`] of two arms with the same joint count at once (as
+/// [`mass_and_bias_in_link_frames_pair`] runs the RNEA's pass): the mass matrices of the
+/// link inertias `inertias` (both arms' side by side, [`pair_inertias`]), the same bit for
+/// bit. Writes each arm's `mass_matrix` (both triangles) and `pair.steps`,
+/// `pair.composite`, `pair.m`; each arm's `composite` is not written.
+pub fn crba_pair_after_kinematics(data: [&mut ArmData; 2], inertias: &[SpatialInertia<Pair>], pair: &mut PairData) {
+    let n = pair.steps.len();
+    crate::linalg::for_small_sizes!(crba_pair_body, n, data, inertias, pair)
+}
+
+#[inline(always)]
+fn crba_pair_body(data: [&mut ArmData; 2], inertias: &[SpatialInertia<Pair>], pair: &mut PairData, n: usize) {
+    let [d0, d1] = data;
+    let steps = pair_steps(d0, d1, &mut pair.steps[..n]);
+    let m = &mut pair.m[..n * n];
+    link_frame_backward::<false, Pair>(steps, &inertias[..n], &mut [], &mut [], &mut pair.composite[..n], m);
+    split_lanes(m, &mut d0.mass_matrix.as_mut_slice()[..n * n], &mut d1.mass_matrix.as_mut_slice()[..n * n]);
 }
 
 /// Lane 0 and lane 1 of a motion of pairs.
@@ -1053,8 +1086,8 @@ mod tests {
         assert!((direct - via_child).to_vector().norm() < 1e-13);
     }
 
-    /// The pass on pairs is each arm's own pass, bit for bit: mass matrix, bias, link
-    /// velocities and accelerations, for the plant's pairs (robot 1 with a tip, its bases
+    /// The passes on pairs are each arm's own, bit for bit: the mass-and-bias pass's mass
+    /// matrix, bias, link velocities and accelerations, and the CRBA's mass matrix, for the plant's pairs (robot 1 with a tip, its bases
     /// and g differing per arm); and value for value (a zero's sign aside) for arms whose
     /// joints differ in having a twist or an offset where the other has none (the pair
     /// then takes the general transform in both lanes, exact in the lane that does not
@@ -1098,6 +1131,7 @@ mod tests {
             with_tip[n - 1] = with_tip[n - 1].plus(&tip);
             let inertias = [with_tip, m1.inertia.clone()];
             let paired = pair_inertias([&inertias[0], &inertias[1]]).expect("same joint count");
+            let own = pair_inertias([&m0.inertia, &m1.inertia]).expect("same joint count");
             let models = [&m0, &m1];
             let mut single = [ArmData::new(&m0), ArmData::new(&m1)];
             let mut both = [ArmData::new(&m0), ArmData::new(&m1)];
@@ -1122,6 +1156,15 @@ mod tests {
                         assert!(same(s.v[k].to_vector().as_slice(), b.v[k].to_vector().as_slice()), "{what}: v[{k}]");
                         assert!(same(s.a[k].to_vector().as_slice(), b.a[k].to_vector().as_slice()), "{what}: a[{k}]");
                     }
+                }
+                // The CRBA alone, of the models' own inertias.
+                for i in 0..2 {
+                    crba_after_kinematics(models[i], &mut single[i]);
+                }
+                let [b0, b1] = &mut both;
+                crba_pair_after_kinematics([b0, b1], &own, &mut pair);
+                for i in 0..2 {
+                    assert!(same(single[i].mass_matrix.as_slice(), both[i].mass_matrix.as_slice()), "{}: CRBA", models[i].name);
                 }
             }
         }

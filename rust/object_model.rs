@@ -77,6 +77,10 @@ pub struct ObjectModelData {
     /// (N) the rows of `Gamma` padded with zeros to six columns (k <= 6), so that the
     /// products with `Gamma` (`M_bar`, `Gamma u`, `Gamma^T x`) have fixed bounds.
     gamma_rows: Vec<[f64; 6]>,
+    /// Both arms' link inertias side by side and the workspace of their CRBA as one
+    /// ([`dynamics::crba_pair_after_kinematics`]) when the arms pair
+    /// ([`crate::kinematics::PairData::new`]); `None` otherwise (one arm at a time).
+    pair: Option<(crate::kinematics::PairData, Vec<crate::spatial::SpatialInertia<crate::pair::Pair>>)>,
     /// Per arm: the links' spatial inertias of a parameter vector ([`regressor_products`]).
     inertias: [Vec<SpatialInertia>; 2],
 }
@@ -219,6 +223,8 @@ impl ObjectModelData {
             weights: DVector::zeros(nn),
             gamma_rows: vec![[0.0; 6]; nn],
             inertias: [model.arms[0].inertia.clone(), model.arms[1].inertia.clone()],
+            pair: crate::kinematics::PairData::new([&model.arms[0], &model.arms[1]])
+                .zip(dynamics::pair_inertias([&model.arms[0].inertia, &model.arms[1].inertia])),
         }
     }
 }
@@ -766,8 +772,13 @@ pub fn object_inertia(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f6
 
 /// The `m_bar` of [`object_inertia`] on the sample's kinematics and `Gamma`.
 fn inertia_after_kinematics(model: &DualArmModel, data: &mut ObjectModelData) {
-    for i in 0..2 {
-        dynamics::crba_after_kinematics(&model.arms[i], &mut data.chain.arm[i]);
+    if let Some((pair, inertias)) = &mut data.pair {
+        let [a1, a2] = &mut data.chain.arm;
+        dynamics::crba_pair_after_kinematics([a1, a2], inertias, pair);
+    } else {
+        for i in 0..2 {
+            dynamics::crba_after_kinematics(&model.arms[i], &mut data.chain.arm[i]);
+        }
     }
     m_bar_from_arm_masses(model, data);
 }
