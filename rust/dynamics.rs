@@ -600,6 +600,12 @@ pub fn energy_after_link_terms(model: &ArmModel, data: &ArmData, inertias: &[Spa
     (kinetic, potential_after_kinematics(model, data))
 }
 
+/// [`potential_energy`] (J) on the frames of an earlier forward-kinematics pass (base or
+/// world coordinates, [`crate::kinematics::forward_kinematics_from`]).
+pub fn potential_after_frames(model: &ArmModel, data: &ArmData) -> f64 {
+    potential_after_kinematics(model, data)
+}
+
 /// Slotine-Li regressor `data.regressor` (n x 10n) with
 /// `Y rho = M qdd_r + C(q, qd) qd_r + g`, `rho = model.parameters()`. The body wrench
 /// `I a + B(v) v_r` of link i is `Phi_i rho_i` with

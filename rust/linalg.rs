@@ -87,6 +87,26 @@ fn cholesky_body<const KEEP: bool>(a: &mut [f64], inv_diag: &mut [f64], n: usize
     Ok(())
 }
 
+/// `1/2 x^T A x = 1/2 |L^T x|^2` for `A = L L^T` from the factor `L` of
+/// [`cholesky_slice`] (n x n column-major, lower triangle; the upper is not read): a
+/// kinetic energy `1/2 qd^T M qd` from the factor the evaluator leaves, in n(n+1)/2
+/// products instead of a pass over the links.
+pub fn half_quadratic_from_factor(l: &[f64], n: usize, x: &[f64]) -> f64 {
+    for_small_sizes!(half_quadratic_body, n, l, x)
+}
+
+#[inline(always)]
+fn half_quadratic_body(l: &[f64], x: &[f64], n: usize) -> f64 {
+    let x = &x[..n];
+    let mut sum = 0.0;
+    for (j, col) in l[..n * n].chunks_exact(n).enumerate() {
+        // (L^T x)_j: column j of L from the diagonal down, against x from j.
+        let y: f64 = col[j..].iter().zip(&x[j..]).map(|(a, b)| a * b).sum();
+        sum += y * y;
+    }
+    0.5 * sum
+}
+
 /// [`forward_substitute_slice`] with the reciprocals of `L`'s diagonal from
 /// [`cholesky_slice_inv`]: multiplications instead of divisions.
 pub fn forward_substitute_inv(ls: &[f64], inv_diag: &[f64], n: usize, b: &mut [f64]) {
@@ -377,6 +397,27 @@ mod tests {
             let l_lower = s.cholesky().unwrap().unpack();
             let l_full = full.cholesky().unwrap().unpack();
             assert!((l_lower - l_full).norm() < 1e-13, "n = {n}");
+        }
+    }
+
+    /// `1/2 x^T A x` from the factor of [`cholesky_slice_inv`] against the dense product
+    /// with `A` itself, on random SPD matrices of sizes 1 to 7 (the arms' and beyond the
+    /// literal sizes); the factor's upper triangle (A's, left in place) is not read.
+    #[test]
+    fn half_quadratic_from_the_factor_is_half_x_a_x() {
+        let mut rng = crate::kinematics::tests::Rng(23);
+        for n in 1..=7 {
+            for _ in 0..5 {
+                let b = nalgebra::DMatrix::<f64>::from_fn(n, n, |_, _| rng.uniform(-1.0, 1.0));
+                let a = &b * b.transpose() + nalgebra::DMatrix::<f64>::identity(n, n) * 0.1;
+                let x = nalgebra::DVector::<f64>::from_fn(n, |_, _| rng.uniform(-2.0, 2.0));
+                let want = 0.5 * x.dot(&(&a * &x));
+                let mut l = a.clone();
+                let mut inv = vec![0.0; n];
+                cholesky_slice_inv(l.as_mut_slice(), n, &mut inv).unwrap();
+                let got = half_quadratic_from_factor(l.as_slice(), n, x.as_slice());
+                assert!((got - want).abs() < 1e-13 * (1.0 + want.abs()), "n = {n}: {got} vs {want}");
+            }
         }
     }
 

@@ -306,13 +306,18 @@ impl Plant {
         let (squeeze, _) = internal_wrench(data, &f);
         let (violation, velocity_violation) = self.violation_from_data();
         let (mut kinetic, mut potential) = (0.0, 0.0);
-        for i in 0..2 {
-            let (t, u) = dynamics::energy_after_link_terms(&model.arms[i], &data.arm[i], &data.link_inertia[i]);
-            kinetic += t;
-            potential += u;
+        let n1 = model.arms[0].dof();
+        let (qd1, qd2) = self.state.qd.as_slice().split_at(n1);
+        for (i, qd) in [qd1, qd2].into_iter().enumerate() {
+            // 1/2 qd^T M qd from the factor of M the evaluation left in place (a tenth of
+            // a pass over the links' twists, which the query `energy` runs and the tests
+            // compare against).
+            kinetic += crate::linalg::half_quadratic_from_factor(data.arm[i].mass_matrix.as_slice(), qd.len(), qd);
+            potential += dynamics::potential_after_frames(&model.arms[i], &data.arm[i]);
         }
-        // Robot 1's last link carries the plate (data.link_inertia), so the kinetic
-        // energy above includes the plate's; its potential energy is not in the arm's.
+        // Robot 1's last link carries the plate (data.link_inertia), so its mass matrix
+        // and the kinetic energy above include the plate's; its potential energy is not
+        // in the arm's.
         let ip = plate_world_inertia(model, &data.object);
         potential += model.gravity() * (ip.mass * data.object.pos.z + ip.h.z);
         Ok(Observation { squeeze, violation, velocity_violation, kinetic, potential })
@@ -343,11 +348,13 @@ impl Plant {
         let e = grasp_error(&self.model, &self.data);
         let pos = e.fixed_rows::<3>(0).norm().max(e.fixed_rows::<3>(3).norm());
         // |Phi qd| over Phi's contiguous columns.
-        let mut pq = Vector6::zeros();
-        for (c, v) in self.state.qd.iter().enumerate() {
-            pq += phi_column(&self.data, c) * *v;
+        let mut pq = [0.0f64; 6];
+        for (col, v) in self.data.phi.as_slice().chunks_exact(6).zip(self.state.qd.as_slice()) {
+            for r in 0..6 {
+                pq[r] += col[r] * v;
+            }
         }
-        (pos, pq.amax())
+        (pos, pq.iter().fold(0.0, |m, x| m.max(x.abs())))
     }
 
     /// Object pose `x0` and velocity `x0_dot` at the current state.
