@@ -913,28 +913,19 @@ fn slotine_li_body<const MASS: bool, F: FnMut(usize, &DhStep, &Motion, &Motion, 
     mut per_link: F,
     n: usize,
 ) {
-    let mut v = Motion::ZERO;
-    let mut v_r = Motion::ZERO;
-    let mut a = match gravity {
-        Gravity::Included => Motion::new(-model.gravity_base, Vec3::zeros()),
-        Gravity::Excluded => Motion::ZERO,
+    let gravity_up = match gravity {
+        Gravity::Included => -model.gravity_base,
+        Gravity::Excluded => Vec3::zeros(),
     };
     // Every slice cut to n up front: the loops index them without bounds checks.
     let (steps, inertias) = (&data.joint_dh[..n], &inertias[..n]);
-    let (qd, qd_r, qdd_r) = (&qd[..n], &qd_r[..n], &qdd_r[..n]);
     let (f_out, v_out, vr_out, a_out) = (&mut data.f[..n], &mut data.v[..n], &mut data.v_r[..n], &mut data.a[..n]);
-    for i in 0..n {
-        let step = &steps[i];
-        a = step.motion_to_child(&(a.plus_joint(qdd_r[i]) + v.cross_joint(qd_r[i])));
-        v = step.motion_to_child(&v.plus_joint(qd[i]));
-        v_r = step.motion_to_child(&v_r.plus_joint(qd_r[i]));
-        let inertia = &inertias[i];
-        f_out[i] = inertia.mul(&(a - v.cross(&v_r) * 0.5)) + (v.cross_force(&inertia.mul(&v_r)) + v_r.cross_force(&inertia.mul(&v))) * 0.5;
-        v_out[i] = v;
-        vr_out[i] = v_r;
-        a_out[i] = a;
-        per_link(i, step, &v, &v_r, &a);
-    }
+    slotine_li_forward(steps, inertias, [&qd[..n], &qd_r[..n], &qdd_r[..n]], gravity_up, f_out, |i, step, v, v_r, a| {
+        v_out[i] = *v;
+        vr_out[i] = *v_r;
+        a_out[i] = *a;
+        per_link(i, step, v, v_r, a);
+    });
     let tau = &mut data.tau.as_mut_slice()[..n];
     if MASS {
         // The CRBA's composites of the same inertias in the same loop back.
@@ -947,6 +938,85 @@ fn slotine_li_body<const MASS: bool, F: FnMut(usize, &DhStep, &Motion, &Motion, 
         tau[i] = carried.ang.z;
     }
     tau[0] = steps[0].moment_z_in_parent(&(carried + f_out[0]));
+}
+
+/// The Slotine-Li recursion's way out on the DH factors `steps` (n) at the rates
+/// `[qd, qd_r, qdd_r]` (n each) from `a_0 = [gravity_up; 0]`: each link's `v`, `v_r`,
+/// `a` (link frame) handed to `per_link(i, step_i, v_i, v_r_i, a_i)` and its body wrench
+/// `I (a - v x v_r / 2) + (v x* I v_r + v_r x* I v) / 2` written to `f` (n). On `f64`
+/// (one arm) or on pairs (two arms at once).
+#[inline(always)]
+fn slotine_li_forward<T: Lane>(
+    steps: &[DhStep<T>],
+    inertias: &[SpatialInertia<T>],
+    rates: [&[T]; 3],
+    gravity_up: Vector3<T>,
+    f: &mut [Force<T>],
+    mut per_link: impl FnMut(usize, &DhStep<T>, &Motion<T>, &Motion<T>, &Motion<T>),
+) {
+    let n = steps.len();
+    let (inertias, f) = (&inertias[..n], &mut f[..n]);
+    let (qd, qd_r, qdd_r) = (&rates[0][..n], &rates[1][..n], &rates[2][..n]);
+    let half = T::splat(0.5);
+    let mut v = Motion::zero();
+    let mut v_r = Motion::zero();
+    let mut a = Motion::new(gravity_up, Vector3::zeros());
+    for i in 0..n {
+        let step = &steps[i];
+        a = step.motion_to_child(&(a.plus_joint(qdd_r[i]) + v.cross_joint(qd_r[i])));
+        v = step.motion_to_child(&v.plus_joint(qd[i]));
+        v_r = step.motion_to_child(&v_r.plus_joint(qd_r[i]));
+        let inertia = &inertias[i];
+        f[i] = inertia.mul(&(a - v.cross(&v_r) * half)) + (v.cross_force(&inertia.mul(&v_r)) + v_r.cross_force(&inertia.mul(&v))) * half;
+        per_link(i, step, &v, &v_r, &a);
+    }
+}
+
+/// [`mass_and_slotine_li_in_link_frames`] (gravity included) of two arms with the same
+/// joint count at once, arm i in lane i (as [`mass_and_bias_in_link_frames_pair`]), for
+/// the link inertias `inertias` (both arms' side by side, [`pair_inertias`]) and each
+/// arm's rates `qd[i]`, `qd_r[i]`, `qdd_r[i]`: the same mass matrices and
+/// `tau = M qdd_r + C qd_r + g` bit for bit (tested). Writes each arm's `mass_matrix`
+/// (both triangles) and `tau`, and `pair`; each arm's `v`, `v_r`, `a`, `f` and
+/// `composite` are not written.
+pub fn mass_and_slotine_li_in_link_frames_pair(
+    data: [&mut ArmData; 2],
+    rates: [[&[f64]; 3]; 2],
+    gravity_base: [&Vec3; 2],
+    inertias: &[SpatialInertia<Pair>],
+    pair: &mut PairData,
+) {
+    let n = pair.steps.len();
+    crate::linalg::for_small_sizes!(mass_and_slotine_li_pair_body, n, data, rates, gravity_base, inertias, pair)
+}
+
+#[inline(always)]
+fn mass_and_slotine_li_pair_body(
+    data: [&mut ArmData; 2],
+    rates: [[&[f64]; 3]; 2],
+    gravity_base: [&Vec3; 2],
+    inertias: &[SpatialInertia<Pair>],
+    pair: &mut PairData,
+    n: usize,
+) {
+    let [d0, d1] = data;
+    let steps = pair_steps(d0, d1, &mut pair.steps[..n]);
+    let mut paired = [[Pair::splat(0.0); crate::kinematics::PAIR_MAX_DOF]; 3];
+    for (r, p) in paired.iter_mut().enumerate() {
+        let (x0, x1) = (&rates[0][r][..n], &rates[1][r][..n]);
+        for i in 0..n {
+            p[i] = Pair::new(x0[i], x1[i]);
+        }
+    }
+    let [g0, g1] = gravity_base;
+    let gravity_up = Vector3::new(Pair::new(-g0.x, -g1.x), Pair::new(-g0.y, -g1.y), Pair::new(-g0.z, -g1.z));
+    let f = &mut pair.f[..n];
+    let [qd, qd_r, qdd_r] = &paired;
+    slotine_li_forward(steps, &inertias[..n], [&qd[..n], &qd_r[..n], &qdd_r[..n]], gravity_up, f, |_, _, _, _, _| {});
+    let (tau, m) = (&mut pair.tau[..n], &mut pair.m[..n * n]);
+    link_frame_backward::<true, Pair>(steps, &inertias[..n], f, tau, &mut pair.composite[..n], m);
+    split_lanes(m, &mut d0.mass_matrix.as_mut_slice()[..n * n], &mut d1.mass_matrix.as_mut_slice()[..n * n]);
+    split_lanes(tau, &mut d0.tau.as_mut_slice()[..n], &mut d1.tau.as_mut_slice()[..n]);
 }
 
 /// `out = Y(q, qd, qd_r, qdd_r)^T u` (10 n) for joint-space weights `u` (n), after
@@ -1093,7 +1163,8 @@ mod tests {
     }
 
     /// The passes on pairs are each arm's own, bit for bit: the mass-and-bias pass's mass
-    /// matrix, bias, link velocities and accelerations, and the CRBA's mass matrix, for the plant's pairs (robot 1 with a tip, its bases
+    /// matrix, bias, link velocities and accelerations, the CRBA's mass matrix and the
+    /// fused Slotine-Li pass's mass matrix and `M qdd_r + C qd_r + g`, for the plant's pairs (robot 1 with a tip, its bases
     /// and g differing per arm); and value for value (a zero's sign aside) for arms whose
     /// joints differ in having a twist or an offset where the other has none (the pair
     /// then takes the general transform in both lanes, exact in the lane that does not
@@ -1171,6 +1242,20 @@ mod tests {
                 crba_pair_after_kinematics([b0, b1], &own, &mut pair);
                 for i in 0..2 {
                     assert!(same(single[i].mass_matrix.as_slice(), both[i].mass_matrix.as_slice()), "{}: CRBA", models[i].name);
+                }
+                // The fused pass with the Slotine-Li wrenches, of the models' inertias.
+                let qd_r = [rng.vec(n, -2.0, 2.0), rng.vec(n, -2.0, 2.0)];
+                let qdd_r = [rng.vec(n, -5.0, 5.0), rng.vec(n, -5.0, 5.0)];
+                for i in 0..2 {
+                    mass_and_slotine_li_in_link_frames(models[i], &mut single[i], &qd[i], &qd_r[i], &qdd_r[i], Gravity::Included);
+                }
+                let [b0, b1] = &mut both;
+                let rates = |i: usize| [&qd[i][..], &qd_r[i][..], &qdd_r[i][..]];
+                mass_and_slotine_li_in_link_frames_pair([b0, b1], [rates(0), rates(1)], [&m0.gravity_base, &m1.gravity_base], &own, &mut pair);
+                for i in 0..2 {
+                    let what = &models[i].name;
+                    assert!(same(single[i].mass_matrix.as_slice(), both[i].mass_matrix.as_slice()), "{what}: Slotine-Li M");
+                    assert!(same(single[i].tau.as_slice(), both[i].tau.as_slice()), "{what}: M qdd_r + C qd_r + g");
                 }
             }
         }

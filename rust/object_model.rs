@@ -1001,17 +1001,29 @@ fn force_after_kinematics(
     let x0_dot = staged_reference_rates(model, data, xi_dot, zeta, zeta_dot);
     let n1 = model.arms[0].dof();
     let offsets = [0, n1];
+    let (velocity, reference_velocity, reference_acceleration) =
+        (data.velocity.as_slice(), data.reference_velocity.as_slice(), data.reference_acceleration.as_slice());
+    let rates = |i: usize| {
+        let (off, ni) = (offsets[i], model.arms[i].dof());
+        [&velocity[off..off + ni], &reference_velocity[off..off + ni], &reference_acceleration[off..off + ni]]
+    };
+    // Both arms' fused pass as one on pairs where they pair (the same numbers to the bit).
+    let paired = match (pass, &mut data.pair) {
+        (ArmPass::MassAndSlotineLi, Some((pair, inertias))) => {
+            let [a1, a2] = &mut data.chain.arm;
+            let gravity = [&model.arms[0].gravity_base, &model.arms[1].gravity_base];
+            dynamics::mass_and_slotine_li_in_link_frames_pair([a1, a2], [rates(0), rates(1)], gravity, inertias, pair);
+            true
+        }
+        _ => false,
+    };
     for i in 0..2 {
         let arm = &model.arms[i];
-        let ni = arm.dof();
-        let off = offsets[i];
+        let (ni, off) = (arm.dof(), offsets[i]);
         let ad = &mut data.chain.arm[i];
-        let (qd, qd_r, qdd_r) = (
-            &data.velocity.as_slice()[off..off + ni],
-            &data.reference_velocity.as_slice()[off..off + ni],
-            &data.reference_acceleration.as_slice()[off..off + ni],
-        );
+        let [qd, qd_r, qdd_r] = rates(i);
         match pass {
+            _ if paired => {}
             ArmPass::SlotineLi => dynamics::slotine_li_after_kinematics(arm, ad, qd, qd_r, qdd_r, dynamics::Gravity::Included),
             ArmPass::MassAndSlotineLi => dynamics::mass_and_slotine_li_in_link_frames(arm, ad, qd, qd_r, qdd_r, dynamics::Gravity::Included),
         }

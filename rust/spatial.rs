@@ -155,6 +155,15 @@ impl<T: Lane> Motion<T> {
         }
     }
 
+    /// Motion cross product `self x m` (Featherstone's `crm`).
+    #[inline]
+    pub fn cross(&self, m: &Motion<T>) -> Motion<T> {
+        Motion {
+            lin: self.ang.cross(&m.lin) + self.lin.cross(&m.ang),
+            ang: self.ang.cross(&m.ang),
+        }
+    }
+
     /// Force cross product `self x* f` (Featherstone's `crf`).
     #[inline]
     pub fn cross_force(&self, f: &Force<T>) -> Force<T> {
@@ -170,15 +179,6 @@ impl Motion {
         lin: Vec3::new(0.0, 0.0, 0.0),
         ang: Vec3::new(0.0, 0.0, 0.0),
     };
-
-    /// Motion cross product `self x m` (Featherstone's `crm`).
-    #[inline]
-    pub fn cross(&self, m: &Motion) -> Motion {
-        Motion {
-            lin: self.ang.cross(&m.lin) + self.lin.cross(&m.ang),
-            ang: self.ang.cross(&m.ang),
-        }
-    }
 
     /// Power `m . f`.
     #[inline]
@@ -242,10 +242,10 @@ impl<T: Lane> std::ops::Sub for Motion<T> {
     }
 }
 
-impl std::ops::Mul<f64> for Motion {
-    type Output = Motion;
+impl<T: Lane> std::ops::Mul<T> for Motion<T> {
+    type Output = Motion<T>;
     #[inline]
-    fn mul(self, s: f64) -> Motion {
+    fn mul(self, s: T) -> Motion<T> {
         Motion {
             lin: self.lin * s,
             ang: self.ang * s,
@@ -337,10 +337,10 @@ impl<T: Lane> std::ops::AddAssign for Force<T> {
     }
 }
 
-impl std::ops::Mul<f64> for Force {
-    type Output = Force;
+impl<T: Lane> std::ops::Mul<T> for Force<T> {
+    type Output = Force<T>;
     #[inline]
-    fn mul(self, s: f64) -> Force {
+    fn mul(self, s: T) -> Force<T> {
         Force {
             lin: self.lin * s,
             ang: self.ang * s,
