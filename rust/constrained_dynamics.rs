@@ -21,7 +21,6 @@ use crate::error::{Error, Result};
 use crate::kinematics::{self, ArmData};
 use crate::linalg::{self, Cholesky6};
 use crate::pair::Pair;
-use crate::trig;
 use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew, Force, Motion, Pose, SpatialInertia, Vec3};
 
 /// Workspace of one constrained-dynamics evaluation. All fields written by [`evaluate`].
@@ -173,21 +172,8 @@ pub(crate) fn chain_kinematics(model: &DualArmModel, data: &mut PlantData, q: &[
 pub(crate) fn chain_poses(model: &DualArmModel, data: &mut PlantData, q: &[f64]) {
     let n1 = model.arms[0].dof();
     let (q1, q2) = q.split_at(n1);
-    // Both arms' joint angles' sines and cosines, joint i of each side by side.
+    kinematics::joint_trig_of_both([&model.arms[0], &model.arms[1]], [q1, q2], &mut data.joint_trig);
     let n2 = model.arms[1].dof();
-    let both = n1.min(n2);
-    let [t1, t2] = &mut data.joint_trig;
-    let (j1, j2) = (&model.arms[0].joints[..n1], &model.arms[1].joints[..n2]);
-    let (t1, t2, q2) = (&mut t1[..n1], &mut t2[..n2], &q2[..n2]);
-    for i in 0..both {
-        [t1[i], t2[i]] = trig::sin_cos_pair([q1[i] + j1[i].offset, q2[i] + j2[i].offset]);
-    }
-    for i in both..n1 {
-        t1[i] = trig::sin_cos(q1[i] + j1[i].offset);
-    }
-    for i in both..n2 {
-        t2[i] = trig::sin_cos(q2[i] + j2[i].offset);
-    }
     for i in 0..2 {
         let arm = &model.arms[i];
         let ad = &mut data.arm[i];

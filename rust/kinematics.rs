@@ -407,6 +407,27 @@ fn frames_pass(model: &ArmModel, data: &mut ArmData, q: &[f64], origin: &Pose) {
     crate::linalg::for_small_sizes!(frames_body, model.dof(), model, data, trig, origin)
 }
 
+/// `trig[k][i] = (sin, cos)` of arm k's `q[k][i] + offset_i`, joint i of both arms side
+/// by side ([`crate::trig::sin_cos_pair`], bit for bit the single calls; an unpaired
+/// joint of the longer arm alone): what [`forward_kinematics_from_trig`] takes, for the
+/// two arms of a closed chain at about two thirds of the cost.
+pub fn joint_trig_of_both(models: [&ArmModel; 2], q: [&[f64]; 2], trig: &mut [Vec<(f64, f64)>; 2]) {
+    let (n1, n2) = (models[0].dof(), models[1].dof());
+    let [t1, t2] = trig;
+    let (j1, j2) = (&models[0].joints[..n1], &models[1].joints[..n2]);
+    let (t1, t2, q1, q2) = (&mut t1[..n1], &mut t2[..n2], &q[0][..n1], &q[1][..n2]);
+    let both = n1.min(n2);
+    for i in 0..both {
+        [t1[i], t2[i]] = crate::trig::sin_cos_pair([q1[i] + j1[i].offset, q2[i] + j2[i].offset]);
+    }
+    for i in both..n1 {
+        t1[i] = crate::trig::sin_cos(q1[i] + j1[i].offset);
+    }
+    for i in both..n2 {
+        t2[i] = crate::trig::sin_cos(q2[i] + j2[i].offset);
+    }
+}
+
 /// [`forward_kinematics_from`] with the joint angles given as `trig[i] = (sin, cos)` of
 /// `q_i + offset_i` (n), computed by the caller: the plant computes both arms' at once
 /// ([`crate::trig::sin_cos_pair`]).

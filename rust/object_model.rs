@@ -81,6 +81,8 @@ pub struct ObjectModelData {
     /// ([`dynamics::crba_pair_after_kinematics`]) when the arms pair
     /// ([`crate::kinematics::PairData::new`]); `None` otherwise (one arm at a time).
     pair: Option<(crate::kinematics::PairData, Vec<crate::spatial::SpatialInertia<crate::pair::Pair>>)>,
+    /// (n_i) `(sin, cos)` of each arm's joint angles plus offsets, both arms' at once.
+    joint_trig: [Vec<(f64, f64)>; 2],
     /// Per arm: the links' spatial inertias of a parameter vector ([`regressor_products`]).
     inertias: [Vec<SpatialInertia>; 2],
 }
@@ -223,6 +225,7 @@ impl ObjectModelData {
             weights: DVector::zeros(nn),
             gamma_rows: vec![[0.0; 6]; nn],
             inertias: [model.arms[0].inertia.clone(), model.arms[1].inertia.clone()],
+            joint_trig: [vec![(0.0, 1.0); model.arms[0].dof()], vec![(0.0, 1.0); model.arms[1].dof()]],
             pair: crate::kinematics::PairData::new([&model.arms[0], &model.arms[1]])
                 .zip(dynamics::pair_inertias([&model.arms[0].inertia, &model.arms[1].inertia])),
         }
@@ -309,9 +312,7 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
     for (j, &i) in model.free.free.iter().enumerate() {
         data.chain.x0[i] = xi[j];
     }
-    for i in 0..2 {
-        kinematics::forward_kinematics(&model.arms[i], &mut data.chain.arm[i], data.chain.q[i].as_slice());
-    }
+    both_arms_kinematics(model, data);
     let (mut po, mut trig) = object_pose(&data.chain.x0);
     let mut r = [[0.0; 6]; 2];
     let on_manifold = grasp_residual(model, &data.chain, &po, &mut r) < closed_chain::NEWTON_TOL;
@@ -361,6 +362,17 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
         fill_from_gamma(model, data);
     }
     Ok(())
+}
+
+/// Both arms' forward kinematics (base coordinates) at `data.chain.q`, their joint
+/// angles' trigonometry two at a time (`kinematics::joint_trig_of_both`, the same
+/// numbers as `kinematics::forward_kinematics` to the bit).
+fn both_arms_kinematics(model: &DualArmModel, data: &mut ObjectModelData) {
+    let [q1, q2] = &data.chain.q;
+    kinematics::joint_trig_of_both([&model.arms[0], &model.arms[1]], [q1.as_slice(), q2.as_slice()], &mut data.joint_trig);
+    for i in 0..2 {
+        kinematics::forward_kinematics_from_trig(&model.arms[i], &mut data.chain.arm[i], &data.joint_trig[i], &Pose::identity());
+    }
 }
 
 /// `closed_chain::object_pose` of `x0`, with its trigonometry (for `E(rpy)` and its rate
@@ -415,9 +427,7 @@ fn newton_by_blocks(model: &DualArmModel, data: &mut ObjectModelData, po: &mut P
         for &d in &model.free.dependent {
             data.chain.x0[d] -= w[nq + d];
         }
-        for i in 0..2 {
-            kinematics::forward_kinematics(&model.arms[i], &mut data.chain.arm[i], data.chain.q[i].as_slice());
-        }
+        both_arms_kinematics(model, data);
         (*po, *trig) = object_pose(&data.chain.x0);
         let residual = grasp_residual(model, &data.chain, po, &mut r);
         if !residual.is_finite() {
