@@ -28,7 +28,8 @@ use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew
 pub struct PlantData {
     /// Each arm's workspace: its frames in world coordinates, and so its Jacobian, and
     /// its DH factors ([`kinematics::forward_kinematics_from_trig`] the arm's base pose); the
-    /// link-frame velocities, accelerations and wrenches of its mass-and-bias pass, its
+    /// tool link's velocity and acceleration of its mass-and-bias pass (every link's, and
+    /// the wrenches, when the arms do not pair: [`PlantData::link_inertia_pairs`]), its
     /// bias `C qd + g` in `tau` and, after [`prepare`], the Cholesky factor `L_i` of its
     /// mass matrix in `mass_matrix` (lower triangle, factored in place): robot 1's with
     /// the plate.

@@ -421,8 +421,10 @@ pub fn pair_inertias(inertias: [&[SpatialInertia]; 2]) -> Option<Vec<SpatialIner
 /// [`crate::kinematics::PAIR_MAX_DOF`]) at once: the same recursion on pairs, arm i in lane i, which gives
 /// each arm's scalar result bit for bit (tested) for about the instructions of one
 /// (`crate::pair`). `inertias` are both arms' link inertias side by side
-/// ([`pair_inertias`]). Writes each arm's `mass_matrix` (both triangles), `tau`, `v` and
-/// `a`, and `pair`; each arm's `f` and `composite` are not written (they are in `pair`).
+/// ([`pair_inertias`]). Writes each arm's `mass_matrix` (both triangles) and `tau`, its
+/// last link's `v` and `a` (what [`tool_bias_after_link_terms`] reads), and `pair`; the
+/// other links' `v` and `a` and each arm's `f` and `composite` are not written (handing
+/// every link's twist and acceleration back took 190 instructions of the 3,800).
 pub fn mass_and_bias_in_link_frames_pair(
     models: [&ArmModel; 2],
     data: [&mut ArmData; 2],
@@ -456,8 +458,12 @@ fn mass_and_bias_pair_body(
     let (v1, a1) = (&mut d1.v[..n], &mut d1.a[..n]);
     let f = &mut pair.f[..n];
     link_frame_forward(steps, &inertias[..n], qdp, gravity_up, f, |i, v, a| {
-        (v0[i], v1[i]) = lanes_of_motion(v);
-        (a0[i], a1[i]) = lanes_of_motion(a);
+        // Only the tool's link is read after the pass (n is a literal here: the other
+        // links' stores are not compiled).
+        if i + 1 == n {
+            (v0[i], v1[i]) = lanes_of_motion(v);
+            (a0[i], a1[i]) = lanes_of_motion(a);
+        }
     });
     let (tau, m) = (&mut pair.tau[..n], &mut pair.m[..n * n]);
     link_frame_backward::<true, Pair>(steps, &inertias[..n], f, tau, &mut pair.composite[..n], m);
@@ -1163,7 +1169,7 @@ mod tests {
     }
 
     /// The passes on pairs are each arm's own, bit for bit: the mass-and-bias pass's mass
-    /// matrix, bias, link velocities and accelerations, the CRBA's mass matrix and the
+    /// matrix, bias and the tool link's velocity and acceleration, the CRBA's mass matrix and the
     /// fused Slotine-Li pass's mass matrix and `M qdd_r + C qd_r + g`, for the plant's pairs (robot 1 with a tip, its bases
     /// and g differing per arm); and value for value (a zero's sign aside) for arms whose
     /// joints differ in having a twist or an offset where the other has none (the pair
@@ -1229,10 +1235,9 @@ mod tests {
                     let what = format!("{} beside {}", models[i].name, models[1 - i].name);
                     assert!(same(s.mass_matrix.as_slice(), b.mass_matrix.as_slice()), "{what}: M");
                     assert!(same(s.tau.as_slice(), b.tau.as_slice()), "{what}: bias");
-                    for k in 0..n {
-                        assert!(same(s.v[k].to_vector().as_slice(), b.v[k].to_vector().as_slice()), "{what}: v[{k}]");
-                        assert!(same(s.a[k].to_vector().as_slice(), b.a[k].to_vector().as_slice()), "{what}: a[{k}]");
-                    }
+                    let k = n - 1;
+                    assert!(same(s.v[k].to_vector().as_slice(), b.v[k].to_vector().as_slice()), "{what}: v[{k}]");
+                    assert!(same(s.a[k].to_vector().as_slice(), b.a[k].to_vector().as_slice()), "{what}: a[{k}]");
                 }
                 // The CRBA alone, of the models' own inertias.
                 for i in 0..2 {
