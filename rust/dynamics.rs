@@ -403,18 +403,23 @@ pub fn pair_inertias(inertias: [&[SpatialInertia]; 2]) -> Option<Vec<SpatialIner
     if n != inertias[1].len() || n == 0 || n > crate::kinematics::PAIR_MAX_DOF {
         return None;
     }
-    let p = |a: f64, b: f64| Pair::new(a, b);
     Some(
         inertias[0]
             .iter()
             .zip(inertias[1])
             .map(|(a, b)| SpatialInertia {
-                mass: p(a.mass, b.mass),
-                h: a.h.zip_map(&b.h, p),
-                i_o: a.i_o.zip_map(&b.i_o, p),
+                mass: Pair::new(a.mass, b.mass),
+                h: pair_vector(&a.h, &b.h),
+                i_o: a.i_o.zip_map(&b.i_o, Pair::new),
             })
             .collect(),
     )
+}
+
+/// `a` in lane 0, `b` in lane 1.
+#[inline(always)]
+fn pair_vector(a: &Vec3, b: &Vec3) -> Vector3<Pair> {
+    Vector3::new(Pair::new(a.x, b.x), Pair::new(a.y, b.y), Pair::new(a.z, b.z))
 }
 
 /// [`mass_and_bias_in_link_frames`] of two arms with the same joint count n (at most
@@ -452,8 +457,7 @@ fn mass_and_bias_pair_body(
     for i in 0..n {
         qdp[i] = Pair::new(qd0[i], qd1[i]);
     }
-    let (g0, g1) = (&models[0].gravity_base, &models[1].gravity_base);
-    let gravity_up = Vector3::new(Pair::new(-g0.x, -g1.x), Pair::new(-g0.y, -g1.y), Pair::new(-g0.z, -g1.z));
+    let gravity_up = pair_vector(&-models[0].gravity_base, &-models[1].gravity_base);
     let (v0, a0) = (&mut d0.v[..n], &mut d0.a[..n]);
     let (v1, a1) = (&mut d1.v[..n], &mut d1.a[..n]);
     let f = &mut pair.f[..n];
@@ -1014,8 +1018,7 @@ fn mass_and_slotine_li_pair_body(
             p[i] = Pair::new(x0[i], x1[i]);
         }
     }
-    let [g0, g1] = gravity_base;
-    let gravity_up = Vector3::new(Pair::new(-g0.x, -g1.x), Pair::new(-g0.y, -g1.y), Pair::new(-g0.z, -g1.z));
+    let gravity_up = pair_vector(&-gravity_base[0], &-gravity_base[1]);
     let f = &mut pair.f[..n];
     let [qd, qd_r, qdd_r] = &paired;
     slotine_li_forward(steps, &inertias[..n], [&qd[..n], &qd_r[..n], &qdd_r[..n]], gravity_up, f, |_, _, _, _, _| {});
