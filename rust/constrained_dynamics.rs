@@ -78,7 +78,7 @@ pub struct PlantData {
     /// tool axes): what the mass-and-bias pass takes.
     pub link_inertia: [Vec<SpatialInertia>; 2],
     /// (n) `link_inertia` of both arms side by side (arm i in lane i) when the arms have
-    /// the same joint count n, at most [`dynamics::PAIR_MAX_DOF`] (both presets' pairs):
+    /// the same joint count n, at most [`kinematics::PAIR_MAX_DOF`] (both presets' pairs):
     /// the evaluator then runs both arms' mass-and-bias passes as one
     /// ([`dynamics::mass_and_bias_in_link_frames_pair`], the same results bit for bit for
     /// about half the instructions). `None` otherwise: one arm at a time.

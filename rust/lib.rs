@@ -6,7 +6,9 @@
 //! reduced object-space model, eqs. 29-36), `constrained_dynamics` (the closed-chain
 //! evaluator), `integrator` (RK4 and others), `plant` (the exact constrained system:
 //! state, steps, projection), `disturbance` (torque disturbances and measurement noise), `sim`
-//! (the closed loop), `system` (preset systems and their options). Python bindings live at the edge in `python/`.
+//! (the closed loop), `system` (preset systems and their options); `pair` (two `f64` lanes
+//! as one number: both arms' link-frame recursions at once) and `trig` (joint angles'
+//! sines and cosines) under the kernels. Python bindings live at the edge in `python/`.
 
 #[cfg(test)]
 pub(crate) mod alloc_counter;
