@@ -144,10 +144,10 @@ pub const PAIR_MAX_DOF: usize = 6;
 /// on pairs, handing each arm its frames back took more instructions than it saved.)
 #[derive(Debug, Clone)]
 pub struct PairData {
-    // ---- computed by dynamics::mass_and_bias_in_link_frames_pair ----
+    // ---- computed by the paired passes of dynamics (mass and bias, CRBA, Slotine-Li) ----
     /// (n) joint i's DH factors of both arms.
     pub steps: Vec<DhStep<Pair>>,
-    /// (n) joint rates.
+    /// (n) joint rates (the mass-and-bias pass).
     pub qd: Vec<Pair>,
     /// (n) link wrenches, then summed down the chain (link frames).
     pub f: Vec<Force<Pair>>,
@@ -185,7 +185,8 @@ impl PairData {
 /// second rotation. What the link-frame recursions (RNEA, CRBA, Slotine-Li, the
 /// regressor's adjoint) change frames by, once per link and pass. Of `f64`, or of
 /// [`crate::pair::Pair`]s: two arms' joint i at once, for the recursions that run on
-/// both arms together ([`DhStep::pair`]).
+/// both arms together ([`DhStep::pair`]). Build it with [`DhStep::new`], which decides
+/// `twisted` and `shifted` from the factors (the transforms trust both).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct DhStep<T: nalgebra::Scalar = f64> {
     pub ct: T,

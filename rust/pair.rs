@@ -91,8 +91,12 @@ mod imp {
 }
 
 #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
-mod imp {
-    //! Lane by lane elsewhere: the same results, without the single instruction.
+use portable as imp;
+
+/// Lane by lane where SSE2 is not there: the same results, without the single
+/// instruction. Compiled everywhere, so that its test runs on x86-64 too.
+#[cfg_attr(all(target_arch = "x86_64", target_feature = "sse2"), allow(dead_code))]
+mod portable {
     pub type Repr = [f64; 2];
 
     #[inline(always)]
@@ -285,5 +289,31 @@ mod tests {
         }
         assert_eq!(Pair::splat(2.5).lanes(), [2.5, 2.5]);
         assert!(Pair::new(1.0, 1.0).all_eq(1.0) && !Pair::new(1.0, 0.0).all_eq(1.0));
+    }
+
+    /// The lane-by-lane form other targets compile is the same, operation by operation,
+    /// as the one this target runs (SSE2 here), to the bit.
+    #[test]
+    fn the_portable_lanes_are_the_intrinsics() {
+        let values = [0.0, -0.0, 1.5, -2.25, 1e308, 5e-324, f64::INFINITY, f64::NAN, 0.1];
+        for &a0 in &values {
+            for &b0 in &values {
+                let (a, b) = ([a0, -b0 * 3.0], [b0, a0 - 1.0]);
+                let (pa, pb) = (Pair::new(a[0], a[1]), Pair::new(b[0], b[1]));
+                let ops: [([f64; 2], [f64; 2]); 5] = [
+                    ((pa + pb).lanes(), portable::add(a, b)),
+                    ((pa - pb).lanes(), portable::sub(a, b)),
+                    ((pa * pb).lanes(), portable::mul(a, b)),
+                    ((-pa).lanes(), portable::neg(a)),
+                    (Pair::splat(a0).lanes(), portable::lanes(portable::splat(a0))),
+                ];
+                for (got, want) in ops {
+                    for l in 0..2 {
+                        assert!(same(got[l], want[l]), "{a:?} {b:?} lane {l}: {} vs {}", got[l], want[l]);
+                    }
+                }
+                assert_eq!(portable::new(a0, b0).map(f64::to_bits), [a0.to_bits(), b0.to_bits()]);
+            }
+        }
     }
 }
