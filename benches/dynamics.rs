@@ -5,8 +5,9 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 
 use coopctl::dynamics::{self, Gravity};
-use coopctl::kinematics::ArmData;
+use coopctl::kinematics::{self, ArmData, PairData};
 use coopctl::model::ArmModel;
+use coopctl::spatial::{Mat3, Pose, Vec3};
 
 fn bench_dynamics(c: &mut Criterion) {
     let model = ArmModel::paper();
@@ -65,6 +66,37 @@ fn bench_dynamics(c: &mut Criterion) {
                 black_box(&qdd),
             );
             black_box(data.regressor[(0, 0)])
+        })
+    });
+    // The plant's mass-and-bias pass of both arms of the paper pair (on the DH factors of
+    // a forward-kinematics pass done once, outside the timed loop): one arm at a time
+    // against both at once on pairs (the same numbers to the bit).
+    let robot2 = model
+        .with_base(Pose::new(Mat3::new(-1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 1.0), Vec3::new(0.5, 0.0, 0.0)))
+        .expect("robot 2");
+    let models = [&model, &robot2];
+    let mut arms = [ArmData::new(&model), ArmData::new(&robot2)];
+    let q2 = [-0.2, 0.6, -1.0, 0.5, 0.1];
+    let qd2 = [-0.4, 0.3, 0.2, -0.1, 0.5];
+    for (i, qi) in [&q, &q2].into_iter().enumerate() {
+        kinematics::forward_kinematics_from(models[i], &mut arms[i], qi, &models[i].base);
+    }
+    let inertias = [model.inertia.clone(), robot2.inertia.clone()];
+    let paired = dynamics::pair_inertias([&inertias[0], &inertias[1]]).expect("a pair");
+    let mut pair = PairData::new(models).expect("a pair");
+    c.bench_function("mass and bias in link frames, both arms one at a time (paper pair)", |b| {
+        b.iter(|| {
+            for (i, qdi) in [&qd, &qd2].into_iter().enumerate() {
+                dynamics::mass_and_bias_in_link_frames(models[i], &mut arms[i], black_box(qdi), &inertias[i]);
+            }
+            black_box(arms[1].tau[0])
+        })
+    });
+    c.bench_function("mass and bias in link frames, both arms on pairs (paper pair)", |b| {
+        b.iter(|| {
+            let [a1, a2] = &mut arms;
+            dynamics::mass_and_bias_in_link_frames_pair(models, [a1, a2], [black_box(&qd), black_box(&qd2)], &paired, &mut pair);
+            black_box(arms[1].tau[0])
         })
     });
 }
