@@ -298,11 +298,12 @@ pub fn kinetic_energy(model: &ArmModel, data: &mut ArmData, q: &[f64], qd: &[f64
 /// when every centre of mass is at the height of the world origin.
 pub fn potential_energy(model: &ArmModel, data: &mut ArmData, q: &[f64]) -> f64 {
     forward_kinematics(model, data, q);
-    potential_after_kinematics(model, data)
+    potential_after_frames(model, data)
 }
 
-/// [`potential_energy`] on the frames an earlier forward-kinematics pass wrote.
-fn potential_after_kinematics(model: &ArmModel, data: &ArmData) -> f64 {
+/// [`potential_energy`] (J) on the frames of an earlier forward-kinematics pass (base or
+/// world coordinates, [`crate::kinematics::forward_kinematics_from`]).
+pub fn potential_after_frames(model: &ArmModel, data: &ArmData) -> f64 {
     let g_world = model.base.rot * model.gravity_base;
     // The world position of the frames' coordinates: the base's after forward
     // kinematics, the world's own after `forward_kinematics_from` the base pose.
@@ -607,13 +608,7 @@ pub fn tool_bias_after_link_terms(model: &ArmModel, data: &ArmData) -> Motion {
 pub fn energy_after_link_terms(model: &ArmModel, data: &ArmData, inertias: &[SpatialInertia]) -> (f64, f64) {
     let n = model.dof();
     let kinetic = inertias[..n].iter().zip(&data.v[..n]).map(|(i, v)| i.kinetic_energy(v)).sum();
-    (kinetic, potential_after_kinematics(model, data))
-}
-
-/// [`potential_energy`] (J) on the frames of an earlier forward-kinematics pass (base or
-/// world coordinates, [`crate::kinematics::forward_kinematics_from`]).
-pub fn potential_after_frames(model: &ArmModel, data: &ArmData) -> f64 {
-    potential_after_kinematics(model, data)
+    (kinetic, potential_after_frames(model, data))
 }
 
 /// Slotine-Li regressor `data.regressor` (n x 10n) with
