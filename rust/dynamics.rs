@@ -992,11 +992,30 @@ pub fn mass_and_slotine_li_in_link_frames_pair(
     pair: &mut PairData,
 ) {
     let n = pair.steps.len();
-    crate::linalg::for_small_sizes!(mass_and_slotine_li_pair_body, n, data, rates, gravity_base, inertias, pair)
+    crate::linalg::for_small_sizes!(slotine_li_pair_body::<true>, n, data, rates, gravity_base, inertias, pair)
 }
 
+/// [`slotine_li_after_kinematics`] (gravity included) of two arms with the same joint
+/// count at once, as [`mass_and_slotine_li_in_link_frames_pair`] without the mass
+/// matrices: each arm's `tau = M qdd_r + C qd_r + g` bit for bit (tested), what the
+/// computed-torque law's model force needs. Writes each arm's `tau` and `pair`'s `steps`,
+/// `f` and `tau`; each arm's `v`, `v_r`, `a` and `f` are not written.
+pub fn slotine_li_in_link_frames_pair(
+    data: [&mut ArmData; 2],
+    rates: [[&[f64]; 3]; 2],
+    gravity_base: [&Vec3; 2],
+    inertias: &[SpatialInertia<Pair>],
+    pair: &mut PairData,
+) {
+    let n = pair.steps.len();
+    crate::linalg::for_small_sizes!(slotine_li_pair_body::<false>, n, data, rates, gravity_base, inertias, pair)
+}
+
+/// The body of the paired Slotine-Li passes for `n` a literal; with `MASS` the way back
+/// is [`link_frame_backward`] (the mass matrices too), without it the wrenches alone are
+/// carried back as in [`slotine_li_body`].
 #[inline(always)]
-fn mass_and_slotine_li_pair_body(
+fn slotine_li_pair_body<const MASS: bool>(
     data: [&mut ArmData; 2],
     rates: [[&[f64]; 3]; 2],
     gravity_base: [&Vec3; 2],
@@ -1017,9 +1036,19 @@ fn mass_and_slotine_li_pair_body(
     let f = &mut pair.f[..n];
     let [qd, qd_r, qdd_r] = &paired;
     slotine_li_forward(steps, &inertias[..n], [&qd[..n], &qd_r[..n], &qdd_r[..n]], gravity_up, f, |_, _, _, _, _| {});
-    let (tau, m) = (&mut pair.tau[..n], &mut pair.m[..n * n]);
-    link_frame_backward::<true, Pair>(steps, &inertias[..n], f, tau, &mut pair.composite[..n], m);
-    split_lanes(m, &mut d0.mass_matrix.as_mut_slice()[..n * n], &mut d1.mass_matrix.as_mut_slice()[..n * n]);
+    let tau = &mut pair.tau[..n];
+    if MASS {
+        let m = &mut pair.m[..n * n];
+        link_frame_backward::<true, Pair>(steps, &inertias[..n], f, tau, &mut pair.composite[..n], m);
+        split_lanes(m, &mut d0.mass_matrix.as_mut_slice()[..n * n], &mut d1.mass_matrix.as_mut_slice()[..n * n]);
+    } else {
+        let mut carried = Force::zero();
+        for i in (1..n).rev() {
+            carried = steps[i].force_to_parent(&(carried + f[i]));
+            tau[i] = carried.ang.z;
+        }
+        tau[0] = steps[0].moment_z_in_parent(&(carried + f[0]));
+    }
     split_lanes(tau, &mut d0.tau.as_mut_slice()[..n], &mut d1.tau.as_mut_slice()[..n]);
 }
 
@@ -1259,6 +1288,19 @@ mod tests {
                     let what = &models[i].name;
                     assert!(same(single[i].mass_matrix.as_slice(), both[i].mass_matrix.as_slice()), "{what}: Slotine-Li M");
                     assert!(same(single[i].tau.as_slice(), both[i].tau.as_slice()), "{what}: M qdd_r + C qd_r + g");
+                }
+                // The Slotine-Li wrenches alone (the torques only).
+                for i in 0..2 {
+                    slotine_li_after_kinematics(models[i], &mut single[i], &qd[i], &qd_r[i], &qdd_r[i], Gravity::Included);
+                }
+                for b in &mut both {
+                    b.tau.fill(f64::NAN); // what the fused pass left is not read
+                }
+                let [b0, b1] = &mut both;
+                slotine_li_in_link_frames_pair([b0, b1], [rates(0), rates(1)], [&m0.gravity_base, &m1.gravity_base], &own, &mut pair);
+                for i in 0..2 {
+                    let what = &models[i].name;
+                    assert!(same(single[i].tau.as_slice(), both[i].tau.as_slice()), "{what}: Slotine-Li alone");
                 }
             }
         }

@@ -1017,15 +1017,19 @@ fn force_after_kinematics(
         let (off, ni) = (offsets[i], model.arms[i].dof());
         [&velocity[off..off + ni], &reference_velocity[off..off + ni], &reference_acceleration[off..off + ni]]
     };
-    // Both arms' fused pass as one on pairs where they pair (the same numbers to the bit).
-    let paired = match (pass, &mut data.pair) {
-        (ArmPass::MassAndSlotineLi, Some((pair, inertias))) => {
+    // Both arms' pass as one on pairs where they pair (the same numbers to the bit).
+    let paired = match &mut data.pair {
+        Some((pair, inertias)) => {
             let [a1, a2] = &mut data.chain.arm;
             let gravity = [&model.arms[0].gravity_base, &model.arms[1].gravity_base];
-            dynamics::mass_and_slotine_li_in_link_frames_pair([a1, a2], [rates(0), rates(1)], gravity, inertias, pair);
+            let arms = [a1, a2];
+            match pass {
+                ArmPass::SlotineLi => dynamics::slotine_li_in_link_frames_pair(arms, [rates(0), rates(1)], gravity, inertias, pair),
+                ArmPass::MassAndSlotineLi => dynamics::mass_and_slotine_li_in_link_frames_pair(arms, [rates(0), rates(1)], gravity, inertias, pair),
+            }
             true
         }
-        _ => false,
+        None => false,
     };
     for i in 0..2 {
         let arm = &model.arms[i];
