@@ -20,7 +20,6 @@ use crate::dynamics;
 use crate::error::{Error, Result};
 use crate::kinematics::{self, ArmData};
 use crate::linalg::{self, Cholesky6};
-use crate::pair::Pair;
 use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew, Force, Motion, Pose, SpatialInertia, Vec3};
 
 /// Workspace of one constrained-dynamics evaluation. All fields written by [`evaluate`].
@@ -29,7 +28,7 @@ pub struct PlantData {
     /// Each arm's workspace: its frames in world coordinates, and so its Jacobian, and
     /// its DH factors ([`kinematics::forward_kinematics_from_trig`] the arm's base pose); the
     /// tool link's velocity and acceleration of its mass-and-bias pass (every link's, and
-    /// the wrenches, when the arms do not pair: [`PlantData::link_inertia_pairs`]), its
+    /// the wrenches, when the arms do not pair: [`PlantData::pair`]), its
     /// bias `C qd + g` in `tau` and, after [`prepare`], the Cholesky factor `L_i` of its
     /// mass matrix in `mass_matrix` (lower triangle, factored in place): robot 1's with
     /// the plate.
@@ -67,9 +66,6 @@ pub struct PlantData {
     pub s_chol: Cholesky6,
     /// Multiplier: wrench of the payload on robot 2's tool, world, at its origin.
     pub lambda: Vector6<f64>,
-    /// Both arms side by side when their recursions run as one (with
-    /// [`PlantData::link_inertia_pairs`]; `None` when those are).
-    pub pair: Option<kinematics::PairData>,
 
     // ---- set by PlantData::new from the model (a PlantData belongs to its model, as its
     // shapes do) ----
@@ -77,12 +73,13 @@ pub struct PlantData {
     /// tool's frame) with the plate, which is welded to it, added (about the tool origin,
     /// tool axes): what the mass-and-bias pass takes.
     pub link_inertia: [Vec<SpatialInertia>; 2],
-    /// (n) `link_inertia` of both arms side by side (arm i in lane i) when the arms have
-    /// the same joint count n, at most [`kinematics::PAIR_MAX_DOF`] (both presets' pairs):
-    /// the evaluator then runs both arms' mass-and-bias passes as one
+    /// Both arms side by side (arm i in lane i, `link_inertia` paired) when they have the
+    /// same joint count n, at most [`kinematics::PAIR_MAX_DOF`] (both presets' pairs): the
+    /// evaluator then runs both arms' mass-and-bias passes as one
     /// ([`dynamics::mass_and_bias_in_link_frames_pair`], the same results bit for bit for
-    /// about half the instructions). `None` otherwise: one arm at a time.
-    pub link_inertia_pairs: Option<Vec<SpatialInertia<Pair>>>,
+    /// about half the instructions; it writes `pair.data`). `None` otherwise: one arm at a
+    /// time.
+    pub pair: Option<dynamics::PairedArms>,
 }
 
 impl PlantData {
@@ -96,7 +93,7 @@ impl PlantData {
             with_plate[n1 - 1] = with_plate[n1 - 1].plus(&dynamics::inertia_to_parent(&model.payload.spatial, &model.grasps[0].inverse()));
             [with_plate, a2.inertia.clone()]
         };
-        let link_inertia_pairs = dynamics::pair_inertias([&link_inertia[0], &link_inertia[1]]);
+        let pair = dynamics::PairedArms::new([a1, a2], [&link_inertia[0], &link_inertia[1]]);
         PlantData {
             arm: [ArmData::new(a1), ArmData::new(a2)],
             jw_dot_qd: [Motion::ZERO; 2],
@@ -114,9 +111,8 @@ impl PlantData {
             qdd: DVector::zeros(n),
             s_chol: Cholesky6 { l: Matrix6::identity(), inv_diag: [1.0; 6] },
             lambda: Vector6::zeros(),
-            pair: link_inertia_pairs.as_ref().and_then(|_| kinematics::PairData::new([a1, a2])),
             link_inertia,
-            link_inertia_pairs,
+            pair,
         }
     }
 }
@@ -211,10 +207,10 @@ pub(crate) fn chain_poses(model: &DualArmModel, data: &mut PlantData, q: &[f64])
 pub(crate) fn chain_rates(model: &DualArmModel, data: &mut PlantData, qd: &[f64], terms: Terms) {
     let n1 = model.arms[0].dof();
     let (qd1, qd2) = qd.split_at(n1);
-    let paired = match (&data.link_inertia_pairs, &mut data.pair, terms) {
-        (Some(inertias), Some(pair), Terms::Dynamics) => {
+    let paired = match (&mut data.pair, terms) {
+        (Some(pair), Terms::Dynamics) => {
             let [a1, a2] = &mut data.arm;
-            dynamics::mass_and_bias_in_link_frames_pair([&model.arms[0], &model.arms[1]], [a1, a2], [qd1, qd2], inertias, pair);
+            dynamics::mass_and_bias_in_link_frames_pair([&model.arms[0], &model.arms[1]], [a1, a2], [qd1, qd2], &pair.inertias, &mut pair.data);
             true
         }
         _ => false,

@@ -404,17 +404,34 @@ pub fn pair_inertias(inertias: [&[SpatialInertia]; 2]) -> Option<Vec<SpatialIner
     if n != inertias[1].len() || n == 0 || n > crate::kinematics::PAIR_MAX_DOF {
         return None;
     }
-    Some(
-        inertias[0]
-            .iter()
-            .zip(inertias[1])
-            .map(|(a, b)| SpatialInertia {
-                mass: Pair::new(a.mass, b.mass),
-                h: pair_vector(&a.h, &b.h),
-                i_o: a.i_o.zip_map(&b.i_o, Pair::new),
-            })
-            .collect(),
-    )
+    Some(inertias[0].iter().zip(inertias[1]).map(|(a, b)| pair_of(a, b)).collect())
+}
+
+/// `a` in lane 0, `b` in lane 1.
+#[inline]
+pub fn pair_of(a: &SpatialInertia, b: &SpatialInertia) -> SpatialInertia<Pair> {
+    SpatialInertia { mass: Pair::new(a.mass, b.mass), h: pair_vector(&a.h, &b.h), i_o: a.i_o.zip_map(&b.i_o, Pair::new) }
+}
+
+/// Two arms whose link-frame recursions run as one, on pairs (arm i in lane i): their
+/// link inertias side by side, set once from the model, and the paired passes'
+/// workspace. What a workspace holds (`Option<PairedArms>`) when its two arms pair.
+#[derive(Debug, Clone)]
+pub struct PairedArms {
+    /// (n) the link inertias the passes take, both arms' side by side ([`pair_inertias`]).
+    pub inertias: Vec<SpatialInertia<Pair>>,
+    /// The passes' workspace.
+    pub data: PairData,
+}
+
+impl PairedArms {
+    /// `None` unless the arms have the same joint count n, at most
+    /// [`crate::kinematics::PAIR_MAX_DOF`], and `inertias` n each.
+    pub fn new(models: [&ArmModel; 2], inertias: [&[SpatialInertia]; 2]) -> Option<PairedArms> {
+        let data = PairData::new(models)?;
+        let inertias = pair_inertias(inertias).filter(|p| p.len() == data.steps.len())?;
+        Some(PairedArms { inertias, data })
+    }
 }
 
 /// `a` in lane 0, `b` in lane 1.
@@ -992,7 +1009,8 @@ pub fn mass_and_slotine_li_in_link_frames_pair(
     pair: &mut PairData,
 ) {
     let n = pair.steps.len();
-    crate::linalg::for_small_sizes!(slotine_li_pair_body::<true>, n, data, rates, gravity_base, inertias, pair)
+    let per_link = |_: usize, _: &DhStep<Pair>, _: &Motion<Pair>, _: &Motion<Pair>, _: &Motion<Pair>| {};
+    crate::linalg::for_small_sizes!(slotine_li_pair_body::<true, _>, n, data, rates, gravity_base, inertias, pair, per_link)
 }
 
 /// [`slotine_li_after_kinematics`] (gravity included) of two arms with the same joint
@@ -1008,19 +1026,54 @@ pub fn slotine_li_in_link_frames_pair(
     pair: &mut PairData,
 ) {
     let n = pair.steps.len();
-    crate::linalg::for_small_sizes!(slotine_li_pair_body::<false>, n, data, rates, gravity_base, inertias, pair)
+    let per_link = |_: usize, _: &DhStep<Pair>, _: &Motion<Pair>, _: &Motion<Pair>, _: &Motion<Pair>| {};
+    crate::linalg::for_small_sizes!(slotine_li_pair_body::<false, _>, n, data, rates, gravity_base, inertias, pair, per_link)
 }
 
-/// The body of the paired Slotine-Li passes for `n` a literal; with `MASS` the way back
-/// is [`link_frame_backward`] (the mass matrices too), without it the wrenches alone are
-/// carried back as in [`slotine_li_body`].
+/// [`slotine_li_and_regressor_transpose_after_kinematics`] of two arms with the same joint
+/// count at once (arm i in lane i): for the link inertias `inertias` (both arms' side by
+/// side, e.g. of an adaptive estimate, [`pair_of`]) each arm's
+/// `tau = Y_i rho_i` and `out[i] = Y_i^T u[i]` (10 n), bit for bit (tested). Writes each
+/// arm's `tau`, `out` and `pair`'s `steps`, `f`, `tau`; each arm's `v`, `v_r`, `a`, `f`
+/// are not written.
+pub fn slotine_li_and_regressor_transpose_pair(
+    data: [&mut ArmData; 2],
+    rates: [[&[f64]; 3]; 2],
+    u: [&[f64]; 2],
+    gravity_base: [&Vec3; 2],
+    inertias: &[SpatialInertia<Pair>],
+    pair: &mut PairData,
+    out: [&mut [f64]; 2],
+) {
+    let n = pair.steps.len();
+    let [out0, out1] = out;
+    let (u0, u1, out0, out1) = (&u[0][..n], &u[1][..n], &mut out0[..10 * n], &mut out1[..10 * n]);
+    let mut w = Motion::<Pair>::zero();
+    let per_link = |i: usize, step: &DhStep<Pair>, v: &Motion<Pair>, v_r: &Motion<Pair>, a: &Motion<Pair>| {
+        w = step.motion_to_child(&w.plus_joint(Pair::new(u0[i], u1[i])));
+        let y = body_regressor_transpose(v, v_r, a, &w);
+        let (o0, o1) = (&mut out0[10 * i..10 * i + 10], &mut out1[10 * i..10 * i + 10]);
+        for k in 0..10 {
+            [o0[k], o1[k]] = y[k].lanes();
+        }
+    };
+    crate::linalg::for_small_sizes!(slotine_li_pair_body::<false, _>, n, data, rates, gravity_base, inertias, pair, per_link)
+}
+
+/// The body of the paired Slotine-Li passes for `n` a literal, calling
+/// `per_link(i, step_i, v_i, v_r_i, a_i)` (both arms' link i, link frames) as each link's
+/// rates are found; with `MASS` the way back is [`link_frame_backward`] (the mass
+/// matrices too), without it the wrenches alone are carried back as in
+/// [`slotine_li_body`].
 #[inline(always)]
-fn slotine_li_pair_body<const MASS: bool>(
+#[allow(clippy::too_many_arguments)]
+fn slotine_li_pair_body<const MASS: bool, F: FnMut(usize, &DhStep<Pair>, &Motion<Pair>, &Motion<Pair>, &Motion<Pair>)>(
     data: [&mut ArmData; 2],
     rates: [[&[f64]; 3]; 2],
     gravity_base: [&Vec3; 2],
     inertias: &[SpatialInertia<Pair>],
     pair: &mut PairData,
+    per_link: F,
     n: usize,
 ) {
     let [d0, d1] = data;
@@ -1035,7 +1088,7 @@ fn slotine_li_pair_body<const MASS: bool>(
     let gravity_up = pair_vector(&-gravity_base[0], &-gravity_base[1]);
     let f = &mut pair.f[..n];
     let [qd, qd_r, qdd_r] = &paired;
-    slotine_li_forward(steps, &inertias[..n], [&qd[..n], &qd_r[..n], &qdd_r[..n]], gravity_up, f, |_, _, _, _, _| {});
+    slotine_li_forward(steps, &inertias[..n], [&qd[..n], &qd_r[..n], &qdd_r[..n]], gravity_up, f, per_link);
     let tau = &mut pair.tau[..n];
     if MASS {
         let m = &mut pair.m[..n * n];
@@ -1069,15 +1122,17 @@ pub fn regressor_transpose_after_slotine_li(model: &ArmModel, data: &ArmData, u:
     }
 }
 
-/// `Phi(v, v_r, a)^T w` of [`crate::spatial::body_regressor`] (10), without its columns.
+/// `Phi(v, v_r, a)^T w` of [`crate::spatial::body_regressor`] (10), without its columns
+/// (of one arm, or of two on pairs).
 #[inline]
-pub fn body_regressor_transpose(v: &Motion, v_r: &Motion, a: &Motion, w: &Motion) -> [f64; 10] {
-    let p0 = inertia_pairing(w, &(*a - v.cross(v_r) * 0.5));
+pub fn body_regressor_transpose<T: Lane>(v: &Motion<T>, v_r: &Motion<T>, a: &Motion<T>, w: &Motion<T>) -> [T; 10] {
+    let half = T::splat(0.5);
+    let p0 = inertia_pairing(w, &(*a - v.cross(v_r) * half));
     let p1 = inertia_pairing(&v.cross(w), v_r);
     let p2 = inertia_pairing(&v_r.cross(w), v);
-    let mut out = [0.0; 10];
+    let mut out = [T::zero(); 10];
     for k in 0..10 {
-        out[k] = p0[k] - 0.5 * (p1[k] + p2[k]);
+        out[k] = p0[k] - half * (p1[k] + p2[k]);
     }
     out
 }
@@ -1088,11 +1143,11 @@ pub fn body_regressor_transpose(v: &Motion, v_r: &Motion, a: &Motion, w: &Motion
 /// With `I n = [mass n_l - h x n_a; h x n_l + I_O n_a]`: `d/d mass = m_l . n_l`,
 /// `d/dh = m_l x n_a + n_l x m_a`, and `m_a^T I_O n_a` gives the six inertia entries.
 #[inline(always)]
-fn inertia_pairing(m: &Motion, n: &Motion) -> [f64; 10] {
+fn inertia_pairing<T: Lane>(m: &Motion<T>, n: &Motion<T>) -> [T; 10] {
     let (ml, ma, nl, na) = (&m.lin, &m.ang, &n.lin, &n.ang);
     let dh = ml.cross(na) + nl.cross(ma);
     [
-        ml.dot(nl),
+        ml.x * nl.x + ml.y * nl.y + ml.z * nl.z,
         dh.x,
         dh.y,
         dh.z,
@@ -1301,6 +1356,29 @@ mod tests {
                 for i in 0..2 {
                     let what = &models[i].name;
                     assert!(same(single[i].tau.as_slice(), both[i].tau.as_slice()), "{what}: Slotine-Li alone");
+                }
+                // With the regressor's transpose, for other inertias (an estimate's).
+                let estimate: [Vec<SpatialInertia>; 2] = [0, 1].map(|i| {
+                    (0..n).map(|l| SpatialInertia::from_parameters(&rng.vec(10, -1.0, 1.0)).plus(&models[i].inertia[l])).collect()
+                });
+                let estimate_pairs = pair_inertias([&estimate[0], &estimate[1]]).expect("same joint count");
+                let u = [rng.vec(n, -1.0, 1.0), rng.vec(n, -1.0, 1.0)];
+                let mut want = [vec![0.0; 10 * n], vec![0.0; 10 * n]];
+                for i in 0..2 {
+                    slotine_li_and_regressor_transpose_after_kinematics(models[i], &mut single[i], &estimate[i], &qd[i], &qd_r[i], &qdd_r[i], &u[i], &mut want[i]);
+                }
+                let mut got = [vec![f64::NAN; 10 * n], vec![f64::NAN; 10 * n]];
+                for b in &mut both {
+                    b.tau.fill(f64::NAN);
+                }
+                let [b0, b1] = &mut both;
+                let [g0, g1] = &mut got;
+                let gravity = [&m0.gravity_base, &m1.gravity_base];
+                slotine_li_and_regressor_transpose_pair([b0, b1], [rates(0), rates(1)], [&u[0], &u[1]], gravity, &estimate_pairs, &mut pair, [g0, g1]);
+                for i in 0..2 {
+                    let what = &models[i].name;
+                    assert!(same(single[i].tau.as_slice(), both[i].tau.as_slice()), "{what}: Y rho of the estimate");
+                    assert!(same(&want[i], &got[i]), "{what}: Y^T u");
                 }
             }
         }

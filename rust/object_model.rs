@@ -77,14 +77,16 @@ pub struct ObjectModelData {
     /// (N) the rows of `Gamma` padded with zeros to six columns (k <= 6), so that the
     /// products with `Gamma` (`M_bar`, `Gamma u`, `Gamma^T x`) have fixed bounds.
     gamma_rows: Vec<[f64; 6]>,
-    /// Both arms' link inertias side by side and the workspace of their CRBA as one
-    /// ([`dynamics::crba_pair_after_kinematics`]) when the arms pair
-    /// ([`crate::kinematics::PairData::new`]); `None` otherwise (one arm at a time).
-    pair: Option<(crate::kinematics::PairData, Vec<crate::spatial::SpatialInertia<crate::pair::Pair>>)>,
+    /// Both arms' link inertias side by side and the workspace of their passes as one
+    /// (the CRBA, the Slotine-Li force, the adaptive law's products) when the arms pair
+    /// ([`dynamics::PairedArms::new`]); `None` otherwise (one arm at a time).
+    pair: Option<dynamics::PairedArms>,
     /// (n_i) `(sin, cos)` of each arm's joint angles plus offsets, both arms' at once.
     joint_trig: [Vec<(f64, f64)>; 2],
     /// Per arm: the links' spatial inertias of a parameter vector ([`regressor_products`]).
     inertias: [Vec<SpatialInertia>; 2],
+    /// (n when the arms pair, else empty) `inertias` of both arms side by side.
+    inertia_pairs: Vec<SpatialInertia<crate::pair::Pair>>,
 }
 
 /// Factors of `[J; S] Gamma = [0; I]` by blocks (DESIGN.md §3.1): per arm, Gaussian
@@ -199,6 +201,8 @@ impl ObjectModelData {
         let nq = model.joint_count();
         let nn = nq + 6;
         let k = model.free.free.len();
+        let [a1, a2] = &model.arms;
+        let pair = dynamics::PairedArms::new([a1, a2], [&a1.inertia, &a2.inertia]);
         ObjectModelData {
             chain: DualArmData::new(model),
             velocity: DVector::zeros(nn),
@@ -226,8 +230,8 @@ impl ObjectModelData {
             gamma_rows: vec![[0.0; 6]; nn],
             inertias: [model.arms[0].inertia.clone(), model.arms[1].inertia.clone()],
             joint_trig: [vec![(0.0, 1.0); model.arms[0].dof()], vec![(0.0, 1.0); model.arms[1].dof()]],
-            pair: crate::kinematics::PairData::new([&model.arms[0], &model.arms[1]])
-                .zip(dynamics::pair_inertias([&model.arms[0].inertia, &model.arms[1].inertia])),
+            pair: pair.clone(),
+            inertia_pairs: pair.map(|p| p.inertias).unwrap_or_default(),
         }
     }
 }
@@ -782,9 +786,9 @@ pub fn object_inertia(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f6
 
 /// The `m_bar` of [`object_inertia`] on the sample's kinematics and `Gamma`.
 fn inertia_after_kinematics(model: &DualArmModel, data: &mut ObjectModelData) {
-    if let Some((pair, inertias)) = &mut data.pair {
+    if let Some(pair) = &mut data.pair {
         let [a1, a2] = &mut data.chain.arm;
-        dynamics::crba_pair_after_kinematics([a1, a2], inertias, pair);
+        dynamics::crba_pair_after_kinematics([a1, a2], &pair.inertias, &mut pair.data);
     } else {
         for i in 0..2 {
             dynamics::crba_after_kinematics(&model.arms[i], &mut data.chain.arm[i]);
@@ -948,8 +952,8 @@ fn gamma_times(rows: &[[f64; 6]], u: &[f64], out: &mut [f64]) {
 /// `out = M_bar zeta_dot + C_bar(xi, xi_dot) zeta + G_bar` (k) for reference rates `zeta`
 /// and `zeta_dot` (k), without forming `M_bar` or `C_bar`: with the reference joint and
 /// object rates `Gamma zeta` and accelerations `Gamma zeta_dot + Gamma_dot zeta`, one
-/// Slotine-Li recursion per arm and the payload's Slotine-Li wrench, mapped by
-/// `Gamma^T`. Equal to [`object_model`]'s `M_bar zeta_dot + C_bar zeta + G_bar` because
+/// Slotine-Li recursion per arm (one for both where they pair) and the payload's
+/// Slotine-Li wrench, mapped by `Gamma^T`. Equal to [`object_model`]'s `M_bar zeta_dot + C_bar zeta + G_bar` because
 /// `C_bar = Gamma^T C Gamma + Gamma^T M Gamma_dot` is exactly what the recursion with
 /// those reference rates applies. Fills `velocity`, `reference_velocity`,
 /// `reference_acceleration` and `body_force` (`Gamma_dot` as a matrix only where the
@@ -1019,10 +1023,10 @@ fn force_after_kinematics(
     };
     // Both arms' pass as one on pairs where they pair (the same numbers to the bit).
     let paired = match &mut data.pair {
-        Some((pair, inertias)) => {
+        Some(pair) => {
             let [a1, a2] = &mut data.chain.arm;
             let gravity = [&model.arms[0].gravity_base, &model.arms[1].gravity_base];
-            let arms = [a1, a2];
+            let (arms, inertias, pair) = ([a1, a2], &pair.inertias, &mut pair.data);
             match pass {
                 ArmPass::SlotineLi => dynamics::slotine_li_in_link_frames_pair(arms, [rates(0), rates(1)], gravity, inertias, pair),
                 ArmPass::MassAndSlotineLi => dynamics::mass_and_slotine_li_in_link_frames_pair(arms, [rates(0), rates(1)], gravity, inertias, pair),
@@ -1126,7 +1130,8 @@ fn staged_reference_rates(
 /// the Slotine-Li force of the bodies with the inertias of `rho`, and
 /// `Y_bar^T s = diag(Y1, Y2, Y_o)^T (Gamma s)` pairs each body's regressor with the
 /// twist of `Gamma s`, both from one pass per arm
-/// (`dynamics::slotine_li_and_regressor_transpose_after_kinematics`). What the
+/// (`dynamics::slotine_li_and_regressor_transpose_after_kinematics`), or one for both
+/// where the arms pair (`dynamics::slotine_li_and_regressor_transpose_pair`). What the
 /// adaptive law needs (`tau_bar = Y_bar rho_hat - K_D sigma`,
 /// `rho_hat_dot = -Gamma Y_bar^T sigma`). `rho` need not be physical. No allocation.
 #[allow(clippy::too_many_arguments)]
@@ -1155,7 +1160,45 @@ pub fn regressor_products(
     let nn = nq + 6;
     gamma_times(&data.gamma_rows, s, data.weights.as_mut_slice());
     let n1 = model.arms[0].dof();
-    let offsets = [0, n1];
+    if let Some(pair) = &mut data.pair {
+        // Both arms' pass as one on pairs (the same numbers to the bit).
+        for (l, inertia) in data.inertia_pairs.iter_mut().enumerate() {
+            let link = |off: usize| SpatialInertia::from_parameters(&rho[10 * (off + l)..10 * (off + l) + 10]);
+            *inertia = dynamics::pair_of(&link(0), &link(n1));
+        }
+        let (v, vr, ar, w) =
+            (data.velocity.as_slice(), data.reference_velocity.as_slice(), data.reference_acceleration.as_slice(), data.weights.as_slice());
+        let (yt1, yt2) = yt_s[..10 * nq].split_at_mut(10 * n1);
+        let [a1, a2] = &mut data.chain.arm;
+        dynamics::slotine_li_and_regressor_transpose_pair(
+            [a1, a2],
+            [[&v[..n1], &vr[..n1], &ar[..n1]], [&v[n1..nq], &vr[n1..nq], &ar[n1..nq]]],
+            [&w[..n1], &w[n1..nq]],
+            [&model.arms[0].gravity_base, &model.arms[1].gravity_base],
+            &data.inertia_pairs,
+            &mut pair.data,
+            [yt1, yt2],
+        );
+        let bf = data.body_force.as_mut_slice();
+        bf[..n1].copy_from_slice(a1.tau.as_slice());
+        bf[n1..nq].copy_from_slice(a2.tau.as_slice());
+    } else {
+        arms_regressor_products(model, data, rho, yt_s);
+    }
+    let (xd_r, xdd_r) = payload_reference(model, data);
+    let i_b = SpatialInertia::from_parameters(&rho[10 * nq..p]);
+    let u_o = Vector6::from_column_slice(&data.weights.as_slice()[nq..nn]);
+    let (wo, yt_o) = payload::slotine_li_and_regressor_transpose(&i_b, &data.object_pose_rates(), &x0_dot, &xd_r, &xdd_r, &u_o);
+    data.body_force.as_mut_slice()[nq..nn].copy_from_slice(wo.as_slice());
+    yt_s[10 * nq..p].copy_from_slice(&yt_o);
+    gamma_transpose_times(&data.gamma_rows, data.body_force.as_slice(), y_rho);
+    Ok(())
+}
+
+/// [`regressor_products`]' arms one at a time (where they do not pair): each arm's
+/// `Y_i rho_i` into `body_force` and `Y_i^T (Gamma s)_i` into `yt_s`.
+fn arms_regressor_products(model: &DualArmModel, data: &mut ObjectModelData, rho: &[f64], yt_s: &mut [f64]) {
+    let offsets = [0, model.arms[0].dof()];
     for i in 0..2 {
         let arm = &model.arms[i];
         let ni = arm.dof();
@@ -1176,14 +1219,6 @@ pub fn regressor_products(
         );
         data.body_force.as_mut_slice()[off..off + ni].copy_from_slice(ad.tau.as_slice());
     }
-    let (xd_r, xdd_r) = payload_reference(model, data);
-    let i_b = SpatialInertia::from_parameters(&rho[10 * nq..p]);
-    let u_o = Vector6::from_column_slice(&data.weights.as_slice()[nq..nn]);
-    let (wo, yt_o) = payload::slotine_li_and_regressor_transpose(&i_b, &data.object_pose_rates(), &x0_dot, &xd_r, &xdd_r, &u_o);
-    data.body_force.as_mut_slice()[nq..nn].copy_from_slice(wo.as_slice());
-    yt_s[10 * nq..p].copy_from_slice(&yt_o);
-    gamma_transpose_times(&data.gamma_rows, data.body_force.as_slice(), y_rho);
-    Ok(())
 }
 
 /// The rates on the manifold for `xi_dot` (`data.velocity = Gamma xi_dot`) and, along
