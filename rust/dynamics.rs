@@ -471,10 +471,12 @@ fn mass_and_bias_pair_body(
 ) {
     let [d0, d1] = data;
     let steps = pair_steps(d0, d1, &mut pair.steps[..n]);
-    let (qd0, qd1, qdp) = (&qd[0][..n], &qd[1][..n], &mut pair.qd[..n]);
+    let (qd0, qd1) = (&qd[0][..n], &qd[1][..n]);
+    let mut qdp = [Pair::splat(0.0); crate::kinematics::PAIR_MAX_DOF];
     for i in 0..n {
         qdp[i] = Pair::new(qd0[i], qd1[i]);
     }
+    let qdp = &qdp[..n];
     let gravity_up = pair_vector(&-models[0].gravity_base, &-models[1].gravity_base);
     let (v0, a0) = (&mut d0.v[..n], &mut d0.a[..n]);
     let (v1, a1) = (&mut d1.v[..n], &mut d1.a[..n]);

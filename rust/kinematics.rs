@@ -147,8 +147,6 @@ pub struct PairData {
     // ---- computed by the paired passes of dynamics (mass and bias, CRBA, Slotine-Li) ----
     /// (n) joint i's DH factors of both arms.
     pub steps: Vec<DhStep<Pair>>,
-    /// (n) joint rates (the mass-and-bias pass).
-    pub qd: Vec<Pair>,
     /// (n) link wrenches, then summed down the chain (link frames).
     pub f: Vec<Force<Pair>>,
     /// (n) composite inertias of links i..n in frame i.
@@ -169,7 +167,6 @@ impl PairData {
         let zero = Pair::splat(0.0);
         Some(PairData {
             steps: vec![DhStep::pair([&DhStep::IDENTITY; 2]); n],
-            qd: vec![zero; n],
             f: vec![Force::zero(); n],
             composite: vec![SpatialInertia::zero(); n],
             m: vec![zero; n * n],
