@@ -953,7 +953,8 @@ fn gamma_times(rows: &[[f64; 6]], u: &[f64], out: &mut [f64]) {
 /// and `zeta_dot` (k), without forming `M_bar` or `C_bar`: with the reference joint and
 /// object rates `Gamma zeta` and accelerations `Gamma zeta_dot + Gamma_dot zeta`, one
 /// Slotine-Li recursion per arm (one for both where they pair) and the payload's
-/// Slotine-Li wrench, mapped by `Gamma^T`. Equal to [`object_model`]'s `M_bar zeta_dot + C_bar zeta + G_bar` because
+/// Slotine-Li wrench, mapped by `Gamma^T`. Equal to [`object_model`]'s
+/// `M_bar zeta_dot + C_bar zeta + G_bar` because
 /// `C_bar = Gamma^T C Gamma + Gamma^T M Gamma_dot` is exactly what the recursion with
 /// those reference rates applies. Fills `velocity`, `reference_velocity`,
 /// `reference_acceleration` and `body_force` (`Gamma_dot` as a matrix only where the
