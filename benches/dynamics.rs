@@ -4,8 +4,8 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use std::hint::black_box;
 
-use coopctl::dynamics::{self, Gravity};
-use coopctl::kinematics::{self, ArmData, PairData};
+use coopctl::dynamics::{self, Gravity, PairData};
+use coopctl::kinematics::{self, ArmData};
 use coopctl::model::ArmModel;
 use coopctl::spatial::{Mat3, Pose, Vec3};
 

@@ -74,7 +74,7 @@ pub struct PlantData {
     /// tool axes): what the mass-and-bias pass takes.
     pub link_inertia: [Vec<SpatialInertia>; 2],
     /// Both arms side by side (arm i in lane i, `link_inertia` paired) when they have the
-    /// same joint count n, at most [`kinematics::PAIR_MAX_DOF`] (both presets' pairs): the
+    /// same joint count n, at most [`dynamics::PAIR_MAX_DOF`] (both presets' pairs): the
     /// evaluator then runs both arms' mass-and-bias passes as one
     /// ([`dynamics::mass_and_bias_in_link_frames_pair`], the same results bit for bit for
     /// about half the instructions; it writes `pair.data`). `None` otherwise: one arm at a

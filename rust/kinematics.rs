@@ -134,47 +134,6 @@ fn rotate_rows(r: &crate::spatial::Mat3, j: &Matrix6xX<f64>, out: &mut Matrix6xX
     }
 }
 
-/// Largest joint count two arms' recursions run side by side for ([`PairData`]; the
-/// arms of the presets have 5 or 6); longer arms run one at a time.
-pub const PAIR_MAX_DOF: usize = 6;
-
-/// Workspace of the recursions that run two arms of the same joint count n at once, arm
-/// i in lane i of [`Pair`]s (`dynamics::mass_and_bias_in_link_frames_pair`). Built by
-/// [`PairData::new`] for its two models. (Forward kinematics stays one arm at a time:
-/// on pairs, handing each arm its frames back took more instructions than it saved.)
-#[derive(Debug, Clone)]
-pub struct PairData {
-    // ---- computed by the paired passes of dynamics (mass and bias, CRBA, Slotine-Li) ----
-    /// (n) joint i's DH factors of both arms.
-    pub steps: Vec<DhStep<Pair>>,
-    /// (n) link wrenches, then summed down the chain (link frames).
-    pub f: Vec<Force<Pair>>,
-    /// (n) composite inertias of links i..n in frame i.
-    pub composite: Vec<SpatialInertia<Pair>>,
-    /// (n x n, column-major) mass matrices.
-    pub m: Vec<Pair>,
-    /// (n) biases `C qd + g`.
-    pub tau: Vec<Pair>,
-}
-
-impl PairData {
-    /// `None` unless both arms have the same joint count, at most [`PAIR_MAX_DOF`].
-    pub fn new(models: [&ArmModel; 2]) -> Option<PairData> {
-        let n = models[0].dof();
-        if n != models[1].dof() || n == 0 || n > PAIR_MAX_DOF {
-            return None;
-        }
-        let zero = Pair::splat(0.0);
-        Some(PairData {
-            steps: vec![DhStep::pair([&DhStep::IDENTITY; 2]); n],
-            f: vec![Force::zero(); n],
-            composite: vec![SpatialInertia::zero(); n],
-            m: vec![zero; n * n],
-            tau: vec![zero; n],
-        })
-    }
-}
-
 /// The pose of a DH frame in its parent, `Rz(theta) Tz(d) Tx(a) Rx(alpha)`, kept as its
 /// factors: changing a spatial vector's frame by two rotations about coordinate axes and
 /// an offset `(a, 0, d)` between them costs about two thirds of the 3 x 3 products of
