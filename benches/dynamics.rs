@@ -99,6 +99,38 @@ fn bench_dynamics(c: &mut Criterion) {
             black_box(arms[1].tau[0])
         })
     });
+    // The adaptive law's pass of both arms (Slotine-Li force of an estimate's inertias
+    // and the regressor's transpose against weights u), the same way.
+    let (qd_r, qdd_r, u) = ([0.2, -0.1, 0.4, 0.3, -0.2], [1.0, -0.5, 0.3, 0.8, -0.6], [0.3, 0.1, -0.2, 0.5, 0.4]);
+    let rates = [[&qd[..], &qd_r[..], &qdd_r[..]], [&qd2[..], &qd_r[..], &qdd_r[..]]];
+    let mut yt = [vec![0.0; 50], vec![0.0; 50]];
+    c.bench_function("Slotine-Li and Y^T u, both arms one at a time (paper pair)", |b| {
+        b.iter(|| {
+            for i in 0..2 {
+                let [qdi, qd_ri, qdd_ri] = rates[i];
+                dynamics::slotine_li_and_regressor_transpose_after_kinematics(
+                    models[i],
+                    &mut arms[i],
+                    &inertias[i],
+                    black_box(qdi),
+                    qd_ri,
+                    qdd_ri,
+                    &u,
+                    &mut yt[i],
+                );
+            }
+            black_box(yt[1][0])
+        })
+    });
+    c.bench_function("Slotine-Li and Y^T u, both arms on pairs (paper pair)", |b| {
+        b.iter(|| {
+            let [a1, a2] = &mut arms;
+            let [y1, y2] = &mut yt;
+            let gravity = [&model.gravity_base, &robot2.gravity_base];
+            dynamics::slotine_li_and_regressor_transpose_pair([a1, a2], black_box(rates), [&u, &u], gravity, &paired, &mut pair, [y1, y2]);
+            black_box(yt[1][0])
+        })
+    });
 }
 
 criterion_group!(benches, bench_dynamics);
