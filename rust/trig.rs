@@ -6,6 +6,8 @@
 //! ulp or two of the library (tested). Arguments beyond [`REDUCED_RANGE`] (and NaN or
 //! infinities) go to the library.
 
+use crate::pair::{Lane, Pair};
+
 /// |x| (rad) up to which the two-constant reduction is exact enough: `k * PIO2_HI` is
 /// exact while `k < 2^20` (`PIO2_HI` has 33 significant bits), and the error of the
 /// reduced argument stays below `k * 2^-80`. Far beyond any joint angle.
@@ -59,104 +61,56 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if !(x.abs() < REDUCED_RANGE) {
         return x.sin_cos();
     }
-    // Round to the nearest integer by adding and removing 1.5 * 2^52 (ties to even):
-    // `f64::round` is a library call on the baseline x86-64 target.
-    let rounded = x * std::f64::consts::FRAC_2_PI + ROUNDER;
-    let k = rounded - ROUNDER;
-    let r = ((x - k * PIO2_HI) - k * PIO2_MID) - k * PIO2_LO;
-    let z = r * r;
-    let s = r + r * z * (S[0] + z * (S[1] + z * (S[2] + z * (S[3] + z * (S[4] + z * S[5])))));
-    let tail = z * z * (C[0] + z * (C[1] + z * (C[2] + z * (C[3] + z * (C[4] + z * C[5])))));
-    // 1 - z/2 rounded, and what that rounding lost put back with the tail (fdlibm's
-    // `w + ((1 - w) - hz)`), so that cos keeps its last bit near r = pi/4.
-    let hz = 0.5 * z;
-    let w = 1.0 - hz;
-    let c = w + (((1.0 - w) - hz) + tail);
-    match quadrant(rounded) {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
+    let (rounded, s, c) = reduced(x);
+    by_quadrant(quadrant(rounded), s, c)
 }
 
-/// [`sin_cos`] of two angles at once, lane by lane the same operations in the same
-/// order (bit for bit the same results, tested): on x86-64 the reduction and both
-/// polynomials run on SSE2's two-wide registers (part of every x86-64 processor), one
-/// instruction for both lanes; elsewhere lane by lane. The plant pairs joint i of robot 1
-/// with joint i of robot 2. Either argument beyond `REDUCED_RANGE` (or NaN) sends both
-/// to [`sin_cos`].
+/// [`sin_cos`] of two angles at once: the same reduction and polynomials on a [`Pair`]
+/// (SSE2's two-wide registers on x86-64, one instruction for both lanes), so lane by lane
+/// the same operations in the same order and bit for bit the same results (tested). The
+/// plant pairs joint i of robot 1 with joint i of robot 2. Either argument beyond
+/// `REDUCED_RANGE` (or NaN) sends both to [`sin_cos`].
 #[inline]
 pub fn sin_cos_pair(x: [f64; 2]) -> [(f64, f64); 2] {
     if !(x[0].abs() < REDUCED_RANGE && x[1].abs() < REDUCED_RANGE) {
         return [sin_cos(x[0]), sin_cos(x[1])];
     }
-    let (rounded, s, c) = reduced_pair(x);
-    let mut out = [(0.0, 0.0); 2];
-    for l in 0..2 {
-        // Quadrant q: odd swaps sin and cos; sin is negated in quadrants 2 and 3, cos in
-        // 1 and 2 (what sin_cos's match does).
-        let q = quadrant(rounded[l]);
-        let (a, b) = if q & 1 != 0 { (c[l], s[l]) } else { (s[l], c[l]) };
-        out[l] = (if q & 2 != 0 { -a } else { a }, if (q + 1) & 2 != 0 { -b } else { b });
-    }
-    out
+    let (rounded, s, c) = reduced(Pair::new(x[0], x[1]));
+    let (rounded, s, c) = (rounded.lanes(), s.lanes(), c.lanes());
+    [0, 1].map(|l| by_quadrant(quadrant(rounded[l]), s[l], c[l]))
 }
 
 /// `x 2/pi + ROUNDER` (whose last bits are the quadrant) and the sine and cosine of the
-/// reduced arguments of [`sin_cos`], for two arguments within `REDUCED_RANGE`.
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+/// reduced argument, for `|x|` within `REDUCED_RANGE`: of one angle or of a pair.
 #[inline(always)]
-fn reduced_pair(x: [f64; 2]) -> ([f64; 2], [f64; 2], [f64; 2]) {
-    // SAFETY: these intrinsics only need SSE2, which the cfg above has: it is part of the
-    // x86-64 baseline, enabled for every x86-64 target. They read and write registers
-    // only (no memory).
-    unsafe { reduced_pair_sse2(x) }
+fn reduced<T: Lane>(x: T) -> (T, T, T) {
+    let c = T::splat;
+    // Round to the nearest integer by adding and removing 1.5 * 2^52 (ties to even):
+    // `f64::round` is a library call on the baseline x86-64 target.
+    let rounded = x * c(std::f64::consts::FRAC_2_PI) + c(ROUNDER);
+    let k = rounded - c(ROUNDER);
+    let r = ((x - k * c(PIO2_HI)) - k * c(PIO2_MID)) - k * c(PIO2_LO);
+    let z = r * r;
+    // Horner from the highest coefficient.
+    let horner = |p: &[f64; 6]| p[..5].iter().rev().fold(c(p[5]), |acc, &coef| c(coef) + z * acc);
+    let s = r + r * z * horner(&S);
+    let tail = z * z * horner(&C);
+    // 1 - z/2 rounded, and what that rounding lost put back with the tail (fdlibm's
+    // `w + ((1 - w) - hz)`), so that cos keeps its last bit near r = pi/4.
+    let hz = c(0.5) * z;
+    let w = c(1.0) - hz;
+    (rounded, s, w + (((c(1.0) - w) - hz) + tail))
 }
 
-#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+/// `(sin x, cos x)` from those of the reduced argument in quadrant `q`.
 #[inline(always)]
-unsafe fn reduced_pair_sse2(x: [f64; 2]) -> ([f64; 2], [f64; 2], [f64; 2]) {
-    use std::arch::x86_64::{_mm_add_pd, _mm_cvtsd_f64, _mm_mul_pd, _mm_set1_pd, _mm_set_pd, _mm_sub_pd, _mm_unpackhi_pd};
-    let v = |a: f64| _mm_set1_pd(a);
-    let xv = _mm_set_pd(x[1], x[0]);
-    let rounded = _mm_add_pd(_mm_mul_pd(xv, v(std::f64::consts::FRAC_2_PI)), v(ROUNDER));
-    let k = _mm_sub_pd(rounded, v(ROUNDER));
-    let r = _mm_sub_pd(_mm_sub_pd(_mm_sub_pd(xv, _mm_mul_pd(k, v(PIO2_HI))), _mm_mul_pd(k, v(PIO2_MID))), _mm_mul_pd(k, v(PIO2_LO)));
-    let z = _mm_mul_pd(r, r);
-    // Horner from the highest coefficient, as the scalar expression nests.
-    let horner = |p: &[f64; 6]| {
-        let mut acc = v(p[5]);
-        for &coef in p[..5].iter().rev() {
-            acc = _mm_add_pd(v(coef), _mm_mul_pd(z, acc));
-        }
-        acc
-    };
-    let s = _mm_add_pd(r, _mm_mul_pd(_mm_mul_pd(r, z), horner(&S)));
-    let tail = _mm_mul_pd(_mm_mul_pd(z, z), horner(&C));
-    let hz = _mm_mul_pd(v(0.5), z);
-    let w = _mm_sub_pd(v(1.0), hz);
-    let c = _mm_add_pd(w, _mm_add_pd(_mm_sub_pd(_mm_sub_pd(v(1.0), w), hz), tail));
-    let lanes = |a| [_mm_cvtsd_f64(a), _mm_cvtsd_f64(_mm_unpackhi_pd(a, a))];
-    (lanes(rounded), lanes(s), lanes(c))
-}
-
-#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
-#[inline(always)]
-fn reduced_pair(x: [f64; 2]) -> ([f64; 2], [f64; 2], [f64; 2]) {
-    let (mut rounded, mut s, mut c) = ([0.0; 2], [0.0; 2], [0.0; 2]);
-    for l in 0..2 {
-        rounded[l] = x[l] * std::f64::consts::FRAC_2_PI + ROUNDER;
-        let k = rounded[l] - ROUNDER;
-        let r = ((x[l] - k * PIO2_HI) - k * PIO2_MID) - k * PIO2_LO;
-        let z = r * r;
-        s[l] = r + r * z * (S[0] + z * (S[1] + z * (S[2] + z * (S[3] + z * (S[4] + z * S[5])))));
-        let tail = z * z * (C[0] + z * (C[1] + z * (C[2] + z * (C[3] + z * (C[4] + z * C[5])))));
-        let hz = 0.5 * z;
-        let w = 1.0 - hz;
-        c[l] = w + (((1.0 - w) - hz) + tail);
+fn by_quadrant(q: u64, s: f64, c: f64) -> (f64, f64) {
+    match q {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
     }
-    (rounded, s, c)
 }
 
 #[cfg(test)]
