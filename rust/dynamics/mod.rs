@@ -810,12 +810,23 @@ fn slotine_li_body<const MASS: bool, F: FnMut(usize, &DhStep, &Motion, &Motion, 
         link_frame_backward::<true, f64>(steps, inertias, f_out, tau, &mut data.composite[..n], &mut data.mass_matrix.as_mut_slice()[..n * n]);
         return;
     }
-    let mut carried = Force::ZERO;
+    torques_backward(steps, f_out, tau);
+}
+
+/// The way back of a recursion without the mass matrix: the body wrenches `f` (n, link
+/// frames) summed down the chain on the DH factors `steps`, each joint's torque
+/// `tau[i]` (n) the z moment of what is beyond it, in its parent frame. On `f64` (one
+/// arm) or on pairs (two arms at once).
+#[inline(always)]
+fn torques_backward<T: Lane>(steps: &[DhStep<T>], f: &[Force<T>], tau: &mut [T]) {
+    let n = steps.len();
+    let (f, tau) = (&f[..n], &mut tau[..n]);
+    let mut carried = Force::zero();
     for i in (1..n).rev() {
-        carried = steps[i].force_to_parent(&(carried + f_out[i]));
+        carried = steps[i].force_to_parent(&(carried + f[i]));
         tau[i] = carried.ang.z;
     }
-    tau[0] = steps[0].moment_z_in_parent(&(carried + f_out[0]));
+    tau[0] = steps[0].moment_z_in_parent(&(carried + f[0]));
 }
 
 /// The Slotine-Li recursion's way out on the DH factors `steps` (n) at the rates

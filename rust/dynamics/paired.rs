@@ -9,7 +9,7 @@
 //! pair when they have the same joint count, at most [`PAIR_MAX_DOF`] (both presets'
 //! pairs); others run one arm at a time.
 
-use super::{body_regressor_transpose, link_frame_backward, link_frame_forward, slotine_li_forward};
+use super::{body_regressor_transpose, link_frame_backward, link_frame_forward, slotine_li_forward, torques_backward};
 use crate::kinematics::{ArmData, DhStep};
 use crate::model::ArmModel;
 use crate::pair::{Lane, Pair};
@@ -289,8 +289,7 @@ pub fn slotine_li_and_regressor_transpose_pair(
 /// The body of the paired Slotine-Li passes for `n` a literal, calling `per_link(i, step_i,
 /// v_i, v_r_i, a_i)` (both arms' link i, link frames) as each link's rates are found; with
 /// `MASS` the way back is [`link_frame_backward`](super::link_frame_backward) (the mass
-/// matrices too), without it the wrenches alone are carried back as in
-/// [`slotine_li_body`](super::slotine_li_body).
+/// matrices too), without it [`torques_backward`](super::torques_backward).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn slotine_li_pair_body<const MASS: bool, F: FnMut(usize, &DhStep<Pair>, &Motion<Pair>, &Motion<Pair>, &Motion<Pair>)>(
@@ -321,12 +320,7 @@ fn slotine_li_pair_body<const MASS: bool, F: FnMut(usize, &DhStep<Pair>, &Motion
         link_frame_backward::<true, Pair>(steps, &inertias[..n], f, tau, &mut pair.composite[..n], m);
         split_lanes(m, &mut d0.mass_matrix.as_mut_slice()[..n * n], &mut d1.mass_matrix.as_mut_slice()[..n * n]);
     } else {
-        let mut carried = Force::zero();
-        for i in (1..n).rev() {
-            carried = steps[i].force_to_parent(&(carried + f[i]));
-            tau[i] = carried.ang.z;
-        }
-        tau[0] = steps[0].moment_z_in_parent(&(carried + f[0]));
+        torques_backward(steps, f, tau);
     }
     split_lanes(tau, &mut d0.tau.as_mut_slice()[..n], &mut d1.tau.as_mut_slice()[..n]);
 }
