@@ -20,6 +20,12 @@ use nalgebra::Vector3;
 /// arms of the presets have 5 or 6); longer arms run one at a time.
 pub const PAIR_MAX_DOF: usize = 6;
 
+/// The pairing rule: two chains of `n0` and `n1` links run as one when they have the same
+/// length, from 1 to [`PAIR_MAX_DOF`].
+fn pairs(n0: usize, n1: usize) -> bool {
+    n0 == n1 && (1..=PAIR_MAX_DOF).contains(&n0)
+}
+
 /// Workspace of the recursions that run two arms of the same joint count n at once, arm
 /// i in lane i of [`Pair`]s ([`mass_and_bias_in_link_frames_pair`]). Built by
 /// [`PairData::new`] for its two models. (Forward kinematics stays one arm at a time:
@@ -43,7 +49,7 @@ impl PairData {
     /// `None` unless both arms have the same joint count, at most [`PAIR_MAX_DOF`].
     pub fn new(models: [&ArmModel; 2]) -> Option<PairData> {
         let n = models[0].dof();
-        if n != models[1].dof() || n == 0 || n > PAIR_MAX_DOF {
+        if !pairs(n, models[1].dof()) {
             return None;
         }
         let zero = Pair::splat(0.0);
@@ -61,8 +67,7 @@ impl PairData {
 /// [`mass_and_bias_in_link_frames_pair`]: `None` unless both have the same joint count,
 /// at most [`PAIR_MAX_DOF`].
 pub fn pair_inertias(inertias: [&[SpatialInertia]; 2]) -> Option<Vec<SpatialInertia<Pair>>> {
-    let n = inertias[0].len();
-    if n != inertias[1].len() || n == 0 || n > PAIR_MAX_DOF {
+    if !pairs(inertias[0].len(), inertias[1].len()) {
         return None;
     }
     Some(inertias[0].iter().zip(inertias[1]).map(|(a, b)| pair_of(a, b)).collect())
