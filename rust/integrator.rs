@@ -50,7 +50,7 @@ pub enum Start {
     /// Nothing of use: the first stage evaluates in full.
     Fresh,
     /// The configuration's part of the chain kinematics
-    /// ([`crate::constrained_dynamics::chain_poses`]) at `q`, left by the projection that
+    /// (`constrained_dynamics::chain_poses`) at `q`, left by the projection that
     /// ended the previous step: the first stage starts from them.
     Posed,
     /// The torque-independent terms ([`crate::constrained_dynamics::prepare`]), left by

@@ -279,7 +279,7 @@ impl<T: Lane> DhStep<T> {
         zz + self.a * (two * inertia.h.x + inertia.mass * self.a)
     }
 
-    /// [`crate::dynamics::inertia_to_parent`] by this transform (the CRBA's composite
+    /// `dynamics::inertia_to_parent` by this transform (the CRBA's composite
     /// inertia moved across joint i, its cost): `X^T I X` as the rotation about x, the
     /// shift of the origin by `(a, 0, d)`, the rotation about z, each in closed form on the
     /// symmetric `i_o` (a rotation about a coordinate axis mixes two of its rows and

@@ -304,7 +304,7 @@ pub fn object_model(model: &DualArmModel, data: &mut ObjectModelData, xi: &[f64]
 ///
 /// A measured state is on the manifold or close to it, so the grasp residual is checked
 /// first (the check `closed_chain::complete` starts with) and Newton's steps, where
-/// needed, are solved with the block factorisation of [`Tangent`] that also gives
+/// needed, are solved with the block factorisation of `Tangent` that also gives
 /// `Gamma` (and, later in the sample, `Gamma_dot zeta`); close to a singular
 /// configuration `closed_chain::complete` and the dense LU of `closed_chain::tangent_map`
 /// take over (and report the singularity). `data.chain.system_jacobian` is left as it
@@ -1014,14 +1014,8 @@ fn force_after_kinematics(
     check_len("out", out, k)?;
     let nq = model.joint_count();
     let x0_dot = staged_reference_rates(model, data, xi_dot, zeta, zeta_dot);
-    let n1 = model.arms[0].dof();
-    let offsets = [0, n1];
-    let (velocity, reference_velocity, reference_acceleration) =
-        (data.velocity.as_slice(), data.reference_velocity.as_slice(), data.reference_acceleration.as_slice());
-    let rates = |i: usize| {
-        let (off, ni) = (offsets[i], model.arms[i].dof());
-        [&velocity[off..off + ni], &reference_velocity[off..off + ni], &reference_acceleration[off..off + ni]]
-    };
+    let stacked = [data.velocity.as_slice(), data.reference_velocity.as_slice(), data.reference_acceleration.as_slice()];
+    let rates = |i: usize| arm_slices(model, i, stacked);
     // Both arms' pass as one on pairs where they pair (the same numbers to the bit).
     let paired = match &mut data.pair {
         Some(pair) => {
@@ -1038,7 +1032,7 @@ fn force_after_kinematics(
     };
     for i in 0..2 {
         let arm = &model.arms[i];
-        let (ni, off) = (arm.dof(), offsets[i]);
+        let (ni, off) = (arm.dof(), arm_offset(model, i));
         let ad = &mut data.chain.arm[i];
         let [qd, qd_r, qdd_r] = rates(i);
         match pass {
@@ -1167,14 +1161,14 @@ pub fn regressor_products(
             let link = |off: usize| SpatialInertia::from_parameters(&rho[10 * (off + l)..10 * (off + l) + 10]);
             *inertia = dynamics::pair_of(&link(0), &link(n1));
         }
-        let (v, vr, ar, w) =
-            (data.velocity.as_slice(), data.reference_velocity.as_slice(), data.reference_acceleration.as_slice(), data.weights.as_slice());
+        let stacked = [data.velocity.as_slice(), data.reference_velocity.as_slice(), data.reference_acceleration.as_slice()];
+        let weights = |i: usize| arm_slices(model, i, [data.weights.as_slice()])[0];
         let (yt1, yt2) = yt_s[..10 * nq].split_at_mut(10 * n1);
         let [a1, a2] = &mut data.chain.arm;
         dynamics::slotine_li_and_regressor_transpose_pair(
             [a1, a2],
-            [[&v[..n1], &vr[..n1], &ar[..n1]], [&v[n1..nq], &vr[n1..nq], &ar[n1..nq]]],
-            [&w[..n1], &w[n1..nq]],
+            [arm_slices(model, 0, stacked), arm_slices(model, 1, stacked)],
+            [weights(0), weights(1)],
             [&model.arms[0].gravity_base, &model.arms[1].gravity_base],
             &data.inertia_pairs,
             &mut pair.data,
@@ -1199,11 +1193,11 @@ pub fn regressor_products(
 /// [`regressor_products`]' arms one at a time (where they do not pair): each arm's
 /// `Y_i rho_i` into `body_force` and `Y_i^T (Gamma s)_i` into `yt_s`.
 fn arms_regressor_products(model: &DualArmModel, data: &mut ObjectModelData, rho: &[f64], yt_s: &mut [f64]) {
-    let offsets = [0, model.arms[0].dof()];
     for i in 0..2 {
         let arm = &model.arms[i];
-        let ni = arm.dof();
-        let off = offsets[i];
+        let (ni, off) = (arm.dof(), arm_offset(model, i));
+        let [qd, qd_r, qdd_r, w] =
+            arm_slices(model, i, [data.velocity.as_slice(), data.reference_velocity.as_slice(), data.reference_acceleration.as_slice(), data.weights.as_slice()]);
         for (l, inertia) in data.inertias[i].iter_mut().enumerate() {
             *inertia = SpatialInertia::from_parameters(&rho[10 * (off + l)..10 * (off + l) + 10]);
         }
@@ -1212,14 +1206,27 @@ fn arms_regressor_products(model: &DualArmModel, data: &mut ObjectModelData, rho
             arm,
             ad,
             &data.inertias[i],
-            &data.velocity.as_slice()[off..off + ni],
-            &data.reference_velocity.as_slice()[off..off + ni],
-            &data.reference_acceleration.as_slice()[off..off + ni],
-            &data.weights.as_slice()[off..off + ni],
+            qd,
+            qd_r,
+            qdd_r,
+            w,
             &mut yt_s[10 * off..10 * (off + ni)],
         );
         data.body_force.as_mut_slice()[off..off + ni].copy_from_slice(ad.tau.as_slice());
     }
+}
+
+/// Where arm i's joints start in the system's stacked joint vector (`[q1; q2]`, then the
+/// object's six coordinates).
+fn arm_offset(model: &DualArmModel, i: usize) -> usize {
+    if i == 0 { 0 } else { model.arms[0].dof() }
+}
+
+/// Arm i's part of each of the stacked joint vectors `stacked` (its rates, reference rates,
+/// the weights `Gamma s`): the one place the per-arm slices are cut.
+fn arm_slices<'a, const K: usize>(model: &DualArmModel, i: usize, stacked: [&'a [f64]; K]) -> [&'a [f64]; K] {
+    let (off, ni) = (arm_offset(model, i), model.arms[i].dof());
+    stacked.map(|v| &v[off..off + ni])
 }
 
 /// The rates on the manifold for `xi_dot` (`data.velocity = Gamma xi_dot`) and, along

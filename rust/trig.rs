@@ -3,7 +3,7 @@
 //! step). The C library's `sincos` spends about 125 instructions on an argument of any
 //! size; a joint angle is a few radians, so one Cody-Waite reduction by `pi/2` and two
 //! minimax polynomials on `[-pi/4, pi/4]` do it in about a third of that, within an
-//! ulp or two of the library (tested). Arguments beyond [`REDUCED_RANGE`] (and NaN or
+//! ulp or two of the library (tested). Arguments beyond `REDUCED_RANGE` (and NaN or
 //! infinities) go to the library.
 
 use crate::pair::{Lane, Pair};

@@ -1,4 +1,4 @@
-//! Computed torque (inverse dynamics) control of the object, the paper's ref. [10]:
+//! Computed torque (inverse dynamics) control of the object, the paper's ref. \[10\]:
 //! `tau_bar = M_hat (xi_d_ddot - K_d x_tilde_dot - K_p x_tilde) + C_hat xi_dot + G_hat`.
 //!
 //! With an exact model the loop is linear and decoupled,
