@@ -84,6 +84,18 @@ def test_no_plots_writes_report_and_results_only(tmp_path: Path, module: bool) -
     assert not list(out.glob("*.png"))
 
 
+@pytest.mark.parametrize("umask", [0o022, 0o077])
+def test_the_output_directory_follows_the_umask(tmp_path: Path, umask: int) -> None:
+    old = os.umask(umask)
+    try:
+        assert cli.main(["run", str(quick_file(tmp_path, 0.05)), "--no-plots", "--quiet", "--out", str(tmp_path / "o")]) == 0
+    finally:
+        os.umask(old)
+    for p in (tmp_path / "o", tmp_path / "o" / "report.md"):
+        mode = p.stat().st_mode & 0o777
+        assert mode == (0o777 if p.is_dir() else 0o666) & ~umask, (p.name, oct(mode))
+
+
 def test_the_default_run_is_the_paper_comparison(tmp_path: Path) -> None:
     res = run_cli("run", "--duration", "0.05", "--no-plots", "--out", str(tmp_path / "o"))
     missing = [c.kind for c in scn.Scenario.paper().controllers if not hasattr(coopctl.Controller, c.kind)]

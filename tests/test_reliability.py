@@ -434,6 +434,32 @@ def test_ctrl_c_in_coopctl_run_writes_the_partial_results_and_exits_130(tmp_path
     assert not any(p.name.startswith(".out.tmp") for p in tmp_path.iterdir())
 
 
+def test_ctrl_c_while_coopctl_run_draws_writes_the_results_without_figures(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "coopctl", "run", "--duration", "0.3", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )
+    # The runs take a fraction of a second; the first figure in the staging directory
+    # says the drawing (tens of figures, seconds) has begun.
+    deadline = time.perf_counter() + 120
+    while not any(p.suffix == ".png" for d in tmp_path.glob(".out.tmp*") for p in d.iterdir()):
+        assert proc.poll() is None and time.perf_counter() < deadline, proc.communicate()
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stderr
+    assert "Traceback" not in stderr and "while drawing" in stderr, stderr
+    assert (out / ".coopctl-run").is_file()
+    assert not [p.name for p in out.iterdir() if p.suffix in (".png", ".gif")]
+    data = np.load(out / "results.npz")
+    labels = {k.split("/")[0] for k in data.files}
+    assert len(labels) == 4
+    report = (out / "report.md").read_text()
+    assert ".png" not in report  # the report lists no figure it does not have
+    assert not any(p.name.startswith(".out.tmp") for p in tmp_path.iterdir())
+
+
 # --- output of coopctl run --------------------------------------------------------------------
 
 

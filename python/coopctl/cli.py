@@ -21,7 +21,9 @@ is 1 when a run's outcome is not the one its scenario expects (a controller entr
 ``--out`` is checked before the run: a non-empty directory is refused unless ``--force``
 (which replaces the files an earlier run wrote, never others). Everything is written into a
 temporary sibling directory and renamed into place. Ctrl-C stops the runs within half a
-second, writes the partial results (outcome ``interrupted``) and exits with status 130.
+second, writes the partial results (outcome ``interrupted``) and exits with status 130;
+during the figures it drops them and writes the rest; during the last writes it lets
+them finish (status 130 either way).
 
 Errors a user can cause (bad scenario file, a controller kind this build does not have,
 a pose out of reach, ...) print one line ``coopctl: error: ...`` and exit with status 2,
@@ -31,13 +33,15 @@ the argparse convention.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import os
+import secrets
 import shutil
+import signal
 import sys
-import tempfile
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor, as_completed, wait
 from importlib import metadata
 from pathlib import Path
@@ -390,39 +394,51 @@ def publish(staging: Path, out_dir: Path) -> None:
     staging.rmdir()
 
 
+def _staging_dir(out_dir: Path) -> Path:
+    """A new hidden sibling of ``out_dir`` to write into. Made by ``mkdir``, which honours
+    the umask, unlike ``tempfile.mkdtemp`` (always 0700): the renamed output is readable
+    by whoever the user's other files are."""
+    parent = out_dir.absolute().parent
+    for _ in range(100):
+        path = parent / f".{out_dir.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}"
+        try:
+            path.mkdir()
+        except FileExistsError:
+            continue
+        return path
+    raise OSError(f"--out: could not create a staging directory in {str(parent)!r}")
+
+
 def _run(args: argparse.Namespace, out: TextIO) -> int:
     s, shortened = _load(args)
     out_dir = Path(args.out)
     check_out(out_dir, args.force)
     # Everything is written into a hidden sibling directory, then renamed into place:
     # a failure or a kill mid-write never leaves a partial or mixed output.
-    staging = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.absolute().parent))
+    staging = _staging_dir(out_dir)
     try:
         # A bar only on a terminal (run_scenario(s) keeps its one-argument form otherwise).
         result = run_scenario(s, progress=True) if not args.quiet and sys.stderr.isatty() else run_scenario(s)
-        interrupted = any(r.result.outcome == "interrupted" for r in result.runs)
-        try:
-            figures: list[Path] = []
-            # Interrupted: the logs and the report are written at once; the figures
-            # (seconds of matplotlib) are skipped so that Ctrl-C ends the command fast.
-            if not args.no_plots and not interrupted:
-                _use_file_backend()
-                from coopctl import plots  # matplotlib only when drawing
-
-                written = plots.write_figures(result, staging, fmt=args.format)
-                figures = [out_dir / p.name for p in written]
-                if args.animate:
-                    system = scn.build_system(result.scenario)
-                    for run in result.runs:
-                        if len(run.result) > 0:
-                            plots.animate(run, staging / f"animation_{plots._slug(run.label)}.gif", fps=15, system=system)
+        runs_interrupted = any(r.result.outcome == "interrupted" for r in result.runs)
+        figures: list[Path] = []
+        drawing_interrupted = False
+        # Interrupted runs: the logs and the report are written at once; the figures
+        # (seconds of matplotlib) are skipped so that Ctrl-C ends the command fast.
+        if not args.no_plots and not runs_interrupted:
+            try:
+                figures = _draw(args, result, staging, out_dir)
+            except KeyboardInterrupt:
+                # Ctrl-C while drawing: no figures (a half-drawn set, and perhaps a
+                # half-written file, would not match the report), the rest as usual.
+                drawing_interrupted = True
+                figures = []
+                for p in staging.iterdir():
+                    p.unlink()
+        with _interrupts_deferred() as deferred:
+            # A Ctrl-C now waits for the (short) write: never a partial directory.
             write_report(result, staging, figures)
             write_npz(result, staging)
             (staging / MARKER).write_text(f"coopctl {_version()}\n", encoding="utf-8")
-            publish(staging, out_dir)
-        except KeyboardInterrupt:
-            # A second Ctrl-C while writing: finish the (short) write anyway.
-            interrupted = True
             publish(staging, out_dir)
     finally:
         if staging.exists():
@@ -430,9 +446,17 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
     report, npz = out_dir / "report.md", out_dir / "results.npz"
     print(f"coopctl {_version()}: scenario {s.name!r}, T = {s.duration:g} s", file=out)
     print("\n".join(metrics_table(result)), file=out)
-    print(f"wrote {report}, {npz} and {len(figures)} figures to {out_dir}/", file=out)
-    if interrupted:
+    animations = sum(p.suffix == ".gif" for p in figures)
+    drawn = f"{len(figures)} figures" + (f" ({animations} of them animations)" if animations else "")
+    print(f"wrote {report}, {npz} and {drawn} to {out_dir}/", file=out)
+    if runs_interrupted:
         print("coopctl: interrupted: wrote the partial results (outcome 'interrupted'; figures skipped)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if drawing_interrupted:
+        print("coopctl: interrupted while drawing: wrote the complete results and the report, no figures", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if deferred.hit:
+        print("coopctl: interrupted while writing: finished writing the results first", file=sys.stderr)
         return EXIT_INTERRUPTED
     for r in result.runs:
         if _inconclusive(r, shortened):
@@ -442,6 +466,47 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
             note = "failed, as the scenario expects" if r.as_expected else "completed, but the scenario expects it to fail"
             print(f"{r.label}: {note}", file=out)
     return 0 if all(r.as_expected or _inconclusive(r, shortened) for r in result.runs) else EXIT_RUN_FAILED
+
+
+def _draw(args: argparse.Namespace, result: scn.ScenarioResult, staging: Path, out_dir: Path) -> list[Path]:
+    """Writes the figures (and, with ``--animate``, one animation per run) into
+    ``staging``; returns every file written, as paths in ``out_dir``."""
+    _use_file_backend()
+    from coopctl import plots  # matplotlib only when drawing
+
+    written = list(plots.write_figures(result, staging, fmt=args.format))
+    if args.animate:
+        system = scn.build_system(result.scenario)
+        for run in result.runs:
+            if len(run.result) > 0:
+                written.append(plots.animate(run, staging / f"animation_{plots._slug(run.label)}.gif", fps=15, system=system))
+    return [out_dir / Path(p).name for p in written]
+
+
+class _Deferred:
+    """Whether a Ctrl-C arrived while it was deferred (``_interrupts_deferred``)."""
+
+    hit = False
+
+
+@contextlib.contextmanager
+def _interrupts_deferred() -> Iterator[_Deferred]:
+    """Holds back SIGINT for the block (recorded in ``.hit``, the default handler
+    restored after): the output's last writes and renames finish once begun. Outside
+    the main thread, where Python cannot take signals, it does nothing."""
+    state = _Deferred()
+    if threading.current_thread() is not threading.main_thread():
+        yield state
+        return
+
+    def note(signum: int, frame: object) -> None:
+        state.hit = True
+
+    previous = signal.signal(signal.SIGINT, note)
+    try:
+        yield state
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _use_file_backend() -> None:
