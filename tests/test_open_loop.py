@@ -187,6 +187,38 @@ def test_gains_read_back_the_numbers_the_law_uses(system: coopctl.DualArm) -> No
     assert coopctl.Controller.adaptive(system).gains["gamma"].shape == (110,)
 
 
+REBUILDS = [
+    ("pd", {"gravity_compensation": False}),
+    ("computed_torque", {"kp": 50.0}),
+    ("robust", {"term": "high_gain"}),
+    ("robust", {"weighting": "scalar"}),
+    ("adaptive", {"gamma": 5.0}),
+    ("adaptive_robust", {"preset": "sampled"}),
+    ("adaptive_robust", {"weighting": "inertia", "gravity_feedforward": True}),
+    ("adaptive_robust", {"modification": "sigma", "sigma_mod": 0.5}),
+    ("adaptive_robust", {"preset": "discrete", "bias": False}),
+    ("adaptive_robust", {"preset": "discrete", "kappa": 0.25}),
+]
+
+
+@pytest.mark.parametrize(("kind", "options"), REBUILDS, ids=[f"{k}-{'-'.join(o)}" for k, o in REBUILDS])
+def test_gains_are_everything_needed_to_build_the_same_law(system: coopctl.DualArm, kind: str, options: dict[str, Any]) -> None:
+    """``Controller.<kind>(system, **law.gains)`` is the same law: the numbers and the
+    choices of form (term, weighting, preset, flags) all read back. Each case differs
+    from its kind's default, so a choice left out of ``gains`` changes the run."""
+    law = getattr(coopctl.Controller, kind)(system, **options)
+    again = getattr(coopctl.Controller, kind)(system, **law.gains)
+    default = getattr(coopctl.Controller, kind)(system)
+    a, b, c = (run(system, x, duration=0.1) for x in (law, again, default))
+    np.testing.assert_array_equal(a.tau, b.tau)
+    np.testing.assert_array_equal(a.estimates, b.estimates)
+    assert np.abs(a.tau - c.tau).max() > 0
+    for key, value in options.items():
+        if key == "preset" and value != "discrete":
+            continue  # the printed law's presets are only its numbers and choices
+        assert np.all(law.gains[key] == value), (key, law.gains[key])
+
+
 def test_a_path_out_of_reach_mid_way_raises_before_any_step(system: coopctl.DualArm) -> None:
     plant = coopctl.Plant(system, START)
     far = coopctl.Trajectory.quintic(START, [0.9, 0, 0.2, 0.15, 0, 0], 4.0, system=system)
@@ -287,7 +319,7 @@ def test_a_toml_scenario_runs_a_python_controller_and_reports_its_gains(tmp_path
     res = scn.run_scenario(s)
     builtin, mine = res.runs
     np.testing.assert_array_equal(mine.result.tau, builtin.result.tau)
-    assert mine.gains == {"scale": 1.0} and set(builtin.gains) == {"kp", "kd"}
+    assert mine.gains == {"scale": 1.0} and set(builtin.gains) == {"kp", "kd", "gravity_compensation"}
     report = cli.write_report(res, tmp_path, [])
     text = report.read_text()
     assert "## Controller gains" in text and "| pd | kp | [" in text and "| mine | scale | 1 |" in text

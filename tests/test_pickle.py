@@ -15,6 +15,8 @@ LOGS = ["t", "x0", "x0_dot", "xi_d", "q1", "q2", "qd1", "qd2", "tau", "tau_appli
 
 
 def same_bits(a, b) -> bool:
+    if isinstance(a, (str, bool)) or isinstance(b, (str, bool)):  # a choice or a flag of a law
+        return type(a) is type(b) and a == b
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     return a.shape == b.shape and a.tobytes() == b.tobytes()
 

@@ -252,19 +252,27 @@ def write_report(result: scn.ScenarioResult, out: Path, figures: Sequence[Path])
               "constraint violation over the logged rows.", ""]
     lines += metrics_table(result)
     lines += ["", "## Controller gains", "",
-              "The numbers each law used (`Controller.gains`), in the units its keyword of that name takes.", ""]
+              "The numbers and choices each law used (`Controller.gains`), in the units its keyword of that name",
+              "takes: `Controller.<kind>(system, **gains)` builds the same law.", ""]
     lines += ["| controller | gain | value |", "|---|---|---|"]
     for run in result.runs:
         if not run.gains:
             lines.append(f"| {run.label} | (none reported) | |")
         for k, v in run.gains.items():
-            lines.append(f"| {run.label} | {k} | {_vec(v, '{:.6g}') if np.ndim(v) else f'{float(v):.6g}'} |")
+            lines.append(f"| {run.label} | {k} | {_gain_text(v)} |")
     if figures:
         lines += ["", "## Figures", ""]
         lines += [f"![{p.stem}]({p.name})" for p in figures]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
+
+
+def _gain_text(v: Any) -> str:
+    """A gain as the report shows it: numbers to 6 digits, a choice or a flag as it is."""
+    if isinstance(v, (str, bool, np.bool_)):
+        return str(v)
+    return _vec(v, "{:.6g}") if np.ndim(v) else f"{float(v):.6g}"
 
 
 def write_npz(result: scn.ScenarioResult, out: Path) -> Path:

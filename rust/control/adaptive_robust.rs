@@ -38,6 +38,17 @@ pub enum BoundModification {
     Projection { theta_max: [f64; 3] },
 }
 
+impl BoundModification {
+    /// The name the constructor's `modification` keyword takes.
+    pub fn name(&self) -> &'static str {
+        match self {
+            BoundModification::None => "none",
+            BoundModification::SigmaModification { .. } => "sigma",
+            BoundModification::Projection { .. } => "projection",
+        }
+    }
+}
+
 /// Gains and options of the adaptive-robust law.
 #[derive(Debug, Clone, PartialEq)]
 pub struct AdaptiveRobustGains {
@@ -258,7 +269,6 @@ impl Controller for AdaptiveRobust {
 
     fn gains(&self) -> Vec<(&'static str, Vec<f64>)> {
         let g = &self.gains;
-        {
         let mut v = vec![
             ("a", g.a.clone()),
             ("kd", g.kd.clone()),
@@ -275,6 +285,15 @@ impl Controller for AdaptiveRobust {
         }
         v
     }
+
+    fn settings(&self) -> Vec<(&'static str, crate::control::Setting)> {
+        use crate::control::Setting::{Choice, Flag};
+        let g = &self.gains;
+        vec![
+            ("modification", Choice(g.modification.name())),
+            ("weighting", Choice(g.weighting.name())),
+            ("gravity_feedforward", Flag(g.gravity == GravityCompensation::Model)),
+        ]
     }
 }
 

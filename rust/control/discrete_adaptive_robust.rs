@@ -273,6 +273,11 @@ impl Controller for DiscreteAdaptiveRobust {
         let g = &self.gains;
         vec![("a", g.a.clone()), ("kd", vec![g.kd]), ("gamma", g.gamma.to_vec()), ("theta0", g.theta0.to_vec()), ("eps0", vec![g.eps0]), ("k_eps", vec![g.k_eps]), ("kappa", vec![g.kappa])]
     }
+
+    fn settings(&self) -> Vec<(&'static str, super::Setting)> {
+        // Its own law behind the adaptive-robust constructor's preset.
+        vec![("preset", super::Setting::Choice("discrete")), ("bias", super::Setting::Flag(self.gains.bias))]
+    }
 }
 
 #[cfg(test)]

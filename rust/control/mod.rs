@@ -93,6 +93,13 @@ pub trait Controller: Send {
     fn gains(&self) -> Vec<(&'static str, Vec<f64>)> {
         Vec::new()
     }
+    /// The law's choices of form that are not numbers, by the constructor's keyword of
+    /// that name (the robust term, the weighting, a preset that is its own law, whether a
+    /// bias or the gravity force is added): with [`Controller::gains`], everything needed
+    /// to build the same law again. Not on the hot path.
+    fn settings(&self) -> Vec<(&'static str, Setting)> {
+        Vec::new()
+    }
     /// Writes the law's serialised form (its model, gains, internal-force setting and
     /// state; [`codec::decode_controller`] reads it back). Not on the hot path.
     fn encode(&self, _w: &mut crate::codec::Writer) -> Result<()> {
@@ -386,6 +393,14 @@ impl ObjectSpace {
     }
 }
 
+/// A choice of a law's form that is not a number ([`Controller::settings`]): a flag, or
+/// one of a few named alternatives (the name the constructor's keyword takes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Setting {
+    Flag(bool),
+    Choice(&'static str),
+}
+
 /// How a robust term `u0` spreads its one scalar gain over the free coordinates
 /// (DESIGN.md §3.9).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -403,6 +418,18 @@ pub enum RobustWeighting {
     /// term dissipative, but the bound argument of eqs. (63)-(66) then holds on the
     /// weighted norm, not the printed one (beyond the paper).
     Inertia,
+}
+
+impl RobustWeighting {
+    pub const ALL: [RobustWeighting; 2] = [RobustWeighting::Scalar, RobustWeighting::Inertia];
+
+    /// The name the constructors' `weighting` keyword takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            RobustWeighting::Scalar => "scalar",
+            RobustWeighting::Inertia => "inertia",
+        }
+    }
 }
 
 /// The control laws, by name (the registry: adding a law adds a variant here).

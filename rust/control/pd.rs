@@ -113,6 +113,10 @@ impl Controller for Pd {
         let g = &self.gains;
         vec![("kp", g.kp.clone()), ("kd", g.kd.clone())]
     }
+
+    fn settings(&self) -> Vec<(&'static str, super::Setting)> {
+        vec![("gravity_compensation", super::Setting::Flag(self.gains.gravity_compensation == GravityCompensation::Model))]
+    }
 }
 
 #[cfg(test)]

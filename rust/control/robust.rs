@@ -23,6 +23,18 @@ pub enum RobustTerm {
     Saturating,
 }
 
+impl RobustTerm {
+    pub const ALL: [RobustTerm; 2] = [RobustTerm::Saturating, RobustTerm::HighGain];
+
+    /// The name the constructor's `term` keyword takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            RobustTerm::HighGain => "high_gain",
+            RobustTerm::Saturating => "saturating",
+        }
+    }
+}
+
 /// Gains of the robust passivity law.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobustGains {
@@ -149,6 +161,10 @@ impl Controller for Robust {
     fn gains(&self) -> Vec<(&'static str, Vec<f64>)> {
         let g = &self.gains;
         vec![("a", g.a.clone()), ("kd", g.kd.clone()), ("eta", vec![g.eta]), ("eps", vec![g.eps])]
+    }
+
+    fn settings(&self) -> Vec<(&'static str, super::Setting)> {
+        vec![("term", super::Setting::Choice(self.gains.term.name())), ("weighting", super::Setting::Choice(self.gains.weighting.name()))]
     }
 }
 

@@ -8,7 +8,7 @@ use pyo3::prelude::*;
 use super::{array1, is_sequence, opt_real, real_arg, vec_arg, IntoPy};
 use crate::control::{InternalForce,
     pd, Adaptive, AdaptiveGains, AdaptiveRobust, AdaptiveRobustGains, BoundModification, ComputedTorque, ComputedTorqueGains,
-    Controller, DiscreteAdaptiveRobust, DiscreteAdaptiveRobustGains, ControllerKind, Measurement, Pd, PdGains, Reference, Robust, RobustGains, RobustTerm, RobustWeighting,
+    Controller, DiscreteAdaptiveRobust, DiscreteAdaptiveRobustGains, ControllerKind, Measurement, Pd, PdGains, Reference, Robust, RobustGains, RobustTerm, RobustWeighting, Setting,
 };
 
 /// A control law with its own model and state. Build it with one of the constructors
@@ -62,14 +62,11 @@ fn gains3_arg(obj: Option<Bound<'_, PyAny>>, what: &'static str, default: &[f64;
 }
 
 fn weighting_arg(w: Option<&str>, default: RobustWeighting) -> PyResult<RobustWeighting> {
-    match w {
-        None => Ok(default),
-        Some("scalar") => Ok(RobustWeighting::Scalar),
-        Some("inertia") => Ok(RobustWeighting::Inertia),
-        Some(o) => Err(pyo3::exceptions::PyValueError::new_err(format!(
-            "weighting: expected 'scalar' or 'inertia', got {o:?}"
-        ))),
-    }
+    let Some(w) = w else { return Ok(default) };
+    RobustWeighting::ALL.into_iter().find(|k| k.name() == w).ok_or_else(|| {
+        let names: Vec<String> = RobustWeighting::ALL.iter().map(|k| format!("'{}'", k.name())).collect();
+        pyo3::exceptions::PyValueError::new_err(format!("weighting: expected {}, got {w:?}", names.join(" or ")))
+    })
 }
 
 fn wrap_law(c: Box<dyn Controller>, model: &crate::closed_chain::DualArmModel) -> PyController {
@@ -138,15 +135,13 @@ impl PyController {
         g.kd = gains_arg(kd, "kd", &g.kd)?;
         g.eta = eta.unwrap_or(g.eta);
         g.eps = eps.unwrap_or(g.eps);
-        g.term = match term {
-            "saturating" => RobustTerm::Saturating,
-            "high_gain" => RobustTerm::HighGain,
-            o => {
-                return Err(pyo3::exceptions::PyValueError::new_err(format!(
-                    "term: expected 'saturating' (eq. 50) or 'high_gain' (eq. 49), got {o:?}"
-                )))
-            }
-        };
+        g.term = RobustTerm::ALL.into_iter().find(|t| t.name() == term).ok_or_else(|| {
+            pyo3::exceptions::PyValueError::new_err(format!(
+                "term: expected '{}' (eq. 50) or '{}' (eq. 49), got {term:?}",
+                RobustTerm::Saturating.name(),
+                RobustTerm::HighGain.name()
+            ))
+        })?;
         g.weighting = weighting_arg(weighting, g.weighting)?;
         let law = Robust::new(model.clone(), g).py_err()?;
         Ok(wrap_law(Box::new(law), &model))
@@ -498,16 +493,25 @@ impl PyController {
 
     /// The resolved gains: dict of keyword name to a float (scalars) or an array (one
     /// value per free coordinate or parameter, or per bound), in the units the constructor's keyword
-    /// of that name takes. A number passed is used as it is; the defaults are these
-    /// numbers (see the README's "Gains").
+    /// of that name takes, and the law's choices of form (a str such as `term`,
+    /// `weighting`, `preset`, or a bool flag such as `bias`). A number passed is used as
+    /// it is; the defaults are these numbers (see the README's "Gains").
+    /// `Controller.<kind>(system, **gains)` builds the same law.
     #[getter]
     fn gains<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
         let d = pyo3::types::PyDict::new(py);
-        for (name, v) in self.with(|c| c.gains())? {
+        let (gains, settings) = self.with(|c| (c.gains(), c.settings()))?;
+        for (name, v) in gains {
             if v.len() == 1 {
                 d.set_item(name, v[0])?;
             } else {
                 d.set_item(name, array1(py, &v))?;
+            }
+        }
+        for (name, s) in settings {
+            match s {
+                Setting::Flag(b) => d.set_item(name, b)?,
+                Setting::Choice(c) => d.set_item(name, c)?,
             }
         }
         Ok(d)
@@ -516,11 +520,17 @@ impl PyController {
     fn __repr__(&self) -> String {
         // The gains need the law: a busy one (another thread's run) shows the name only.
         let shown = self.with(|c| {
-            let gains: Vec<String> = c
-                .gains()
-                .into_iter()
-                .filter(|(_, v)| v.len() <= 6)
-                .map(|(n, v)| if v.len() == 1 { format!("{n}={}", v[0]) } else { format!("{n}={v:?}") })
+            let settings = c.settings().into_iter().map(|(n, s)| match s {
+                Setting::Flag(b) => format!("{n}={}", if b { "True" } else { "False" }),
+                Setting::Choice(v) => format!("{n}='{v}'"),
+            });
+            let gains: Vec<String> = settings
+                .chain(
+                    c.gains()
+                        .into_iter()
+                        .filter(|(_, v)| v.len() <= 6)
+                        .map(|(n, v)| if v.len() == 1 { format!("{n}={}", v[0]) } else { format!("{n}={v:?}") }),
+                )
                 .collect();
             if gains.is_empty() {
                 format!("Controller({})", c.name())
