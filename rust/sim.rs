@@ -459,6 +459,13 @@ impl SimResult {
                 reason: format!("must be a finite time in s, got {start}"),
             });
         }
+        if stop.is_none() && start > t_end + TIME_TOLERANCE {
+            // The window runs to the end by default: it is `start` that is out of the run.
+            return Err(Error::InvalidArgument {
+                what: "start",
+                reason: format!("{start} s is after the run's end at {t_end} s (the window runs from start to the end)"),
+            });
+        }
         let stop = stop.unwrap_or(t_end);
         if stop.is_nan() || stop < start {
             return Err(Error::InvalidArgument {

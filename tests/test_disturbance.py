@@ -143,8 +143,9 @@ def test_torque_variation_and_chatter_are_the_numpy_sums_at_the_control_rate(sys
     np.testing.assert_allclose(mid["torque_chatter"], np.abs(np.diff(r.tau[rows], n=2, axis=0)).sum(axis=0) / 0.5, rtol=1e-12, atol=1e-14)
     with pytest.raises(ValueError, match="stop"):
         r.metrics_window(1.0, 0.5)
-    with pytest.raises(ValueError, match="start"):
-        r.metrics_window(5.0)
+    with pytest.raises(ValueError, match=r"^start: 5 s is after the run's end") as info:
+        r.metrics_window(5.0)  # no stop given: the message names only what was
+    assert "stop" not in str(info.value)
 
 
 def test_settling_time_of_a_pd_hold_from_an_offset(system: coopctl.DualArm) -> None:

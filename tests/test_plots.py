@@ -59,6 +59,16 @@ def test_every_figure_of_a_failed_run_carries_the_marker(plots, paper_short) -> 
     for f in figs:
         assert _marks(f, t), f.texts or [ax.get_title() for ax in f.axes]
         matplotlib.pyplot.close(f)
+    # A figure of several runs names the failed one in each legend (a note inside the
+    # axes could sit under the legend).
+    several = [plots.error_figure(paper_short.runs), plots.squeeze_figure(paper_short.runs)]
+    several += [plots.overlay_figure(paper_short.runs, c) for c in run.result.free_coordinates]
+    for f in several:
+        for ax in (a for a in f.axes if a.get_visible() and a.lines):
+            entries = [e.get_text() for e in ax.get_legend().get_texts()]
+            assert f"adaptive-robust (failed at {t:.3g} s)" in entries, entries
+            assert not ax.texts, [x.get_text() for x in ax.texts]
+        matplotlib.pyplot.close(f)
     # and a completed run draws no marker
     ok = paper_short.runs[0]
     assert not _marks(plots.torque_figure(ok), 1.0)
@@ -100,6 +110,27 @@ def test_estimates_are_labelled(plots, paper_short) -> None:
     f = plots.estimates_figure(by["adaptive"])
     legend = [t.get_text() for t in f.axes[1].get_legend().get_texts()]
     assert len(legend) == plots.TOP_PARAMETERS and all(n in names for n in legend)
+
+
+def test_torque_titles_give_the_log_rate_and_a_peak_the_logs_miss(plots, paper_short) -> None:
+    """The figure draws the logged rows; where a law's torque peaks between them (the
+    printed law chattering at 1 kHz, logged every 5 ms), the title gives the peak of
+    the report's metrics, over every sample, beside the one drawn."""
+    missed = 0
+    for run in paper_short.runs:
+        fig = plots.torque_figure(run)
+        title = fig._suptitle.get_text()
+        drawn = max(float(np.nanmax(np.abs(line.get_ydata()))) for ax in fig.axes for line in ax.lines if len(line.get_ydata()) > 2)
+        assert drawn == pytest.approx(float(np.nanmax(np.abs(run.result.tau_applied))))
+        assert f"logged every {1e3 * run.result.config['log_period']:.3g} ms" in title
+        peak = float(np.max(run.result.metrics["peak_tau"]))
+        if peak > 1.05 * drawn:
+            missed += 1
+            assert f"peak over every sample {peak:.3g} N m" in title, title
+        else:
+            assert "every sample" not in title, title
+        plots.plt.close(fig)
+    assert missed >= 1  # the printed law's run: what the title is for
 
 
 def test_formats(plots, paper_short, tmp_path: Path) -> None:

@@ -3,7 +3,8 @@ blocks that runs in seconds is run here, in a scratch directory that sees the
 checkout's examples/. Left out, and why: `pip install .` and `bash scripts/test.sh`
 (they are this test run), `coopctl bench-control` (25 s; tests/test_bench_control.py
 runs it on a subset), `python examples/monte_carlo.py` (tests/test_monte_carlo.py) and
-`cargo bench` (minutes)."""
+`cargo bench` (minutes). Every ```python block is also run, as a script of its own (so a
+block that starts worker processes needs, and shows, the `__main__` guard)."""
 
 from __future__ import annotations
 
@@ -47,3 +48,24 @@ def test_a_readme_command_exits_0(cmd: str, tmp_path: Path) -> None:
     proc = subprocess.run([sys.executable, "-m", "coopctl", *args[1:]], cwd=tmp_path, capture_output=True,
                           text=True, timeout=600, check=False)
     assert proc.returncode == 0, f"{cmd}: {proc.stdout[-2000:]}{proc.stderr[-2000:]}"
+
+
+def readme_python_blocks() -> list[str]:
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    return re.findall(r"```python\n(.*?)```", text, flags=re.S)
+
+
+def test_the_readme_has_python_blocks() -> None:
+    assert len(readme_python_blocks()) >= 8
+
+
+@pytest.mark.parametrize("index", range(len(readme_python_blocks())))
+def test_a_readme_python_block_runs_as_a_script(index: int, tmp_path: Path) -> None:
+    block = readme_python_blocks()[index]
+    os.symlink(ROOT / "examples", tmp_path / "examples")
+    script = tmp_path / f"block_{index}.py"
+    script.write_text(block, encoding="utf-8")
+    env = dict(os.environ, MPLBACKEND="Agg")
+    proc = subprocess.run([sys.executable, str(script)], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=600, check=False, env=env)
+    assert proc.returncode == 0, f"README python block {index} ({block.splitlines()[0]!r}): {proc.stderr[-2000:]}"

@@ -16,6 +16,7 @@ Importing this module leaves matplotlib's backend alone (the command line choose
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -57,11 +58,23 @@ def _slug(label: str) -> str:
 
 
 def _failure_note(ax: Axes, run: RunResult, color: str = "red", label: bool = True) -> None:
+    """A dotted line where a failed run stopped, and, on a figure of one run
+    (``label``), the words "run failed" beside it. A figure of several runs says which
+    one failed in its legend instead (``_legend_label``): text in the axes could sit
+    under the legend."""
     r = run.result
     if r.outcome == "failed" and r.failure_time is not None:
         ax.axvline(r.failure_time, color=color, linestyle=":", linewidth=1.0)
-        text = f" {run.label} failed" if not label else " run failed"
-        ax.text(r.failure_time, 0.02, text, color=color, transform=ax.get_xaxis_transform(), fontsize=8)
+        if label:
+            ax.text(r.failure_time, 0.02, " run failed", color=color, transform=ax.get_xaxis_transform(), fontsize=8)
+
+
+def _legend_label(run: RunResult) -> str:
+    """A run's name in a legend of several runs, with where it failed if it did."""
+    r = run.result
+    if r.outcome == "failed" and r.failure_time is not None:
+        return f"{run.label} (failed at {r.failure_time:.3g} s)"
+    return run.label
 
 
 def paper_figure_number(run: RunResult, scenario_name: str, coordinate: str) -> int | None:
@@ -101,7 +114,7 @@ def overlay_figure(runs: tuple[RunResult, ...], coordinate: str, scenario_name: 
     ax.plot(first.t, first.xi_d[:, j], "--", color="black", linewidth=1.4, label="desired")
     for k, run in enumerate(runs):
         color = f"C{k % 10}"
-        ax.plot(run.result.t, run.result.xi[:, j], color=color, linewidth=1.1, label=run.label)
+        ax.plot(run.result.t, run.result.xi[:, j], color=color, linewidth=1.1, label=_legend_label(run))
         _failure_note(ax, run, color=color, label=False)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(f"{coordinate} [{UNITS[coordinate]}]")
@@ -125,7 +138,7 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
         unit, scale = ERROR_UNITS[name]
         for k, run in enumerate(runs):
             color = f"C{k % 10}"
-            ax.plot(run.result.t, scale * run.result.error_history[:, j], label=run.label, linewidth=1.2, color=color)
+            ax.plot(run.result.t, scale * run.result.error_history[:, j], label=_legend_label(run), linewidth=1.2, color=color)
             _failure_note(ax, run, color=color, label=False)
         ax.set_yscale("symlog", linthresh=1e-3)
         ax.set_xlabel("time t [s]")
@@ -141,7 +154,10 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
 
 
 def torque_figure(run: RunResult) -> Figure:
-    """Joint torques applied to each robot (with the disturbance)."""
+    """Joint torques applied to each robot (with the disturbance), at the logged rows.
+    The title says how often they were logged and, where it is larger than the logs
+    show (a law chattering between log rows), the peak over every control sample that
+    the report's metrics give."""
     r = run.result
     tau = r.tau_applied
     n1 = tau.shape[1] // 2
@@ -155,15 +171,28 @@ def torque_figure(run: RunResult) -> Figure:
         _failure_note(ax, run)
         ax.legend(fontsize=8)
     axes[0].set_ylabel("applied torque [N m]")
-    clipped = ""
+    notes = []
+    log_period = r.config.get("log_period")
+    if log_period:
+        notes.append(f"logged every {1e3 * log_period:.3g} ms")
     finite = np.abs(tau[np.isfinite(tau)])
+    peak_logs = float(finite.max()) if finite.size else 0.0
+    clipped = False
     if r.outcome == "failed" and finite.size:
         # A diverging run's last samples would flatten everything before them.
         top = 1.5 * float(np.percentile(finite, 95))
-        if finite.max() > top > 0:
+        if peak_logs > top > 0:
             axes[0].set_ylim(-top, top)
-            clipped = f" (axis clipped at {top:.3g} N m; peak {finite.max():.3g} N m)"
-    fig.suptitle(f"{run.label}: joint torques{clipped}")
+            notes.append(f"axis clipped at {top:.3g} N m")
+            clipped = True
+    peak_samples = float(np.max(r.metrics["peak_tau"])) if len(r.metrics.get("peak_tau", ())) else 0.0
+    style: dict[str, Any] = {}
+    if peak_samples > 1.05 * peak_logs:
+        notes.append(f"peak over every sample {peak_samples:.3g} N m, {peak_logs:.3g} in these rows")
+        style["fontsize"] = 10
+    elif clipped:
+        notes.append(f"peak {peak_logs:.3g} N m")
+    fig.suptitle(f"{run.label}: joint torques ({'; '.join(notes)})" if notes else f"{run.label}: joint torques", **style)
     fig.tight_layout()
     return fig
 
@@ -173,7 +202,7 @@ def squeeze_figure(runs: tuple[RunResult, ...]) -> Figure:
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     for k, run in enumerate(runs):
         color = f"C{k % 10}"
-        ax.plot(run.result.t, run.result.squeeze, label=run.label, linewidth=1.2, color=color)
+        ax.plot(run.result.t, run.result.squeeze, label=_legend_label(run), linewidth=1.2, color=color)
         _failure_note(ax, run, color=color, label=False)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("squeeze force [N]")
