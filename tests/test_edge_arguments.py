@@ -205,3 +205,26 @@ def test_threads_sharing_an_arm_get_their_own_results() -> None:
     for t in threads:
         t.join()
     assert failures == []
+
+
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda a: coopctl.Disturbance.sinusoid(a, 1.0), "amplitude"),
+        (lambda a: coopctl.Disturbance.step(a, 0.5), "amplitude"),
+        (lambda a: coopctl.Trajectory.hold(a), "xi"),
+    ],
+    ids=["Disturbance.sinusoid", "Disturbance.step", "Trajectory.hold"],
+)
+@pytest.mark.parametrize("bad", [np.array([1 + 2j, 0, 0, 0]), [1 + 2j, 0.0, 0.0, 0.0], np.array(1 + 1j)], ids=["array", "list", "0-d"])
+def test_complex_values_are_refused_without_being_cast_first(call, name: str, bad) -> None:
+    """A complex argument is a TypeError naming it, and nothing casts it to real on the
+    way (numpy's ComplexWarning: the imaginary parts were read and dropped)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(TypeError, match=f"^{name}: expected") as info:
+            call(bad)
+    # a complex array says so; a 0-d one given for a vector is refused as not a vector
+    assert "complex" in str(info.value) or (np.ndim(bad) == 0 and "1-D" in str(info.value)), str(info.value)

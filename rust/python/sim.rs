@@ -211,10 +211,9 @@ fn path_rows(obj: &Bound<'_, PyAny>, what: &'static str, m: usize, system: Optio
 
 /// A 1-D float vector of any length.
 fn free_vector(obj: &Bound<'_, PyAny>, what: &'static str) -> PyResult<Vec<f64>> {
-    let v: Vec<f64> = obj
-        .extract()
-        .map_err(|_| PyTypeError::new_err(format!("{what}: expected a 1-D sequence of floats")))?;
-    vec_arg(obj, what, v.len())
+    // The length only: vec_arg reads and checks the entries (see joint_values).
+    let n = obj.len().map_err(|_| PyTypeError::new_err(format!("{what}: expected a 1-D sequence of floats")))?;
+    vec_arg(obj, what, n)
 }
 
 /// A torque disturbance: a sum of terms built with `Disturbance.paper`, `.sinusoid`,
@@ -235,10 +234,12 @@ fn joint_values(obj: &Bound<'_, PyAny>, what: &'static str) -> PyResult<JointVal
     if !is_sequence(obj) {
         return Ok(JointValues::All(real_arg(obj, what)?));
     }
-    let v: Vec<f64> = obj
-        .extract()
+    // The length only: vec_arg reads and checks the entries (an extract to Vec<f64> here
+    // would cast a complex array's entries, with numpy's warning, before it refused them).
+    let n = obj
+        .len()
         .map_err(|_| PyTypeError::new_err(format!("{what}: expected a float or a 1-D sequence of floats (one per joint)")))?;
-    let v = vec_arg(obj, what, v.len())?;
+    let v = vec_arg(obj, what, n)?;
     Ok(JointValues::from(v))
 }
 
