@@ -420,7 +420,9 @@ impl PyObjectModel {
     fn gamma<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
         self.with(|d| array2(py, d.chain.gamma.nrows(), d.chain.gamma.ncols(), col_major_to_rows(&d.chain.gamma)))
     }
-    /// Joint torques (n1 + n2,) of least (weighted) norm producing `tau_bar` (k,), eq. (36).
+    /// Joint torques (n1 + n2,) of least norm producing `tau_bar` (k,), eq. (36):
+    /// `B tau = tau_bar` with the least `sum_i tau_i^2`, or with `weights` (n1 + n2, positive)
+    /// the least `sum_i weights_i tau_i^2` (a larger weight spares that joint).
     #[pyo3(signature = (tau_bar, weights = None))]
     fn distribute<'py>(&self, py: Python<'py>, tau_bar: &Bound<'py, PyAny>, weights: Option<Bound<'py, PyAny>>) -> PyResult<Arr1<'py>> {
         let (k, nq) = self.with(|d| d.b.shape())?;
