@@ -907,6 +907,14 @@ impl Simulation {
         Ok(())
     }
 
+    /// Drops the failure the last [`Simulation::advance`] recorded, so that
+    /// [`Simulation::finish`] reports the run as interrupted at that step: for a
+    /// controller stopped from outside (Ctrl-C while a Python controller ran), which is
+    /// not the run failing.
+    pub fn forget_failure(&mut self) {
+        self.failure = None;
+    }
+
     /// Closes the run: a completed one logs its last row at `t = T` (with the torque
     /// held over the last period) and measures the final error.
     pub fn finish(mut self, plant: &mut Plant, controller: &dyn Controller, trajectory: &Trajectory) -> SimResult {

@@ -96,6 +96,28 @@ def test_the_output_directory_follows_the_umask(tmp_path: Path, umask: int) -> N
         assert mode == (0o777 if p.is_dir() else 0o666) & ~umask, (p.name, oct(mode))
 
 
+def test_a_raising_python_controller_fails_its_run_and_the_others_are_written(tmp_path: Path) -> None:
+    (tmp_path / "bad_laws.py").write_text(
+        "import numpy as np\n"
+        "def boom(t, m, r):\n"
+        "    if t >= 0.02:\n"
+        "        raise RuntimeError('bug in my law')\n"
+        "    return np.zeros(5), np.zeros(5)\n"
+    )
+    s = dataclasses.replace(scn.load(ROOT / "examples" / "pd_quick.toml"), duration=0.05)
+    text = s.to_toml() + '\n[[controllers]]\nkind = "python"\nlabel = "mine"\ncallable = "bad_laws:boom"\n'
+    (tmp_path / "s.toml").write_text(text)
+    env_path = os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])
+    proc = subprocess.run([sys.executable, "-m", "coopctl", "run", "s.toml", "--no-plots", "--out", "o"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300, check=False, env=dict(os.environ, PYTHONPATH=env_path))
+    assert proc.returncode == 1, proc.stderr  # a run whose outcome is not the expected one
+    assert "Traceback" not in proc.stderr
+    labels = {k.split("/")[0] for k in np.load(tmp_path / "o" / "results.npz").files}
+    assert "mine" in labels and len(labels) == len(s.controllers) + 1
+    report = (tmp_path / "o" / "report.md").read_text()
+    assert "RuntimeError: bug in my law" in report
+
+
 def test_the_default_run_is_the_paper_comparison(tmp_path: Path) -> None:
     res = run_cli("run", "--duration", "0.05", "--no-plots", "--out", str(tmp_path / "o"))
     missing = [c.kind for c in scn.Scenario.paper().controllers if not hasattr(coopctl.Controller, c.kind)]

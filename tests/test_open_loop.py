@@ -167,6 +167,73 @@ def test_measurement_noise_changes_an_adaptive_laws_torques_and_its_seed_reprodu
     assert np.abs(a.estimates[-1] - clean.estimates[-1]).max() > 0
 
 
+def test_a_raising_controller_is_re_raised_with_the_run_up_to_it(system: coopctl.DualArm) -> None:
+    def late_bug(t: float, m: Any, r: Any) -> Any:
+        if t >= 0.03:
+            raise RuntimeError("my bug")
+        return np.zeros(5), np.zeros(5)
+
+    with pytest.raises(RuntimeError, match="my bug") as info:
+        run(system, late_bug, duration=0.1)
+    partial = info.value.result
+    assert partial.outcome == "failed" and partial.failure_time == pytest.approx(0.03)
+    assert "RuntimeError: my bug" in partial.error
+    assert len(partial) > 0 and partial.t[-1] < 0.03 + 1e-12 and np.all(np.isfinite(partial.x0))
+    assert any("t = 0.030000 s" in n for n in info.value.__notes__)
+    # A wrong return is the same: the run up to it, and when.
+    with pytest.raises(ValueError, match="controller return value") as info:
+        run(system, lambda t, m, r: (np.zeros(5), np.zeros(4 if t > 0.02 else 5)), duration=0.05)
+    assert info.value.result.failure_time == pytest.approx(0.021)
+
+
+class _Reentrant:
+    """A stateful controller that, at its first sample, tries a second run on itself
+    (as another thread would meanwhile): that run must be refused before it resets."""
+
+    def __init__(self, system: coopctl.DualArm, target: Any = None) -> None:
+        self.system, self.calls, self.second = system, 0, None
+        self.target = target
+
+    def reset(self) -> None:
+        self.calls = 0
+
+    def __call__(self, t: float, m: Any, r: Any) -> Any:
+        self.calls += 1
+        if self.second is None:
+            try:
+                self.second = run(self.system, self.target or self, duration=0.01).outcome
+            except coopctl.BusyError as exc:
+                self.second = f"busy: {exc}"
+        return np.zeros(5), np.zeros(5)
+
+    def method(self, t: float, m: Any, r: Any) -> Any:
+        return self(t, m, r)
+
+
+def test_a_stateful_python_controller_runs_one_simulation_at_a_time(system: coopctl.DualArm) -> None:
+    law = _Reentrant(system)
+    assert run(system, law, duration=0.05).outcome == "completed"
+    assert law.second.startswith("busy: controller (a Python controller object")
+    assert law.calls == 50  # the refused run did not reset() it mid-run
+    bound = _Reentrant(system)
+    bound.target = bound.method  # another bound method of the same instance
+    assert run(system, bound.method, duration=0.02).outcome == "completed"
+    assert bound.second.startswith("busy:")
+    # The claim ends with the run: the object runs again, here and after a failed run.
+    assert run(system, law, duration=0.02).outcome == "completed" and law.calls == 20
+
+    # A plain function is not claimed (its state, if any, is its own).
+    seen: list[str] = []
+
+    def plain(t: float, m: Any, r: Any) -> Any:
+        if not seen:
+            seen.append("started")
+            seen.append(run(system, plain, duration=0.01).outcome)
+        return np.zeros(5), np.zeros(5)
+
+    assert run(system, plain, duration=0.02).outcome == "completed" and seen == ["started", "completed"]
+
+
 def test_gains_read_back_the_numbers_the_law_uses(system: coopctl.DualArm) -> None:
     pd = coopctl.Controller.pd(system)
     kp = pd.gains["kp"]

@@ -401,6 +401,30 @@ def test_ctrl_c_in_simulate_raises_with_the_partial_result_attached() -> None:
     assert float(lag) < 0.5
 
 
+def test_ctrl_c_inside_a_python_controller_interrupts_with_the_partial_result() -> None:
+    res = _python(
+        """
+        import os, signal, threading, time
+        import numpy as np, coopctl
+        s = coopctl.DualArm.paper(); x0 = np.array([0.12, 0, 0.2, 0.15, 0, 0])
+        hold = coopctl.Trajectory.hold(x0[s.free_indices])
+        def slow(t, m, r):
+            time.sleep(0.002)  # the signal arrives while Python code of the law runs
+            return np.zeros(5), np.zeros(5)
+        threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+        try:
+            coopctl.simulate(coopctl.Plant(s, x0), slow, hold, duration=1000.0)
+            print("NOT INTERRUPTED")
+        except KeyboardInterrupt as e:
+            r = e.result
+            print(r.outcome, len(r), r.steps, bool(np.all(np.isfinite(r.x0))))
+        """
+    )
+    assert res.returncode == 0, res.stderr
+    outcome, rows, steps, finite = res.stdout.split()
+    assert outcome == "interrupted" and int(rows) > 0 and 0 < int(steps) < 1_000_000 and finite == "True"
+
+
 def test_ctrl_c_in_coopctl_run_writes_the_partial_results_and_exits_130(tmp_path: Path) -> None:
     out = tmp_path / "out"
     proc = subprocess.Popen(

@@ -1110,24 +1110,34 @@ def build_trajectory(scenario: Scenario, system: coopctl.DualArm) -> coopctl.Tra
 
 def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None) -> RunResult:
     """Simulates one controller of the scenario on a fresh plant; ``cancel`` (a
-    ``threading.Event``) stops it early with outcome "interrupted"."""
+    ``threading.Event``) stops it early with outcome "interrupted". A Python controller
+    (``kind = "python"``) that raises ends its run as "failed" at that sample, its
+    ``error`` naming the exception, as a diverging law's does: one faulty controller does
+    not take the batch, or ``coopctl run``'s other runs, with it. (``coopctl.simulate``
+    itself re-raises it, with that run as ``exc.result``.)"""
     t0 = time.perf_counter()
     system = build_system(scenario)
     controller = build_controller(scenario, spec, system)
     plant = coopctl.Plant(system, scenario.start_pose)
-    result = coopctl.simulate(
-        plant,
-        controller,
-        build_trajectory(scenario, system),
-        duration=scenario.duration,
-        plant_step=scenario.plant_step,
-        control_period=scenario.control_period,
-        log_period=scenario.log_period,
-        disturbance=scenario.build_disturbance(),
-        measurement_noise=scenario.build_measurement_noise(),
-        settling_tolerance=scenario.settling_tolerance,
-        cancel=cancel,
-    )
+    try:
+        result = coopctl.simulate(
+            plant,
+            controller,
+            build_trajectory(scenario, system),
+            duration=scenario.duration,
+            plant_step=scenario.plant_step,
+            control_period=scenario.control_period,
+            log_period=scenario.log_period,
+            disturbance=scenario.build_disturbance(),
+            measurement_noise=scenario.build_measurement_noise(),
+            settling_tolerance=scenario.settling_tolerance,
+            cancel=cancel,
+        )
+    except Exception as exc:
+        partial = getattr(exc, "result", None)
+        if spec.kind != "python" or not isinstance(partial, coopctl.SimResult) or partial.outcome != "failed":
+            raise
+        result = partial
     gains = getattr(controller, "gains", {})
     return RunResult(
         spec=spec, result=result, wall_time=time.perf_counter() - t0, gains=dict(gains) if isinstance(gains, Mapping) else {}

@@ -8,7 +8,17 @@
 //! under the GIL at every control sample; everything else of the loop stays native.
 //! A run with a Python controller therefore holds the GIL (it cannot release it between
 //! samples); it still checks for signals between chunks of steps. A Python exception
-//! raised by the callable stops the run and is re-raised by `simulate` unchanged.
+//! raised by the callable stops the run and is re-raised by `simulate`, with the partial
+//! result attached (`exc.result`, outcome "failed") and a note of the time; a Ctrl-C
+//! inside the callable ends the run as "interrupted" (`KeyboardInterrupt` with
+//! `exc.result`), as between samples.
+//!
+//! A controller object with state (an instance with `__call__`, or a bound method's
+//! instance) runs one simulation at a time, as a built-in `Controller` does
+//! ([`Claim`]): a second run on it meanwhile, from another thread, is a `BusyError`
+//! before anything of it is touched (`reset()` included), never two runs interleaving
+//! their calls on one state. A plain function is not claimed: what state it keeps (a
+//! closure, a global) is its own.
 
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use numpy::PyArrayMethods;
@@ -290,6 +300,49 @@ pub fn read_torques(ret: &Bound<'_, PyAny>, n1: usize, tau: &mut [f64]) -> PyRes
     }
 }
 
+/// The Python controller objects a run holds now, by address (`id()`): see [`Claim`].
+static CLAIMED: std::sync::Mutex<Vec<usize>> = std::sync::Mutex::new(Vec::new());
+
+/// A run's hold on the state of its Python controller, released when the run ends
+/// (dropped, also on an error or a panic). The registry's lock is held only to add or
+/// remove an address, never across a call into Python or a GIL release.
+pub struct Claim(Option<usize>);
+
+impl Claim {
+    /// Claims the object whose state `function` carries: the instance of a bound method,
+    /// else the object itself unless it is a plain function (Python or built-in), which
+    /// is not claimed. A claimed object: `coopctl.BusyError`.
+    pub fn take(function: &Bound<'_, PyAny>) -> PyResult<Claim> {
+        let py = function.py();
+        let types = py.import("types")?;
+        let is = |name: &str| -> PyResult<bool> { function.is_instance(&types.getattr(name)?) };
+        let holder = if is("MethodType")? {
+            Some(function.getattr("__self__")?)
+        } else if is("FunctionType")? || is("BuiltinFunctionType")? || is("BuiltinMethodType")? {
+            None
+        } else {
+            Some(function.clone())
+        };
+        let Some(holder) = holder else { return Ok(Claim(None)) };
+        let id = holder.as_ptr() as usize;
+        let mut claimed = CLAIMED.lock().unwrap_or_else(|p| p.into_inner());
+        if claimed.contains(&id) {
+            return Err(super::to_py(Error::Busy { what: "controller (a Python controller object, which keeps its state between samples)" }));
+        }
+        claimed.push(id);
+        Ok(Claim(Some(id)))
+    }
+}
+
+impl Drop for Claim {
+    fn drop(&mut self) {
+        if let Some(id) = self.0 {
+            let mut claimed = CLAIMED.lock().unwrap_or_else(|p| p.into_inner());
+            claimed.retain(|&c| c != id);
+        }
+    }
+}
+
 /// The core [`Controller`] that calls a Python object at every control sample.
 pub struct CallableLaw {
     pub function: Py<PyAny>,
@@ -334,11 +387,14 @@ impl Controller for CallableLaw {
         match outcome {
             Ok(()) => Ok(()),
             Err(e) => {
+                // The run's error names the exception (what a batch's failed run reports).
+                let reason = Python::attach(|py| {
+                    let kind = e.get_type(py).name().map(|n| n.to_string()).unwrap_or_else(|_| "an exception".into());
+                    let text = e.value(py).str().map(|s| s.to_string()).unwrap_or_default();
+                    if text.is_empty() { format!("the Python controller raised {kind}") } else { format!("the Python controller raised {kind}: {text}") }
+                });
                 self.raised = Some(e);
-                Err(Error::InvalidArgument {
-                    what: "controller",
-                    reason: "the Python controller raised an exception".into(),
-                })
+                Err(Error::InvalidArgument { what: "controller", reason })
             }
         }
     }

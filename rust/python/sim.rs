@@ -587,6 +587,9 @@ fn simulate_callable(
             function.get_type().name()?
         )));
     }
+    // Before reset(): a run on the same object in another thread keeps its state.
+    let _claim = super::pylaw::Claim::take(function)?;
+    let mut guard = plant.get().lock()?;
     if reset {
         if let Ok(r) = function.getattr("reset") {
             if r.is_callable() {
@@ -594,7 +597,6 @@ fn simulate_callable(
             }
         }
     }
-    let mut guard = plant.get().lock()?;
     let p: &mut crate::plant::Plant = &mut guard;
     let n1 = p.model.arms[0].dof();
     let mut law = CallableLaw::new(function.clone().unbind(), p.model.free.free.clone(), n1);
@@ -606,7 +608,12 @@ fn simulate_callable(
     let result = loop {
         let done = sim.advance(p, &mut law, traj, CHUNK);
         if let Some(e) = law.raised.take() {
-            return Err(e);
+            if e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) {
+                // Ctrl-C arrived while the callable ran: an interruption, as between samples.
+                sim.forget_failure();
+                break (sim.finish(p, &law, traj), Some(e));
+            }
+            return Err(raised_in_run(py, e, sim.finish(p, &law, traj), n1));
         }
         report(progress, p.state.t - t_start, config.duration, done)?;
         if done {
@@ -622,6 +629,24 @@ fn simulate_callable(
         }
     };
     finish_result(py, result, n1)
+}
+
+/// The exception a Python controller raised, re-raised with the run up to it attached
+/// (`exc.result`, outcome "failed") and a note of when. An exception that takes no
+/// attribute is re-raised as it is.
+fn raised_in_run(py: Python<'_>, e: PyErr, r: SimResult, n1: usize) -> PyErr {
+    let t = match &r.outcome {
+        Outcome::Failed { t, .. } | Outcome::Interrupted { t, .. } => Some(*t),
+        Outcome::Completed => None,
+    };
+    if let Ok(partial) = Py::new(py, PySimResult { r, n1 }) {
+        let value = e.value(py);
+        let _ = value.setattr("result", partial);
+        if let Some(t) = t {
+            let _ = value.call_method1("add_note", (format!("raised by the Python controller at t = {t:.6} s of the run; the run up to it is exc.result"),));
+        }
+    }
+    e
 }
 
 /// `simulate`'s `progress`: None or False for none, True for a progress bar on a
