@@ -294,7 +294,14 @@ impl DualArmModel {
                 sols.solutions[best].clone()
             } else {
                 let mut data = ArmData::new(arm);
-                ik::numeric(arm, &mut data, &target, seed, &ik::NumericIkOptions::default())?
+                ik::numeric(arm, &mut data, &target, seed, &ik::NumericIkOptions::default()).map_err(|e| match e {
+                    // Say which arm could not be placed (the solver's message does not).
+                    Error::NoConvergence { .. } => Error::Infeasible {
+                        what: "object pose",
+                        detail: format!("{}: the tool pose was not reached from the seed ({e})", arm.name),
+                    },
+                    other => other,
+                })?
             };
         }
         Ok(out)

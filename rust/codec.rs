@@ -753,6 +753,13 @@ impl Codec for Error {
                     w.f64(*v);
                 }
             }
+            Error::BeyondReach { arm, distance, max_reach, excess } => {
+                w.str("BeyondReach");
+                w.str(arm);
+                for v in [distance, max_reach, excess] {
+                    w.f64(*v);
+                }
+            }
             Error::OrientationUnattainable { arm, angle } => {
                 w.str("OrientationUnattainable");
                 w.str(arm);
@@ -839,6 +846,12 @@ impl Codec for Error {
                 arm: r.string()?,
                 distance: r.f64()?,
                 min_reach: r.f64()?,
+                max_reach: r.f64()?,
+                excess: r.f64()?,
+            },
+            "BeyondReach" => Error::BeyondReach {
+                arm: r.string()?,
+                distance: r.f64()?,
                 max_reach: r.f64()?,
                 excess: r.f64()?,
             },

@@ -46,12 +46,22 @@ pub enum Error {
         max_reach: f64,
         excess: f64,
     },
+    /// A tool pose farther from an arm's base than any configuration reaches: what a
+    /// general arm's (numeric) inverse kinematics reports when it cannot converge and the
+    /// distance proves why (the paper arm's closed form gives [`Error::Unreachable`]).
+    #[error("{arm}: pose out of reach: the tool is {distance:.6} m from the base, the arm reaches at most {max_reach:.6} m (the sum of its links' DH offsets; off by {excess:.6} m)")]
+    BeyondReach {
+        arm: String,
+        distance: f64,
+        max_reach: f64,
+        excess: f64,
+    },
     /// The orientation of a pose cannot be taken by a 5-DOF arm: its approach axis is out
     /// of the arm's vertical plane.
     #[error("{arm}: orientation not attainable: the approach axis leaves the arm's vertical plane by {angle:.3e} rad")]
     OrientationUnattainable { arm: String, angle: f64 },
     /// Every inverse-kinematics solution violates the joint limits.
-    #[error("{arm}: all {solutions} inverse-kinematics solutions violate the joint limits")]
+    #[error("{arm}: every inverse-kinematics solution found ({solutions}) violates the joint limits")]
     JointLimits { arm: String, solutions: usize },
     /// An iterative solver stopped without meeting its tolerance.
     #[error("{solver} did not converge in {iterations} iterations: residual {residual:.3e} (tolerance {tolerance:.1e})")]

@@ -399,19 +399,9 @@ pub fn closed_form(model: &ArmModel, target: &Pose, opts: &IkOptions) -> Result<
         }
     }
 
-    if let Some(limits) = &model.limits {
+    if model.limits.is_some() {
         let found = solutions.len();
-        solutions.retain_mut(|q| {
-            q.iter_mut().zip(limits).all(|(v, lim)| {
-                for cand in [*v, *v + TAU, *v - TAU] {
-                    if cand >= lim.lower && cand <= lim.upper {
-                        *v = cand;
-                        return true;
-                    }
-                }
-                false
-            })
-        });
+        solutions = solutions.into_iter().filter_map(|q| within_joint_limits(model, q).ok()).collect();
         if solutions.is_empty() {
             return Err(Error::JointLimits {
                 arm: model.name.clone(),
@@ -455,7 +445,10 @@ pub fn nearest_solution(solutions: &[Vec<f64>], reference: &[f64]) -> Option<usi
 /// a Jacobian).
 /// A pose the arm cannot take (e.g. a 5-DOF arm and an out-of-plane orientation), a
 /// seed in the basin of a singularity or too few iterations give
-/// [`Error::NoConvergence`] with the residual (the larger of the two norms). Near a
+/// [`Error::NoConvergence`] with the residual (the larger of the two norms), or
+/// [`Error::BeyondReach`] where the target is farther than [`max_reach`]. With joint
+/// limits the solution is moved into them by whole turns where that does it, else
+/// [`Error::JointLimits`]. Near a
 /// singular target (smallest singular value of `J` below ~1e-4 m, e.g. a stretched
 /// elbow) two solutions nearly coincide and convergence is only linear: raise
 /// `max_iterations` or start from the closed form where there is one.
@@ -592,7 +585,17 @@ pub fn numeric(
         }
     }
     if residual <= opts.tolerance {
-        return Ok(q);
+        return within_joint_limits(model, q);
+    }
+    // Farther than any configuration reaches: say so, rather than that it did not converge.
+    let (distance, max_reach) = (target.pos.norm(), max_reach(model));
+    if distance > max_reach {
+        return Err(Error::BeyondReach {
+            arm: model.name.clone(),
+            distance,
+            max_reach,
+            excess: distance - max_reach,
+        });
     }
     Err(Error::NoConvergence {
         solver: "numeric IK",
@@ -600,6 +603,35 @@ pub fn numeric(
         residual,
         tolerance: opts.tolerance,
     })
+}
+
+/// How far from its base origin an arm's tool can be at most, m: each joint moves the
+/// next frame's origin by `d` along one axis and `a` along a perpendicular one, so no
+/// configuration puts the tool beyond the sum of `sqrt(a^2 + d^2)` (a bound, reached by
+/// a stretched arm whose offsets line up).
+pub fn max_reach(model: &ArmModel) -> f64 {
+    model.joints.iter().map(|j| j.a.hypot(j.d)).sum()
+}
+
+/// `q` shifted by whole turns into the joint limits where a turn does it, as the closed
+/// form's solutions are; [`Error::JointLimits`] where a joint cannot be (the numeric
+/// solution stays on its seed's branch: another seed may find one within them).
+fn within_joint_limits(model: &ArmModel, mut q: Vec<f64>) -> Result<Vec<f64>> {
+    let Some(limits) = &model.limits else { return Ok(q) };
+    let fits = q.iter_mut().zip(limits).all(|(v, lim)| {
+        for cand in [*v, *v + TAU, *v - TAU] {
+            if cand >= lim.lower && cand <= lim.upper {
+                *v = cand;
+                return true;
+            }
+        }
+        false
+    });
+    if fits {
+        Ok(q)
+    } else {
+        Err(Error::JointLimits { arm: model.name.clone(), solutions: 1 })
+    }
 }
 
 /// The weighted 6-D error `[p_t - p; w rotation_vector(R_t R^T)]` and the convergence
@@ -979,6 +1011,50 @@ mod tests {
         ));
         let undamped = NumericIkOptions { damping: 0.0, ..NumericIkOptions::default() };
         assert!(matches!(numeric(&model, &mut data, &target, &q, &undamped), Err(Error::Singular { .. })));
+    }
+
+    /// A general arm's numeric IK keeps its joint limits as the closed form does: a
+    /// solution outside them by a whole turn is moved in, one outside them otherwise is
+    /// refused; and a target beyond every configuration's reach says so.
+    #[test]
+    fn numeric_ik_keeps_the_joint_limits_and_knows_when_a_pose_is_beyond_reach() {
+        use crate::model::{presets::puma560_spec, JointLimit};
+        let q = [0.4, -0.7, 0.5, 0.3, 0.9, -0.2];
+        let free = ArmModel::puma560();
+        let target = fk(&free, &q);
+        let mut data = ArmData::new(&free);
+        let opts = NumericIkOptions::default();
+        // Limits around q, but joint 1 only on the next turn: found, moved in by 2 pi.
+        let mut spec = puma560_spec("limited", Pose::identity());
+        let mut limits: Vec<JointLimit> = q.iter().map(|v| JointLimit { lower: v - 0.5, upper: v + 0.5 }).collect();
+        limits[0] = JointLimit { lower: q[0] + TAU - 0.5, upper: q[0] + TAU + 0.5 };
+        spec.limits = Some(limits.clone());
+        let limited = ArmModel::new(spec.clone()).unwrap();
+        let seed: Vec<f64> = q.iter().map(|v| v + 0.05).collect();
+        let sol = numeric(&limited, &mut data, &target, &seed, &opts).unwrap();
+        assert!(limited.within_limits(&sol), "{sol:?}");
+        assert!((sol[0] - (q[0] + TAU)).abs() < 1e-9, "{sol:?}");
+        let (ep, er) = pose_err(&fk(&limited, &sol), &target);
+        assert!(ep < 1e-12 && er < 1e-12);
+        // Joint 3 held away from the only solution near the seed: refused, not returned.
+        limits[2] = JointLimit { lower: q[2] + 1.0, upper: q[2] + 2.0 };
+        spec.limits = Some(limits);
+        let tight = ArmModel::new(spec).unwrap();
+        assert!(matches!(numeric(&tight, &mut data, &target, &seed, &opts), Err(Error::JointLimits { solutions: 1, .. })));
+        // The reach bound holds at every configuration, and beyond it the error says so.
+        let bound = max_reach(&free);
+        let mut rng = Rng(11);
+        for _ in 0..2000 {
+            let p = fk(&free, &rng.vec(6, -PI, PI)).pos.norm();
+            assert!(p <= bound + 1e-12, "{p} > {bound}");
+        }
+        let far = Pose::new(target.rot, target.pos * (1.2 * bound / target.pos.norm()));
+        match numeric(&free, &mut data, &far, &seed, &opts) {
+            Err(Error::BeyondReach { distance, max_reach: m, excess, .. }) => {
+                assert!((distance - 1.2 * bound).abs() < 1e-12 && m == bound && (excess - 0.2 * bound).abs() < 1e-12);
+            }
+            other => panic!("expected BeyondReach, got {other:?}"),
+        }
     }
 
     #[test]

@@ -1105,6 +1105,7 @@ fn at_path_point(e: Error, t: f64, x0: &Vector6<f64>) -> Error {
             max_reach,
             excess,
         },
+        Error::BeyondReach { arm, distance, max_reach, excess } => Error::BeyondReach { arm: format!("{arm} {at}"), distance, max_reach, excess },
         Error::OrientationUnattainable { arm, angle } => Error::OrientationUnattainable { arm: format!("{arm} {at}"), angle },
         Error::JointLimits { arm, solutions } => Error::JointLimits { arm: format!("{arm} {at}"), solutions },
         other => Error::Infeasible {

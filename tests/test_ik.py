@@ -226,3 +226,26 @@ def test_bad_seed_and_options_are_value_errors(puma_arm: coopctl.Arm) -> None:
         coopctl.Arm.paper().ik(np.eye(4), orientation_tolerance=-1.0)
     with pytest.raises(TypeError):
         puma_arm.ik_numeric("not a pose", np.zeros(6))
+
+
+def test_numeric_ik_of_a_limited_arm_keeps_the_limits_and_names_the_arm_out_of_reach(puma_arm: coopctl.Arm) -> None:
+    q = np.array([0.4, -0.7, 0.5, 0.3, 0.9, -0.2])
+    target = puma_arm.fk(q)
+    limited = coopctl.Arm(dh=puma_arm.dh, links=puma_arm.links, limits=[(v - 0.5, v + 0.5) for v in q])
+    sol = limited.ik_numeric(target, q + 0.05)
+    np.testing.assert_allclose(limited.fk(sol), target, atol=1e-12)
+    away = [(v - 0.5, v + 0.5) for v in q]
+    away[2] = (q[2] + 1.0, q[2] + 2.0)  # joint 3 kept off the solution near the seed
+    tight = coopctl.Arm(dh=puma_arm.dh, links=puma_arm.links, limits=away)
+    with pytest.raises(coopctl.JointLimitError, match="violates the joint limits"):
+        tight.ik_numeric(target, q + 0.05)
+    far = target.copy()
+    far[:3, 3] *= 3.0 / np.linalg.norm(far[:3, 3])
+    with pytest.raises(coopctl.UnreachableError, match=r"the tool is 3\.0+ m from the base, the arm reaches at most"):
+        puma_arm.ik_numeric(far, q)
+    # In a pair: which robot, before any plant exists.
+    pair = coopctl.DualArm.paper(arm="puma560")
+    with pytest.raises(coopctl.UnreachableError, match=r"^robot1: pose out of reach"):
+        pair.joints([1.5, 0, 0.2, 0, 0, 0])
+    with pytest.raises(coopctl.UnreachableError, match=r"^robot1: pose out of reach"):
+        coopctl.Plant(pair, [1.5, 0, 0.2, 0, 0, 0])

@@ -58,7 +58,7 @@ pub fn to_py(e: Error) -> PyErr {
         | Error::Shape { .. }
         | Error::NonFinite { .. }
         | Error::InvalidArgument { .. } => PyValueError::new_err(msg),
-        Error::Unreachable { .. } => UnreachableError::new_err(msg),
+        Error::Unreachable { .. } | Error::BeyondReach { .. } => UnreachableError::new_err(msg),
         Error::OrientationUnattainable { .. } => OrientationError::new_err(msg),
         Error::JointLimits { .. } => JointLimitError::new_err(msg),
         Error::NoConvergence { .. } => ConvergenceError::new_err(msg),
