@@ -33,6 +33,10 @@ pub enum ArmChoice {
 #[derive(Debug, Clone)]
 pub struct SystemOptions {
     pub arm: ArmChoice,
+    /// Robot 2's arm where it differs from robot 1's (`None`: both are `arm`). Two
+    /// different arms take `home` and `reference_pose` as a custom arm does; the bases,
+    /// grasps and plate default to `arm`'s preset (or the paper's).
+    pub arm2: Option<ArmChoice>,
     /// The whole payload (excludes the `plate_*` options).
     pub payload: Option<Payload>,
     /// kg: a uniform cuboid of `plate_size` (or the preset's size) of this mass.
@@ -55,6 +59,7 @@ impl Default for SystemOptions {
     fn default() -> Self {
         SystemOptions {
             arm: ArmChoice::Preset("paper".into()),
+            arm2: None,
             payload: None,
             plate_mass: None,
             plate_size: None,
@@ -127,19 +132,31 @@ fn payload(o: &SystemOptions, preset: ([f64; 3], f64)) -> Result<Payload> {
     }
 }
 
+/// The preset an arm choice names (`None` for an arm of one's own), checked.
+fn preset_of<'a>(choice: &'a ArmChoice, what: &'static str) -> Result<Option<&'a str>> {
+    match choice {
+        ArmChoice::Preset(n) => match n.as_str() {
+            "paper" | "puma560" => Ok(Some(n.as_str())),
+            other => Err(bad(
+                what,
+                format!("unknown arm preset {other:?} (known: {}; or give an Arm / a DH table)", ARM_PRESETS.join(", ")),
+            )),
+        },
+        ArmChoice::Custom(_) => Ok(None),
+    }
+}
+
 /// Builds the system the options describe (validated like `DualArmModel::new`).
 pub fn build(o: &SystemOptions) -> Result<DualArmModel> {
-    let preset = match &o.arm {
-        ArmChoice::Preset(n) => match n.as_str() {
-            "paper" | "puma560" => Some(n.as_str()),
-            other => {
-                return Err(bad(
-                    "arm",
-                    format!("unknown arm preset {other:?} (known: {}; or give an Arm / a DH table)", ARM_PRESETS.join(", ")),
-                ))
-            }
-        },
-        ArmChoice::Custom(_) => None,
+    let preset = preset_of(&o.arm, "arm")?;
+    // Robot 2's arm: the same as robot 1's unless given; the same preset given twice is
+    // still the preset pair (its home and reference pose apply).
+    let second = o.arm2.as_ref().unwrap_or(&o.arm);
+    let preset2 = preset_of(second, "arm2")?;
+    let pair_preset = match (o.arm2.is_some(), preset, preset2) {
+        (false, p, _) => p,
+        (true, Some(a), Some(b)) if a == b => Some(a),
+        _ => None,
     };
     let (bases, grasps, home, reference, plate): ([Pose; 2], [Pose; 2], Option<[Vec<f64>; 2]>, Option<[f64; 6]>, _) = match preset {
         Some("puma560") => (
@@ -158,13 +175,15 @@ pub fn build(o: &SystemOptions) -> Result<DualArmModel> {
         ),
         None => ([Pose::identity(), turned(0.5)], end_grasps(0.08), None, None, PAPER_PLATE),
     };
+    // Two different arms: the branch references and the reference pose are the user's.
+    let (home, reference) = if pair_preset.is_some() || o.arm2.is_none() { (home, reference) } else { (None, None) };
     let pick = |i: usize, o: &Option<Pose>, d: &[Pose; 2]| o.unwrap_or(d[i]);
     let bases = [pick(0, &o.bases[0], &bases), pick(1, &o.bases[1], &bases)];
     let grasps = [pick(0, &o.grasps[0], &grasps), pick(1, &o.grasps[1], &grasps)];
     let name = ["robot1", "robot2"];
     let mut arms: Vec<ArmModel> = Vec::with_capacity(2);
-    for i in 0..2 {
-        let arm = match (&o.arm, preset) {
+    for (i, (choice, preset)) in [(&o.arm, preset), (second, preset2)].into_iter().enumerate() {
+        let arm = match (choice, preset) {
             (ArmChoice::Custom(a), _) => {
                 let mut a = a.with_base(bases[i])?;
                 a.name = name[i].to_string();
@@ -181,12 +200,12 @@ pub fn build(o: &SystemOptions) -> Result<DualArmModel> {
         _ => {
             return Err(bad(
                 "home",
-                "is required with a custom arm: one joint vector per robot near the branch it should hold the plate on (e.g. the joints of a sketch of the set-up)".into(),
+                "is required with a custom arm or two different arms: one joint vector per robot near the branch it should hold the plate on (e.g. the joints of a sketch of the set-up)".into(),
             ))
         }
     };
     let reference_pose = o.reference_pose.or(reference).ok_or_else(|| {
-        bad("reference_pose", "is required with a custom arm: an object pose both robots can hold from their home branches".into())
+        bad("reference_pose", "is required with a custom arm or two different arms: an object pose both robots can hold from their home branches".into())
     })?;
     let [a1, a2]: [ArmModel; 2] = match arms.try_into() {
         Ok(a) => a,

@@ -175,6 +175,69 @@ def test_a_dh_table_in_toml_is_the_arm_it_describes() -> None:
     np.testing.assert_allclose(system.joints(p.reference_pose)[1], p.joints(p.reference_pose)[1], atol=1e-12)
 
 
+def test_an_own_arms_table_errors_name_the_table_and_its_row() -> None:
+    arm = coopctl.Arm.paper()
+    p = coopctl.DualArm.paper()
+    rows = "".join(f"[[system.dh]]\nd = {r.d!r}\na = {r.a!r}\nalpha = {r.alpha!r}\n" for r in arm.dh)
+
+    def links(bad_inertia_at: int | None = None) -> str:
+        out = ""
+        for i, lk in enumerate(arm.links):
+            inertia = [0.01, -0.01, 0.01] if i == bad_inertia_at else [list(map(float, r)) for r in lk.inertia]
+            out += f"[[system.links]]\nmass = {lk.mass!r}\ncom = {list(map(float, lk.com))}\ninertia = {inertia}\n"
+        return out
+
+    head = (SYS_BASE + f"[system]\nhome1 = {list(map(float, p.home[0]))}\nhome2 = {list(map(float, p.home[1]))}\n"
+            + f"reference_pose = {list(map(float, p.reference_pose))}\n")
+    with pytest.raises(scn.ScenarioError, match=r"\[system\.links #3\] inertia: must be positive definite"):
+        scn.loads(head + rows + links(bad_inertia_at=2))
+    with pytest.raises(scn.ScenarioError, match=r"\[system\] arm: is 'paper' but \[\[system\.links\]\] tables are given"):
+        scn.loads(head.replace("[system]\n", '[system]\narm = "paper"\n') + links())
+
+
+def test_robot_2_of_its_own_and_joint_limits_in_toml() -> None:
+    """``arm2`` / ``[[system.dh2]]`` / ``[[system.links2]]`` give robot 2 another arm (here
+    the paper arm with 30 % heavier links), and ``lower``/``upper`` on the DH rows give an
+    arm its joint limits: the built system is the one described."""
+    arm = coopctl.Arm.paper()
+    p = coopctl.DualArm.paper()
+    q1 = [float(q) for q in p.joints(p.reference_pose)[0]]
+    rows = "".join(
+        f"[[system.dh]]\nd = {r.d!r}\na = {r.a!r}\nalpha = {r.alpha!r}\nlower = {q - 1.0!r}\nupper = {q + 1.0!r}\n"
+        for r, q in zip(arm.dh, q1)
+    )
+    rows2 = "".join(f"[[system.dh2]]\nd = {r.d!r}\na = {r.a!r}\nalpha = {r.alpha!r}\n" for r in arm.dh)
+
+    def links(suffix: str, scale: float) -> str:
+        return "".join(
+            f"[[system.links{suffix}]]\nmass = {scale * lk.mass!r}\ncom = {list(map(float, lk.com))}\n"
+            f"inertia = {[list(map(float, scale * np.asarray(r))) for r in lk.inertia]}\n"
+            for lk in arm.links
+        )
+
+    head = (SYS_BASE + f"[system]\nhome1 = {list(map(float, p.home[0]))}\nhome2 = {list(map(float, p.home[1]))}\n"
+            + f"reference_pose = {list(map(float, p.reference_pose))}\n")
+    s = scn.loads(head + rows + links("", 1.0) + rows2 + links("2", 1.3))
+    assert s.system_spec.arm2 == "dh" and s.system_spec.dh[0].lower == q1[0] - 1.0
+    assert scn.loads(s.to_toml()) == s
+    system = scn.build_system(s)
+    r1, r2 = system.arms
+    assert r1.limits == [(q - 1.0, q + 1.0) for q in q1] and r2.limits is None
+    ours, paper = system.parameters(), p.parameters()
+    n = 10 * len(arm.dh)
+    np.testing.assert_allclose(ours[:n], paper[:n], rtol=1e-15)  # robot 1: the paper arm
+    np.testing.assert_allclose(ours[n:2 * n], 1.3 * paper[n:2 * n], rtol=1e-14)  # robot 2: 30 % heavier
+    np.testing.assert_allclose(ours[2 * n:], paper[2 * n:], rtol=1e-15)  # the plate
+    assert "robot 2 of a 5-joint DH arm" in s.system_spec.describe()
+    run = scn.run_scenario(dataclasses.replace(s, duration=0.05)).runs[0]
+    assert run.result.outcome == "completed"
+    # Two different arms need the branch references, as an arm of one's own does.
+    with pytest.raises(scn.ScenarioError, match=r"\[system\] home"):
+        scn.loads(SYS_BASE + '[system]\narm2 = "puma560"\n')
+    with pytest.raises(scn.ScenarioError, match=r"\[system\.dh #2\] upper: give lower and upper together"):
+        scn.loads(head + rows.replace(f"upper = {q1[1] + 1.0!r}", "", 1) + links("", 1.0))  # row 2 without upper
+
+
 def test_via_and_sampled_trajectories_in_toml_round_trip_and_run() -> None:
     start, mid, end = [0.12, 0.0, 0.2, 0.15, 0.0, 0.0], [0.14, 0.0, 0.18, 0.2, 0.05, 0.0], [0.15, 0.0, 0.1, 0.3, 0.1, 0.0]
     via = f'[trajectory]\nkind = "via"\npoints = [{start}, {mid}, {end}]\ntimes = [0.0, 0.2, 0.5]\n[[controllers]]\nkind = "pd"\n'
@@ -229,3 +292,26 @@ def test_show_prints_the_shipped_scenarios(capsys: pytest.CaptureFixture[str]) -
     assert capsys.readouterr().out == case.read_text()
     assert cli.main(["show", "nope"]) == 2
     assert "known: paper, template" in capsys.readouterr().err
+
+
+def test_per_robot_arguments_take_any_pair_and_name_themselves() -> None:
+    """``arms``, ``grasps``, ``home`` and ``seeds`` take a tuple, a list or a two-row
+    array alike; a wrong count or type names the argument."""
+    p = coopctl.DualArm.paper()
+    a1, a2 = p.arms
+    built = coopctl.DualArm(arms=[a1, a2], payload=p.payload, grasps=list(p.grasps), home=np.array(p.home),
+                            reference_pose=p.reference_pose)
+    np.testing.assert_array_equal(built.parameters(), p.parameters())
+    assert built.free_coordinates == p.free_coordinates
+    by_tuple, by_list = p.joints(p.reference_pose, seeds=p.home), p.joints(p.reference_pose, seeds=list(p.home))
+    for a, b in zip(by_tuple, by_list):
+        np.testing.assert_array_equal(a, b)
+    kw = dict(payload=p.payload, grasps=p.grasps, home=p.home, reference_pose=p.reference_pose)
+    with pytest.raises(ValueError, match=r"^arms: expected two values, one per robot, got 3"):
+        coopctl.DualArm(arms=[a1, a2, a1], **kw)
+    with pytest.raises(TypeError, match=r"^arms\[1\]: expected a coopctl.Arm, got int"):
+        coopctl.DualArm(arms=(a1, 3), **kw)
+    with pytest.raises(ValueError, match=r"^seeds: expected two values, one per robot, got 5"):
+        p.joints(p.reference_pose, seeds=p.home[0])
+    with pytest.raises(TypeError, match=r"^home: expected two values"):
+        coopctl.DualArm.paper(home="ab")

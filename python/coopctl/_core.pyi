@@ -168,10 +168,10 @@ class DualArm:
     def __new__(
         cls,
         *,
-        arms: tuple[Arm, Arm],
+        arms: Sequence[Arm],
         payload: Payload,
-        grasps: tuple[ArrayLike, ArrayLike],
-        home: tuple[ArrayLike, ArrayLike],
+        grasps: Sequence[ArrayLike],
+        home: Sequence[ArrayLike],
         reference_pose: ArrayLike,
     ) -> DualArm: ...
     @staticmethod
@@ -184,9 +184,10 @@ class DualArm:
         plate_inertia: ArrayLike | None = None,
         base1: ArrayLike | None = None,
         base2: ArrayLike | None = None,
-        grasps: tuple[ArrayLike, ArrayLike] | None = None,
-        home: tuple[ArrayLike, ArrayLike] | None = None,
+        grasps: Sequence[ArrayLike] | None = None,
+        home: Sequence[ArrayLike] | None = None,
         reference_pose: ArrayLike | None = None,
+        arm2: str | Arm | None = None,
     ) -> DualArm: ...
     @property
     def home(self) -> tuple[F64Array, F64Array]: ...
@@ -207,12 +208,12 @@ class DualArm:
     def reference_pose(self) -> F64Array: ...
     def parameters(self) -> F64Array: ...
     def joints(
-        self, x0: ArrayLike, seeds: tuple[ArrayLike, ArrayLike] | None = None
+        self, x0: ArrayLike, seeds: Sequence[ArrayLike] | None = None
     ) -> tuple[F64Array, F64Array]: ...
     def system_jacobian(self, q1: ArrayLike, q2: ArrayLike, x0: ArrayLike) -> F64Array: ...
     def feasible_velocities(self, q1: ArrayLike, q2: ArrayLike, x0: ArrayLike) -> F64Array: ...
     def object_model(
-        self, xi: ArrayLike, xi_dot: ArrayLike, seeds: tuple[ArrayLike, ArrayLike] | None = None
+        self, xi: ArrayLike, xi_dot: ArrayLike, seeds: Sequence[ArrayLike] | None = None
     ) -> ObjectModel: ...
     def object_model_at(self, measurement: Measurement) -> ObjectModel: ...
 
@@ -246,7 +247,7 @@ class Plant:
         system: DualArm,
         pose: ArrayLike,
         velocity: ArrayLike | None = None,
-        seeds: tuple[ArrayLike, ArrayLike] | None = None,
+        seeds: Sequence[ArrayLike] | None = None,
     ) -> Plant: ...
     def step(self, tau1: ArrayLike, tau2: ArrayLike, dt: float) -> None: ...
     def run(self, tau1: ArrayLike, tau2: ArrayLike, dt: float, steps: int) -> None: ...

@@ -160,7 +160,7 @@ def torque_figure(run: RunResult) -> Figure:
     the report's metrics give."""
     r = run.result
     tau = r.tau_applied
-    n1 = tau.shape[1] // 2
+    n1 = sum(c.startswith("robot1 ") for c in r.columns("tau"))  # the arms may differ
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.0), sharey=True)
     for i, (ax, cols) in enumerate(zip(axes, (range(n1), range(n1, tau.shape[1]))), start=1):
         for c in cols:
@@ -222,14 +222,10 @@ def estimate_names(run: RunResult, count: int) -> list[str]:
         names = ["theta_hat_0", "theta_hat_1", "theta_hat_2", "eps"] + [f"beta_hat_{c}" for c in coords]
         if count <= len(names):
             return names[:count]
-    if run.spec.kind == "adaptive" and count % 10 == 0:
-        bodies = count // 10
-        per_arm = (bodies - 1) // 2
-        out = []
-        for b in range(bodies):
-            body = "plate" if b == bodies - 1 else f"robot{b // per_arm + 1} link{b % per_arm + 1}"
-            out += [f"{body} {p}" for p in PARAMETER_NAMES]
-        return out
+    n1, n2 = (run.result.q1.shape[1], run.result.q2.shape[1]) if len(run.result) else (0, 0)
+    if run.spec.kind == "adaptive" and count == 10 * (n1 + n2 + 1):
+        bodies = [f"robot1 link{i + 1}" for i in range(n1)] + [f"robot2 link{i + 1}" for i in range(n2)] + ["plate"]
+        return [f"{body} {p}" for body in bodies for p in PARAMETER_NAMES]
     return [f"estimate {i}" for i in range(count)]
 
 

@@ -12,8 +12,11 @@ TOML layout (every key optional except where noted)::
     [scenario]      name, description, system ("paper"), gravity (m/s^2)
     [system]        the plant's system (``SystemSpec``; every key optional, the paper's
                     set-up without it): arm ("paper" | "puma560", or [[system.dh]]
-                    rows d, a, alpha, offset with [[system.links]] mass, com (3),
+                    rows d, a, alpha, offset (and lower, upper joint limits, on
+                    every row or none) with [[system.links]] mass, com (3),
                     inertia (3 principal moments or 3x3) for an arm of your own);
+                    arm2, [[system.dh2]], [[system.links2]] the same for robot 2
+                    where it differs (then home1, home2 and reference_pose);
                     [system.plate] mass (kg), size (3, m: a uniform cuboid), inertia
                     (3 or 3x3, kg m^2 about the centre of mass); base1, base2 (each
                     robot's base in the world), grasp1, grasp2 (tool frames in the
@@ -52,6 +55,7 @@ import dataclasses
 import importlib
 import math
 import os
+import re
 import sys
 import time
 import tomllib
@@ -135,12 +139,15 @@ class TrajectorySpec:
 
 @dataclass(frozen=True)
 class DhSpec:
-    """One standard DH row of an arm of your own (m, rad)."""
+    """One standard DH row of an arm of your own (m, rad), with the joint's limits
+    ``lower``, ``upper`` (rad; both or neither, and on every row or none)."""
 
     d: float
     a: float
     alpha: float
     offset: float = 0.0
+    lower: float | None = None
+    upper: float | None = None
 
 
 @dataclass(frozen=True)
@@ -187,6 +194,12 @@ class SystemSpec:
     arm: str = "paper"
     dh: tuple[DhSpec, ...] = ()
     links: tuple[LinkSpec, ...] = ()
+    #: Robot 2's arm where it differs from robot 1's (``None``: the same), as ``arm``,
+    #: ``dh`` and ``links`` are for robot 1 (TOML ``arm2``, ``[[system.dh2]]``,
+    #: ``[[system.links2]]``). Two different arms need home1, home2 and reference_pose.
+    arm2: str | None = None
+    dh2: tuple[DhSpec, ...] = ()
+    links2: tuple[LinkSpec, ...] = ()
     plate_mass: float | None = None
     plate_size: tuple[float, float, float] | None = None
     plate_inertia: tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]] | None = None
@@ -202,22 +215,37 @@ class SystemSpec:
     def is_default(self) -> bool:
         return self == SystemSpec()
 
+    def arm_joints(self, robot: int) -> int:
+        """Joints of robot 1 or 2."""
+        arm, dh = (self.arm, self.dh) if robot == 1 or self.arm2 is None else (self.arm2, self.dh2)
+        return len(dh) if arm == "dh" else ARM_PRESETS.get(arm, 5)
+
     @property
     def joints(self) -> int:
         """Joint torques of both arms."""
-        return 2 * (len(self.dh) if self.arm == "dh" else ARM_PRESETS.get(self.arm, 5))
+        return self.arm_joints(1) + self.arm_joints(2)
 
     def kwargs(self) -> dict[str, Any]:
         """The keyword arguments of ``coopctl.DualArm.paper``."""
         kw: dict[str, Any] = {}
-        if self.arm == "dh":
-            kw["arm"] = coopctl.Arm(
-                dh=[coopctl.DH(d=r.d, a=r.a, alpha=r.alpha, offset=r.offset) for r in self.dh],
-                links=[coopctl.Link(mass=lk.mass, com=list(lk.com), inertia=[list(r) for r in lk.inertia]) for lk in self.links],
-                name="dh",
+
+        def own(dh: tuple[DhSpec, ...], links: tuple[LinkSpec, ...], name: str) -> coopctl.Arm:
+            limited = all(r.lower is not None and r.upper is not None for r in dh)
+            return coopctl.Arm(
+                dh=[coopctl.DH(d=r.d, a=r.a, alpha=r.alpha, offset=r.offset) for r in dh],
+                links=[coopctl.Link(mass=lk.mass, com=list(lk.com), inertia=[list(r) for r in lk.inertia]) for lk in links],
+                limits=[(r.lower, r.upper) for r in dh] if limited else None,
+                name=name,
             )
+
+        if self.arm == "dh":
+            kw["arm"] = own(self.dh, self.links, "dh")
         elif self.arm != "paper":
             kw["arm"] = self.arm
+        if self.arm2 == "dh":
+            kw["arm2"] = own(self.dh2, self.links2, "dh2")
+        elif self.arm2 is not None:
+            kw["arm2"] = self.arm2
         for k in ("plate_mass", "plate_size", "plate_inertia", "base1", "base2", "reference_pose"):
             v = getattr(self, k)
             if v is not None:
@@ -234,8 +262,13 @@ class SystemSpec:
 
     def describe(self) -> str:
         """One line for the report."""
-        arm = f"a {len(self.dh)}-joint DH arm of the scenario's" if self.arm == "dh" else f"the {self.arm!r} arm preset"
-        parts = [f"two robots of {arm}"]
+        def name(arm: str, dh: tuple[DhSpec, ...]) -> str:
+            return f"a {len(dh)}-joint DH arm of the scenario's" if arm == "dh" else f"the {arm!r} arm preset"
+
+        if self.arm2 is None:
+            parts = [f"two robots of {name(self.arm, self.dh)}"]
+        else:
+            parts = [f"robot 1 of {name(self.arm, self.dh)}, robot 2 of {name(self.arm2, self.dh2)}"]
         for k in ("plate_mass", "plate_size", "base1", "base2", "grasp1", "grasp2", "home1", "home2", "reference_pose"):
             v = getattr(self, k)
             if v is not None:
@@ -623,42 +656,67 @@ class _Reader:
             return self.rows(t, section, key, 3)
         self.fail(section, key, f"must be 3 principal moments or a 3x3 matrix (kg m^2), got {v!r}")
 
-    def system(self, t: Mapping[str, Any]) -> SystemSpec:
+    def own_arm(self, t: Mapping[str, Any], suffix: str) -> tuple[str, list[DhSpec], list[LinkSpec]]:
+        """Robot 1's (``suffix`` "") or robot 2's ("2") arm: ``arm{suffix}`` a preset, or
+        ``[[system.dh{suffix}]]`` rows (with optional ``lower``, ``upper`` limits) and
+        ``[[system.links{suffix}]]`` tables for an arm of one's own."""
         sec = "system"
-        self.keys(sec, t, ("arm", "dh", "links", "plate", *_SYSTEM_POSES, "home1", "home2"))
-        arm = self.string(t, sec, "arm", "dh" if "dh" in t else "paper")
+        dk, lk = f"dh{suffix}", f"links{suffix}"
+        arm = self.string(t, sec, f"arm{suffix}", "dh" if dk in t else "paper")
         known = ", ".join(ARM_PRESETS)
         dh: list[DhSpec] = []
         links: list[LinkSpec] = []
-        if arm == "dh" or "dh" in t or "links" in t:
+        if arm == "dh" or dk in t or lk in t:
             if arm != "dh":
-                self.fail(sec, "arm", f"is {arm!r} but [[system.dh]] rows are given (say arm = \"dh\" or leave it out)")
-            for k in ("dh", "links"):
+                given = " and ".join(f"[[system.{k}]]" for k in (dk, lk) if k in t) or f"[[system.{dk}]]"
+                self.fail(sec, f"arm{suffix}", f"is {arm!r} but {given} tables are given (an arm of your own: arm{suffix} = \"dh\" or leave it out)")
+            for k in (dk, lk):
                 if not isinstance(t.get(k), list) or not t[k] or not all(isinstance(r, dict) for r in t[k]):
                     self.fail(sec, k, f"an arm of your own needs [[system.{k}]] tables, one per joint")
-            for i, row in enumerate(t["dh"]):
-                s = f"system.dh #{i + 1}"
-                self.keys(s, row, ("d", "a", "alpha", "offset"))
+            limited = None
+            for i, row in enumerate(t[dk]):
+                s = f"system.{dk} #{i + 1}"
+                self.keys(s, row, ("d", "a", "alpha", "offset", "lower", "upper"))
                 for k in ("d", "a", "alpha"):
                     if k not in row:
                         self.fail(s, k, "is required (m or rad)")
-                dh.append(DhSpec(*(self.number(row, s, k, 0.0) for k in ("d", "a", "alpha", "offset"))))
-            if len(t["links"]) != len(dh):
-                self.fail(sec, "links", f"has {len(t['links'])} tables for {len(dh)} [[system.dh]] rows")
-            for i, row in enumerate(t["links"]):
-                s = f"system.links #{i + 1}"
+                has = ("lower" in row, "upper" in row)
+                if has[0] != has[1]:
+                    self.fail(s, "upper" if has[0] else "lower", "give lower and upper together (rad)")
+                if limited is None:
+                    limited = has[0]
+                elif limited != has[0]:
+                    self.fail(s, "lower", "joint limits go on every row of the arm or on none")
+                lower = self.number(row, s, "lower", 0.0) if has[0] else None
+                upper = self.number(row, s, "upper", 0.0) if has[0] else None
+                if lower is not None and upper is not None and not lower < upper:
+                    self.fail(s, "upper", f"must be above lower = {lower:g} rad, got {upper:g}")
+                dh.append(DhSpec(*(self.number(row, s, k, 0.0) for k in ("d", "a", "alpha", "offset")), lower, upper))
+            if len(t[lk]) != len(dh):
+                self.fail(sec, lk, f"has {len(t[lk])} tables for {len(dh)} [[system.{dk}]] rows")
+            for i, row in enumerate(t[lk]):
+                s = f"system.{lk} #{i + 1}"
                 self.keys(s, row, ("mass", "com", "inertia"))
                 for k in ("mass", "com", "inertia"):
                     if k not in row:
                         self.fail(s, k, "is required")
                 links.append(LinkSpec(self.positive(row, s, "mass", None), self.numbers(row, s, "com", 3), self.inertia(row, s, "inertia")))  # type: ignore[arg-type]
         elif arm not in ARM_PRESETS:
-            self.fail(sec, "arm", f"unknown arm {arm!r} (known: {known}; or [[system.dh]] rows for an arm of your own)")
+            self.fail(sec, f"arm{suffix}", f"unknown arm {arm!r} (known: {known}; or [[system.{dk}]] rows for an arm of your own)")
+        return arm, dh, links
+
+    def system(self, t: Mapping[str, Any]) -> SystemSpec:
+        sec = "system"
+        self.keys(sec, t, ("arm", "dh", "links", "arm2", "dh2", "links2", "plate", *_SYSTEM_POSES, "home1", "home2"))
+        arm, dh, links = self.own_arm(t, "")
+        second = any(k in t for k in ("arm2", "dh2", "links2"))
+        arm2, dh2, links2 = self.own_arm(t, "2") if second else (None, [], [])
         plate = self.table(t, "plate") if "plate" in t else {}
         self.keys("system.plate", plate, ("mass", "size", "inertia"))
-        n = len(dh) if arm == "dh" else ARM_PRESETS[arm]
+        n1 = len(dh) if arm == "dh" else ARM_PRESETS[arm]
+        n2 = n1 if arm2 is None else (len(dh2) if arm2 == "dh" else ARM_PRESETS[arm2])
         values: dict[str, Any] = {k: (self.pose(t, sec, k) if k in t else None) for k in _SYSTEM_POSES}
-        for k in ("home1", "home2"):
+        for k, n in (("home1", n1), ("home2", n2)):
             values[k] = self.numbers(t, sec, k, n) if k in t else None
         for a, b in (("grasp1", "grasp2"), ("home1", "home2")):
             if (values[a] is None) != (values[b] is None):
@@ -667,6 +725,9 @@ class _Reader:
             arm=arm,
             dh=tuple(dh),
             links=tuple(links),
+            arm2=arm2,
+            dh2=tuple(dh2),
+            links2=tuple(links2),
             plate_mass=self.positive(plate, "system.plate", "mass", None),
             plate_size=self.numbers(plate, "system.plate", "size", 3) if "size" in plate else None,  # type: ignore[arg-type]
             plate_inertia=self.inertia(plate, "system.plate", "inertia") if "inertia" in plate else None,
@@ -686,6 +747,13 @@ class _Reader:
             key = _SYSTEM_KEYS.get(head)
             if key is not None and sep:
                 self.fail("system", key, rest)
+            # The arm's own tables: "<arm>: <field> of link <i>: <reason>" (i from 1).
+            link = re.match(r"^[^:]+: (\w+) of link (\d+): (.*)$", msg, flags=re.S)
+            if link is not None and "dh" in (spec.arm, spec.arm2):
+                field, i, reason = link.groups()
+                table = "links" if field in ("mass", "com", "inertia") else "dh"
+                suffix = "2" if msg.startswith("dh2:") else ""
+                self.fail(f"system.{table}{suffix} #{i}", field, reason)
             # A pose the arms cannot take is a fact of the reference pose (or the preset's).
             self.fail("system", "reference_pose", f"the system cannot be built there: {msg}")
 
@@ -866,6 +934,8 @@ def _value(v: Any) -> str:
 
 def _dump_system(y: SystemSpec) -> list[str]:
     lines = ["[system]", f"arm = {_value(y.arm)}"]
+    if y.arm2 is not None:
+        lines.append(f"arm2 = {_value(y.arm2)}")
     for k in (*_SYSTEM_POSES, "home1", "home2"):
         v = getattr(y, k)
         if v is not None:
@@ -876,12 +946,15 @@ def _dump_system(y: SystemSpec) -> list[str]:
         for k, v in plate:
             if v is not None:
                 lines.append(f"{k} = {_value(v if not isinstance(v, tuple) else [list(r) if isinstance(r, tuple) else r for r in v])}")
-    for r in y.dh:
-        lines += ["", "[[system.dh]]", f"d = {_value(r.d)}", f"a = {_value(r.a)}", f"alpha = {_value(r.alpha)}",
-                  f"offset = {_value(r.offset)}"]
-    for lk in y.links:
-        lines += ["", "[[system.links]]", f"mass = {_value(lk.mass)}", f"com = {_value(list(lk.com))}",
-                  f"inertia = {_value([list(r) for r in lk.inertia])}"]
+    for suffix, dh, links in (("", y.dh, y.links), ("2", y.dh2, y.links2)):
+        for r in dh:
+            lines += ["", f"[[system.dh{suffix}]]", f"d = {_value(r.d)}", f"a = {_value(r.a)}", f"alpha = {_value(r.alpha)}",
+                      f"offset = {_value(r.offset)}"]
+            if r.lower is not None and r.upper is not None:
+                lines += [f"lower = {_value(r.lower)}", f"upper = {_value(r.upper)}"]
+        for lk in links:
+            lines += ["", f"[[system.links{suffix}]]", f"mass = {_value(lk.mass)}", f"com = {_value(list(lk.com))}",
+                      f"inertia = {_value([list(r) for r in lk.inertia])}"]
     return [*lines, ""]
 
 

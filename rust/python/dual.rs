@@ -66,14 +66,21 @@ impl PyDualArm {
     #[new]
     #[pyo3(signature = (*, arms, payload, grasps, home, reference_pose))]
     fn new(
-        arms: (PyRef<'_, PyArm>, PyRef<'_, PyArm>),
+        arms: &Bound<'_, PyAny>,
         payload: PyRef<'_, PyPayload>,
-        grasps: (Bound<'_, PyAny>, Bound<'_, PyAny>),
-        home: (Bound<'_, PyAny>, Bound<'_, PyAny>),
+        grasps: &Bound<'_, PyAny>,
+        home: &Bound<'_, PyAny>,
         reference_pose: &Bound<'_, PyAny>,
     ) -> PyResult<Self> {
-        let a1 = arms.0.model.clone();
-        let a2 = arms.1.model.clone();
+        let arm = |a: Bound<'_, PyAny>, what: &str| -> PyResult<crate::model::ArmModel> {
+            let name = a.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+            a.cast::<PyArm>()
+                .map(|a| a.borrow().model.clone())
+                .map_err(|_| pyo3::exceptions::PyTypeError::new_err(format!("{what}: expected a coopctl.Arm, got {name}")))
+        };
+        let arms = super::two(arms, "arms")?;
+        let (a1, a2) = (arm(arms.0, "arms[0]")?, arm(arms.1, "arms[1]")?);
+        let (grasps, home) = (super::two(grasps, "grasps")?, super::two(home, "home")?);
         let h1 = vec_arg(&home.0, "home[0]", a1.dof())?;
         let h2 = vec_arg(&home.1, "home[1]", a2.dof())?;
         let g1 = pose_arg(&grasps.0, "grasps[0]")?;
@@ -103,9 +110,11 @@ impl PyDualArm {
     /// `plate_inertia` ((3, 3) about the centre of mass, kg m^2); `base1`, `base2` (each
     /// robot's base in the world) and `grasps` (tool frames in the object frame), each
     /// pose a (4, 4) transform or `[x, y, z, roll, pitch, yaw]`; `home`, `reference_pose`
-    /// as for `DualArm(...)`. Robots are named `robot1` and `robot2`.
+    /// as for `DualArm(...)`. `arm2` gives robot 2 another arm (a preset name or an
+    /// `Arm`; by default robot 1's): two different arms need `home` and
+    /// `reference_pose`, as an `Arm` does. Robots are named `robot1` and `robot2`.
     #[staticmethod]
-    #[pyo3(signature = (*, arm = None, payload = None, plate_mass = None, plate_size = None, plate_inertia = None, base1 = None, base2 = None, grasps = None, home = None, reference_pose = None))]
+    #[pyo3(signature = (*, arm = None, payload = None, plate_mass = None, plate_size = None, plate_inertia = None, base1 = None, base2 = None, grasps = None, home = None, reference_pose = None, arm2 = None))]
     #[allow(clippy::too_many_arguments)]
     fn paper(
         arm: Option<&Bound<'_, PyAny>>,
@@ -115,27 +124,28 @@ impl PyDualArm {
         plate_inertia: Option<&Bound<'_, PyAny>>,
         base1: Option<&Bound<'_, PyAny>>,
         base2: Option<&Bound<'_, PyAny>>,
-        grasps: Option<(Bound<'_, PyAny>, Bound<'_, PyAny>)>,
-        home: Option<(Bound<'_, PyAny>, Bound<'_, PyAny>)>,
+        grasps: Option<Bound<'_, PyAny>>,
+        home: Option<Bound<'_, PyAny>>,
         reference_pose: Option<&Bound<'_, PyAny>>,
+        arm2: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         use crate::system::{ArmChoice, SystemOptions};
+        let choice = |a: &Bound<'_, PyAny>, what: &str| -> PyResult<ArmChoice> {
+            match a.cast::<PyArm>() {
+                Ok(a) => Ok(ArmChoice::Custom(a.borrow().model.clone())),
+                Err(_) => a.extract::<String>().map(ArmChoice::Preset).map_err(|_| {
+                    pyo3::exceptions::PyTypeError::new_err(format!("{what}: expected a preset name ('paper', 'puma560') or a coopctl.Arm"))
+                }),
+            }
+        };
         let arm = match arm {
             None => ArmChoice::Preset("paper".into()),
-            Some(a) => match a.cast::<PyArm>() {
-                Ok(a) => ArmChoice::Custom(a.borrow().model.clone()),
-                Err(_) => match a.extract::<String>() {
-                    Ok(n) => ArmChoice::Preset(n),
-                    Err(_) => {
-                        return Err(pyo3::exceptions::PyTypeError::new_err(
-                            "arm: expected a preset name ('paper', 'puma560') or a coopctl.Arm",
-                        ))
-                    }
-                },
-            },
+            Some(a) => choice(a, "arm")?,
         };
+        let arm2 = arm2.filter(|a| !a.is_none()).map(|a| choice(a, "arm2")).transpose()?;
         let mut o = SystemOptions {
             arm,
+            arm2,
             payload: payload.map(|p| p.model.clone()),
             plate_mass,
             ..Default::default()
@@ -148,10 +158,10 @@ impl PyDualArm {
             o.plate_inertia = Some(crate::spatial::Mat3::from_row_slice(&super::array_arg(i, "plate_inertia", &[3, 3])?));
         }
         o.bases = [base1.map(|b| any_pose_arg(b, "base1")).transpose()?, base2.map(|b| any_pose_arg(b, "base2")).transpose()?];
-        if let Some((g1, g2)) = grasps {
+        if let Some((g1, g2)) = grasps.filter(|g| !g.is_none()).map(|g| super::two(&g, "grasps")).transpose()? {
             o.grasps = [Some(any_pose_arg(&g1, "grasps[0]")?), Some(any_pose_arg(&g2, "grasps[1]")?)];
         }
-        if let Some((h1, h2)) = home {
+        if let Some((h1, h2)) = home.filter(|h| !h.is_none()).map(|h| super::two(&h, "home")).transpose()? {
             o.home = [Some(free_len_vec(&h1, "home[0]")?), Some(free_len_vec(&h2, "home[1]")?)];
         }
         if let Some(r) = reference_pose {
@@ -239,10 +249,10 @@ impl PyDualArm {
         &self,
         py: Python<'py>,
         x0: &Bound<'py, PyAny>,
-        seeds: Option<(Bound<'py, PyAny>, Bound<'py, PyAny>)>,
+        seeds: Option<Bound<'py, PyAny>>,
     ) -> PyResult<(Arr1<'py>, Arr1<'py>)> {
         let x = Vector6::from_row_slice(&vec_arg(x0, "x0", 6)?);
-        let s = match seeds {
+        let s = match seeds.filter(|s| !s.is_none()).map(|s| super::two(&s, "seeds")).transpose()? {
             Some((s1, s2)) => Some((
                 vec_arg(&s1, "seeds[0]", self.model.arms[0].dof())?,
                 vec_arg(&s2, "seeds[1]", self.model.arms[1].dof())?,
@@ -292,13 +302,13 @@ impl PyDualArm {
         &self,
         xi: &Bound<'_, PyAny>,
         xi_dot: &Bound<'_, PyAny>,
-        seeds: Option<(Bound<'_, PyAny>, Bound<'_, PyAny>)>,
+        seeds: Option<Bound<'_, PyAny>>,
     ) -> PyResult<PyObjectModel> {
         let k = self.model.free.free.len();
         let xi = vec_arg(xi, "xi", k)?;
         let xid = vec_arg(xi_dot, "xi_dot", k)?;
         let mut data = ObjectModelData::new(&self.model);
-        if let Some((s1, s2)) = seeds {
+        if let Some((s1, s2)) = seeds.filter(|s| !s.is_none()).map(|s| super::two(&s, "seeds")).transpose()? {
             let a = vec_arg(&s1, "seeds[0]", self.model.arms[0].dof())?;
             let b = vec_arg(&s2, "seeds[1]", self.model.arms[1].dof())?;
             data.chain.q[0].copy_from_slice(&a);
@@ -486,7 +496,7 @@ impl PyPlant {
         system: super::SystemArg<'_>,
         pose: &Bound<'_, PyAny>,
         velocity: Option<Bound<'_, PyAny>>,
-        seeds: Option<(Bound<'_, PyAny>, Bound<'_, PyAny>)>,
+        seeds: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
         let m = system.model.clone();
         let x0 = vec_arg(pose, "pose", 6)?;
@@ -494,7 +504,7 @@ impl PyPlant {
             Some(v) => vec_arg(&v, "velocity", 6)?,
             None => vec![0.0; 6],
         };
-        let s = match seeds {
+        let s = match seeds.filter(|s| !s.is_none()).map(|s| super::two(&s, "seeds")).transpose()? {
             Some((a, b)) => Some((vec_arg(&a, "seeds[0]", m.arms[0].dof())?, vec_arg(&b, "seeds[1]", m.arms[1].dof())?)),
             None => None,
         };

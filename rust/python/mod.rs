@@ -541,6 +541,21 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     Ok(())
 }
 
+/// One value per robot: any sequence of two (a tuple, a list, an array of two rows), its
+/// items; else a `TypeError` naming `what` (pyo3's tuple extraction took lists for a
+/// mistake and named no argument).
+pub fn two<'py>(obj: &Bound<'py, PyAny>, what: &str) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyAny>)> {
+    let type_name = || obj.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+    if obj.is_instance_of::<pyo3::types::PyString>() || obj.is_instance_of::<pyo3::types::PyBytes>() {
+        return Err(PyTypeError::new_err(format!("{what}: expected two values, one per robot (a tuple or a list), got {}", type_name())));
+    }
+    match obj.len() {
+        Ok(2) => Ok((obj.get_item(0)?, obj.get_item(1)?)),
+        Ok(n) => Err(PyValueError::new_err(format!("{what}: expected two values, one per robot, got {n}"))),
+        Err(_) => Err(PyTypeError::new_err(format!("{what}: expected two values, one per robot (a tuple or a list), got {}", type_name()))),
+    }
+}
+
 /// An argument of a coopctl type, extracted with a `TypeError` that names the
 /// argument ("system: expected a coopctl.DualArm, got NoneType"): pyo3's own message
 /// names it only in an exception note.
