@@ -844,6 +844,19 @@ impl Simulation {
                     detail: format!("controller {} returned a non-finite torque tau[{j}] = {}", controller.name(), self.tau[j]),
                 });
             }
+            if let Some(j) = self.tau.iter().position(|v| v.abs() > MAX_TORQUE) {
+                // Said here: left to the plant, it shows up steps later as a mass matrix
+                // or a projection that fails, far from its cause.
+                return Err(Error::Diverged {
+                    t,
+                    step: i,
+                    detail: format!(
+                        "controller {} returned tau[{j}] = {:e} N m, beyond {MAX_TORQUE:e} N m (no actuator gives it, and the dynamics lose their precision there)",
+                        controller.name(),
+                        self.tau[j]
+                    ),
+                });
+            }
             self.accumulate_error(t);
             self.accumulate_torque(t);
         }
@@ -992,6 +1005,12 @@ pub fn simulate(plant: &mut Plant, controller: &mut dyn Controller, trajectory: 
     sim.advance(plant, controller, trajectory, usize::MAX);
     Ok(sim.finish(plant, controller, trajectory))
 }
+
+/// Largest joint torque a controller may command, N m: ten orders above the paper
+/// scenario's peaks (tens of N m) and any actuator, yet small enough that the plant's
+/// accelerations stay well inside floating point. Beyond it the run fails at
+/// that sample, naming the joint.
+pub const MAX_TORQUE: f64 = 1e12;
 
 /// Largest spacing of the grid [`check_path`] checks a path on, s. 10 ms: a path the
 /// arms can follow at all does not leave the workspace and come back within it.

@@ -116,6 +116,10 @@ fn payload(o: &SystemOptions, preset: ([f64; 3], f64)) -> Result<Payload> {
         }
         return Ok(p.clone());
     }
+    if o.plate_size.is_some() && o.plate_inertia.is_some() {
+        // The size only makes a uniform cuboid's inertia: with an inertia it would be unused.
+        return Err(bad("plate_inertia", "give plate_size (a uniform cuboid) or plate_inertia, not both".into()));
+    }
     let mass = o.plate_mass.unwrap_or(preset.1);
     if !(mass.is_finite() && mass > 0.0) {
         return Err(bad("plate_mass", format!("must be a positive mass in kg, got {mass}")));

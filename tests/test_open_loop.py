@@ -186,6 +186,21 @@ def test_a_raising_controller_is_re_raised_with_the_run_up_to_it(system: coopctl
     assert info.value.result.failure_time == pytest.approx(0.021)
 
 
+def test_an_absurd_torque_fails_the_run_where_it_is_commanded(system: coopctl.DualArm) -> None:
+    """1e300 N m is finite, but no actuator gives it: the run fails at that sample, naming
+    the joint, not steps later as a mass matrix or a projection that breaks."""
+    def absurd(t: float, m: Any, r: Any) -> Any:
+        tau = np.zeros(10)
+        if t >= 0.01:
+            tau[3] = 1e300
+        return tau
+
+    bad = run(system, absurd, duration=0.05)
+    assert bad.outcome == "failed" and bad.failure_time == pytest.approx(0.01)
+    assert "tau[3] = 1e300 N m, beyond 1e12 N m" in bad.error, bad.error
+    assert run(system, lambda t, m, r: np.full(10, 1.0), duration=0.02).outcome == "completed"
+
+
 class _Reentrant:
     """A stateful controller that, at its first sample, tries a second run on itself
     (as another thread would meanwhile): that run must be refused before it resets."""

@@ -134,6 +134,16 @@ def _wait_busy(plant: coopctl.Plant, timeout: float = 20.0) -> None:
     raise AssertionError("the simulation never started")
 
 
+def test_a_run_cancelled_before_it_starts_takes_no_step(system, hold) -> None:
+    """A batch's queued run after Ctrl-C: its cancel is set before it begins, so it
+    stops at its start (built-in and Python controllers alike), not a chunk later."""
+    cancel = threading.Event()
+    cancel.set()
+    for law in (coopctl.Controller.pd(system), lambda t, m, r: (np.zeros(5), np.zeros(5))):
+        r = coopctl.simulate(coopctl.Plant(system, X0), law, hold, duration=10.0, cancel=cancel)
+        assert r.outcome == "interrupted" and r.steps == 0 and r.failure_time == 0.0
+
+
 def test_a_busy_controller_or_plant_raises_busy_error_at_once(system, hold) -> None:
     plant, ctl = coopctl.Plant(system, X0), coopctl.Controller.adaptive(system)
     cancel = threading.Event()
@@ -170,7 +180,9 @@ def test_a_busy_controller_or_plant_raises_busy_error_at_once(system, hold) -> N
         th.join(timeout=10)
     assert not th.is_alive()
     r = out[0]
-    assert r.outcome == "interrupted" and 0 < len(r) and r.steps < 100_000
+    # Cancelled while the busy calls ran: during the path check or a chunk (a cancel
+    # seen before the first step runs none).
+    assert r.outcome == "interrupted" and r.steps < 100_000
     assert r.failure_time == pytest.approx(r.steps * 1e-3)
     assert np.all(np.isfinite(r.x0))
     # Free again afterwards.
@@ -450,11 +462,18 @@ def test_ctrl_c_in_coopctl_run_writes_the_partial_results_and_exits_130(tmp_path
     data = np.load(out / "results.npz")
     labels = {k.split("/")[0] for k in data.files}
     assert len(labels) == 4
+    ran = 0
     for label in labels:
         t = data[f"{label}/t"]
-        assert 1 <= len(t) and t[-1] < 300 and len(data[f"{label}/x0"]) == len(t)
+        assert len(data[f"{label}/x0"]) == len(t) and (len(t) == 0 or t[-1] < 300)
+        ran += len(t) > 0
+    # The runs on the pool's threads were under way; one still queued may not have begun.
+    assert ran >= min(len(labels), os.cpu_count() or 1)
     report = (out / "report.md").read_text()
     assert "interrupted" in report
+    outcome_row = next(line for line in stdout.splitlines() if line.startswith("| outcome |"))
+    for cell in outcome_row.split("|")[2:-1]:
+        assert cell.count("interrupted") <= 1, cell  # the time once, not its error repeating it
     assert not any(p.name.startswith(".out.tmp") for p in tmp_path.iterdir())
 
 

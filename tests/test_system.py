@@ -315,3 +315,17 @@ def test_per_robot_arguments_take_any_pair_and_name_themselves() -> None:
         p.joints(p.reference_pose, seeds=p.home[0])
     with pytest.raises(TypeError, match=r"^home: expected two values"):
         coopctl.DualArm.paper(home="ab")
+
+
+def test_a_plate_is_given_by_its_size_or_its_inertia_and_grasps_as_either_pose_form() -> None:
+    with pytest.raises(ValueError, match=r"^plate_inertia: give plate_size \(a uniform cuboid\) or plate_inertia, not both"):
+        coopctl.DualArm.paper(plate_size=[0.2, 0.1, 0.01], plate_inertia=np.diag([1e-4, 1e-4, 2e-4]))
+    with pytest.raises(scn.ScenarioError, match=r"\[system\] plate.inertia: give plate_size"):
+        scn.loads(SYS_BASE + "[system.plate]\nsize = [0.2, 0.1, 0.01]\ninertia = [1e-4, 1e-4, 2e-4]\n")
+    # The paper's grasps as [x, y, z, roll, pitch, yaw] (R = Rz(yaw) Ry(pitch) Rx(roll)):
+    # approach axes along the plate's x axis, tool x along its z axis.
+    p = coopctl.DualArm.paper()
+    as_coordinates = [[-0.08, 0, 0, 0, -np.pi / 2, np.pi], [0.08, 0, 0, 0, -np.pi / 2, 0]]
+    built = coopctl.DualArm(grasps=as_coordinates, arms=p.arms, payload=p.payload, home=p.home, reference_pose=p.reference_pose)
+    for got, want in zip(built.grasps, p.grasps):
+        np.testing.assert_allclose(got, want, atol=1e-15)

@@ -8,8 +8,8 @@ runs); ``coopctl show [NAME]`` prints a shipped scenario (``paper``, ``template`
 benchmark case).
 
 ``coopctl run [SCENARIO.toml] [--out DIR] [--force] [--no-plots] [--duration T]`` runs a scenario
-(the paper's by default: ``Scenario.paper()``), each controller in its own thread (the
-simulation releases the GIL), and writes into ``DIR`` (``coopctl-out/`` by default):
+(the paper's by default: ``Scenario.paper()``), the controllers on a pool of threads, one
+per core (the simulation releases the GIL), and writes into ``DIR`` (``coopctl-out/`` by default):
 the figures (PNG), ``report.md`` (the scenario's parameters and a metrics table per
 controller) and ``results.npz`` (every log, keys ``<label>/<field>``, including the
 controller's ``<label>/diagnostics`` and ``<label>/diagnostic_names``). It prints the
@@ -222,7 +222,7 @@ def metrics_table(result: scn.ScenarioResult) -> list[str]:
     def row(label: str, cells: list[str]) -> None:
         lines.append("| " + " | ".join([label, *cells]) + " |")
 
-    row("outcome", [r.result.outcome if r.result.error is None else f"{r.result.outcome} at t = {r.result.failure_time:.4f} s: {r.result.error}" for r in runs])
+    row("outcome", [_outcome_text(r.result) for r in runs])
     row("expected", [r.spec.expect + ("" if r.as_expected else " (NOT as expected)") for r in runs])
     for key, title in (("rms_error", "RMS error"), ("max_error", "max error"), ("final_error", "final error")):
         for j, (n, u) in enumerate(zip(names, units)):
@@ -266,6 +266,15 @@ def write_report(result: scn.ScenarioResult, out: Path, figures: Sequence[Path])
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
+
+
+def _outcome_text(r: coopctl.SimResult) -> str:
+    """The outcome cell: "completed", "interrupted at t = ... s", or "failed at t = ... s:"
+    and what failed (an interruption's error only repeats its time)."""
+    if r.error is None or r.failure_time is None:
+        return r.outcome
+    head = f"{r.outcome} at t = {r.failure_time:.4f} s"
+    return head if r.outcome == "interrupted" else f"{head}: {r.error}"
 
 
 def _gain_text(v: Any) -> str:

@@ -83,8 +83,9 @@ impl PyDualArm {
         let (grasps, home) = (super::two(grasps, "grasps")?, super::two(home, "home")?);
         let h1 = vec_arg(&home.0, "home[0]", a1.dof())?;
         let h2 = vec_arg(&home.1, "home[1]", a2.dof())?;
-        let g1 = pose_arg(&grasps.0, "grasps[0]")?;
-        let g2 = pose_arg(&grasps.1, "grasps[1]")?;
+        // A (4, 4) transform or [x, y, z, roll, pitch, yaw], as DualArm.paper takes them.
+        let g1 = any_pose_arg(&grasps.0, "grasps[0]")?;
+        let g2 = any_pose_arg(&grasps.1, "grasps[1]")?;
         let x0 = vec_arg(reference_pose, "reference_pose", 6)?;
         let spec = DualArmSpec {
             arms: [a1, a2],

@@ -533,6 +533,12 @@ fn simulate(
             }
             let t_start = p.state.t;
             loop {
+                // Cancelled before a step (a batch's queued run after Ctrl-C): no chunk run.
+                if let Some(flag) = &cancel {
+                    if flag.call_method0("is_set")?.is_truthy()? {
+                        return Ok((sim.finish(p, c, traj), None));
+                    }
+                }
                 let done = py.detach(|| sim.advance(p, c, traj, CHUNK));
                 report(progress.as_ref(), p.state.t - t_start, config.duration, done)?;
                 if done {
@@ -541,11 +547,6 @@ fn simulate(
                 if let Err(interrupt) = py.check_signals() {
                     // Ctrl-C: keep what was run (outcome "interrupted").
                     return Ok((sim.finish(p, c, traj), Some(interrupt)));
-                }
-                if let Some(flag) = &cancel {
-                    if flag.call_method0("is_set")?.is_truthy()? {
-                        return Ok((sim.finish(p, c, traj), None));
-                    }
                 }
             }
             Ok((sim.finish(p, c, traj), None))
@@ -606,6 +607,11 @@ fn simulate_callable(
     // The callable runs under the GIL at each sample: the chunks are for the progress
     // report, Ctrl-C and cancel, as in the native case.
     let result = loop {
+        if let Some(flag) = cancel {
+            if flag.call_method0("is_set")?.is_truthy()? {
+                break (sim.finish(p, &law, traj), None);
+            }
+        }
         let done = sim.advance(p, &mut law, traj, CHUNK);
         if let Some(e) = law.raised.take() {
             if e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) {
@@ -621,11 +627,6 @@ fn simulate_callable(
         }
         if let Err(interrupt) = py.check_signals() {
             break (sim.finish(p, &law, traj), Some(interrupt));
-        }
-        if let Some(flag) = cancel {
-            if flag.call_method0("is_set")?.is_truthy()? {
-                break (sim.finish(p, &law, traj), None);
-            }
         }
     };
     finish_result(py, result, n1)
