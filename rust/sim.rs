@@ -837,25 +837,20 @@ impl Simulation {
             let started = Instant::now();
             controller.compute(&meas, &reference, self.config.control_period, &mut self.tau)?;
             self.control_time += started.elapsed().as_secs_f64();
-            if let Some(j) = self.tau.iter().position(|v| !v.is_finite()) {
-                return Err(Error::Diverged {
-                    t,
-                    step: i,
-                    detail: format!("controller {} returned a non-finite torque tau[{j}] = {}", controller.name(), self.tau[j]),
-                });
-            }
-            if let Some(j) = self.tau.iter().position(|v| v.abs() > MAX_TORQUE) {
-                // Said here: left to the plant, it shows up steps later as a mass matrix
-                // or a projection that fails, far from its cause.
-                return Err(Error::Diverged {
-                    t,
-                    step: i,
-                    detail: format!(
-                        "controller {} returned tau[{j}] = {:e} N m, beyond {MAX_TORQUE:e} N m (no actuator gives it, and the dynamics lose their precision there)",
-                        controller.name(),
-                        self.tau[j]
-                    ),
-                });
+            // One pass for NaN, infinities and magnitudes beyond MAX_TORQUE (`!(|v| <= max)`
+            // is true for all three). Said here: left to the plant, a huge torque shows up
+            // steps later as a mass matrix or a projection that fails, far from its cause.
+            if let Some(j) = self.tau.iter().position(|v| !(v.abs() <= MAX_TORQUE)) {
+                let v = self.tau[j];
+                let detail = if v.is_finite() {
+                    format!(
+                        "controller {} returned tau[{j}] = {v:e} N m, beyond {MAX_TORQUE:e} N m (no actuator gives it, and the dynamics lose their precision there)",
+                        controller.name()
+                    )
+                } else {
+                    format!("controller {} returned a non-finite torque tau[{j}] = {v}", controller.name())
+                };
+                return Err(Error::Diverged { t, step: i, detail });
             }
             self.accumulate_error(t);
             self.accumulate_torque(t);
