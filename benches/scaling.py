@@ -30,8 +30,10 @@ def one(system, path, *, duration, plant_step, control_period, log_period):
     wall = time.perf_counter() - t0
     assert r.outcome == "completed", r.error
     rows = len(r)
-    mem = sum(getattr(r, f).nbytes for f in ("t", "x0", "x0_dot", "xi_d", "tau", "tau_applied", "tau_bar",
-                                             "estimates", "squeeze", "violation", "kinetic", "potential"))
+    # Every logged array (the joints included), as Python receives it.
+    mem = sum(getattr(r, f).nbytes for f in ("t", "x0", "x0_dot", "xi", "xi_d", "error_history", "q1", "q2", "qd1", "qd2",
+                                             "tau", "tau_applied", "tau_bar", "estimates", "diagnostics", "squeeze",
+                                             "violation", "kinetic", "potential"))
     return wall, r.steps, rows, mem
 
 

@@ -118,6 +118,14 @@ def test_a_raising_python_controller_fails_its_run_and_the_others_are_written(tm
     assert "RuntimeError: bug in my law" in report
 
 
+def test_a_shortened_run_calls_an_expected_failure_inconclusive_everywhere(tmp_path: Path) -> None:
+    res = run_cli("run", "--duration", "0.3", "--no-plots", "--out", str(tmp_path / "o"))
+    assert res.returncode == 0, res.stderr
+    report = (tmp_path / "o" / "report.md").read_text()
+    for text in (res.stdout, report):
+        assert "NOT as expected" not in text and "fails (inconclusive: cut short by --duration)" in text
+
+
 def test_the_default_run_is_the_paper_comparison(tmp_path: Path) -> None:
     res = run_cli("run", "--duration", "0.05", "--no-plots", "--out", str(tmp_path / "o"))
     missing = [c.kind for c in scn.Scenario.paper().controllers if not hasattr(coopctl.Controller, c.kind)]

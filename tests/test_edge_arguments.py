@@ -228,3 +228,26 @@ def test_complex_values_are_refused_without_being_cast_first(call, name: str, ba
             call(bad)
     # a complex array says so; a 0-d one given for a vector is refused as not a vector
     assert "complex" in str(info.value) or (np.ndim(bad) == 0 and "1-D" in str(info.value)), str(info.value)
+
+
+def test_seeds_may_be_numpy_integers_and_nothing_else() -> None:
+    """What ``rng.integers`` draws is a seed; a float, a bool or an array is not."""
+    for seed in (np.int64(3), np.uint32(3), 3):
+        assert coopctl.MeasurementNoise(1e-5, 1e-4, seed=seed) == coopctl.MeasurementNoise(1e-5, 1e-4, seed=3)
+        assert coopctl.Disturbance.noise(0.1, 5.0, seed=seed) == coopctl.Disturbance.noise(0.1, 5.0, seed=3)
+    for bad in (np.float64(3.0), 3.0, True, np.array([3])):
+        with pytest.raises(TypeError, match="^seed: expected an integer seed"):
+            coopctl.MeasurementNoise(1e-5, 1e-4, seed=bad)
+    with pytest.raises(ValueError, match=r"^seed: must be an integer in \[0, 2\*\*64\)"):
+        coopctl.Disturbance.noise(0.1, 5.0, seed=np.int64(-1))
+
+
+def test_a_scenario_with_a_numpy_seed_writes_and_runs() -> None:
+    import dataclasses
+
+    from coopctl import scenario as scn
+
+    s = dataclasses.replace(scn.Scenario.paper(), duration=0.02,
+                            measurement_noise=scn.MeasurementNoiseSpec(position=1e-5, velocity=1e-4, seed=np.int64(5)))
+    assert scn.loads(s.to_toml()).measurement_noise.seed == 5
+    assert scn.run_batch([s])[0].runs[0].result.outcome == "completed"

@@ -498,3 +498,17 @@ def test_sampled_and_callable_paths_interpolate_their_samples(system: coopctl.Du
     assert res.outcome == "completed" and res.metrics["hold_start"] == 2.0
     _, v_after, a_after = hermite.sample(2.01)  # at rest after the end
     assert not v_after.any() and not a_after.any()
+
+
+def test_a_second_run_goes_on_along_the_path_as_the_readme_says(system: coopctl.DualArm) -> None:
+    """Each run follows its trajectory from t = 0; the README's recipe (the rest of the
+    path from the first run's end) continues a 1 s run split at 0.4 s as one run."""
+    path = coopctl.Trajectory.quintic(START, END, 1.0, system=system)
+    plant, law = coopctl.Plant(system, START), coopctl.Controller.pd(system)
+    first = coopctl.simulate(plant, law, path, duration=0.4)
+    rest = coopctl.Trajectory.from_callable(lambda t: path.sample(t + 0.4), 0.6)
+    second = coopctl.simulate(plant, law, rest, duration=0.6, reset=False)
+    whole = coopctl.simulate(coopctl.Plant(system, START), coopctl.Controller.pd(system), path, duration=1.0)
+    assert first.outcome == second.outcome == "completed" and second.t0 == pytest.approx(0.4)
+    np.testing.assert_allclose(second.xi_d[0], whole.xi_d[40], atol=1e-12)
+    np.testing.assert_allclose(second.x0[-1], whole.x0[-1], atol=1e-9)

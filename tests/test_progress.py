@@ -28,6 +28,12 @@ def test_simulate_calls_back_between_chunks_up_to_the_duration() -> None:
     done = [d for d, _ in calls]
     assert done == sorted(done) and 0 < done[0] < 2.5
     assert done[-1] == pytest.approx(2.5, abs=1e-9)
+    # A completed run's last call reaches the total exactly (3 s at 1 ms sums to
+    # 2.9999999999997806 by the clock).
+    last: list[tuple[float, float]] = []
+    coopctl.simulate(coopctl.Plant(system, np.array([0.12, 0, 0.2, 0.15, 0, 0])), coopctl.Controller.pd(system), path,
+                     duration=3.0, progress=lambda d, t: last.append((d, t)))
+    assert last[-1] == (3.0, 3.0)
     quiet = coopctl.simulate(coopctl.Plant(system, np.array([0.12, 0, 0.2, 0.15, 0, 0])), coopctl.Controller.pd(system),
                              path, duration=2.5, plant_step=5e-4, progress=True)
     assert np.asarray(quiet.x0).tobytes() == np.asarray(res.x0).tobytes()
@@ -37,6 +43,20 @@ def test_simulate_progress_argument_is_checked() -> None:
     system, plant, path = setup()
     with pytest.raises(TypeError, match="progress"):
         coopctl.simulate(plant, coopctl.Controller.pd(system), path, duration=0.1, progress=3)
+
+
+def test_a_raising_progress_callback_keeps_the_run_up_to_it() -> None:
+    system, plant, path = setup()
+
+    def stop(done: float, total: float) -> None:
+        raise RuntimeError("my progress bar broke")
+
+    for law in (coopctl.Controller.pd(system), lambda t, m, r: (np.zeros(5), np.zeros(5))):
+        with pytest.raises(RuntimeError, match="my progress bar broke") as info:
+            coopctl.simulate(coopctl.Plant(system, np.array([0.12, 0, 0.2, 0.15, 0, 0])), law, path, duration=5.0, progress=stop)
+        r = info.value.result
+        assert r.outcome == "interrupted" and r.steps == 1000 and len(r) > 0  # one chunk, then the call
+        assert any("raised by the progress callback" in n for n in info.value.__notes__)
 
 
 def test_run_batch_progress_counts_runs(capsys) -> None:

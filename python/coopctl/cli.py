@@ -90,7 +90,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output directory (default: {DEFAULT_OUT}/)")
     run.add_argument("--no-plots", action="store_true", help="do not draw the figures")
     run.add_argument("--format", default="png", choices=("png", "pdf", "svg"), help="file format of the figures (default: png)")
-    run.add_argument("--animate", action="store_true", help="with the figures, also write animation_<label>.gif of each run (arms and plate, 15 frames/s)")
+    run.add_argument("--animate", action="store_true", help="with the figures, also write animation_<label>.gif of each run (arms and plate, 20 frames/s)")
     run.add_argument("--quiet", action="store_true", help="no progress bar (there is none when stderr is not a terminal)")
     run.add_argument(
         "--force",
@@ -207,8 +207,10 @@ def parameter_rows(s: scn.Scenario) -> list[tuple[str, str]]:
     return rows
 
 
-def metrics_table(result: scn.ScenarioResult) -> list[str]:
-    """The metrics per controller as Markdown table lines."""
+def metrics_table(result: scn.ScenarioResult, shortened: bool = False) -> list[str]:
+    """The metrics per controller as Markdown table lines (``shortened``: the runs were
+    cut short by ``--duration``, so an expected failure that has not come yet is
+    inconclusive, as the command's last lines say)."""
     runs = result.runs
     if not runs:
         return []
@@ -223,7 +225,8 @@ def metrics_table(result: scn.ScenarioResult) -> list[str]:
         lines.append("| " + " | ".join([label, *cells]) + " |")
 
     row("outcome", [_outcome_text(r.result) for r in runs])
-    row("expected", [r.spec.expect + ("" if r.as_expected else " (NOT as expected)") for r in runs])
+    row("expected", [r.spec.expect + ("" if r.as_expected else " (inconclusive: cut short by --duration)" if _inconclusive(r, shortened)
+                                      else " (NOT as expected)") for r in runs])
     for key, title in (("rms_error", "RMS error"), ("max_error", "max error"), ("final_error", "final error")):
         for j, (n, u) in enumerate(zip(names, units)):
             row(f"{title} {n} [{u}]", [f"{1e3 * r.result.metrics[key][j]:.4g}" for r in runs])
@@ -243,14 +246,14 @@ def metrics_table(result: scn.ScenarioResult) -> list[str]:
     return lines
 
 
-def write_report(result: scn.ScenarioResult, out: Path, figures: Sequence[Path]) -> Path:
+def write_report(result: scn.ScenarioResult, out: Path, figures: Sequence[Path], shortened: bool = False) -> Path:
     s = result.scenario
     lines = [f"# coopctl run: {s.name}", "", f"coopctl {_version()}.", "", "## Scenario", ""]
     lines += ["| parameter | value |", "|---|---|"]
     lines += [f"| {k} | {v} |" for k, v in parameter_rows(s)]
     lines += ["", "## Metrics", "", "Errors are xi - xi_d at every control sample; the squeeze and the",
               "constraint violation over the logged rows.", ""]
-    lines += metrics_table(result)
+    lines += metrics_table(result, shortened)
     lines += ["", "## Controller gains", "",
               "The numbers and choices each law used (`Controller.gains`), in the units its keyword of that name",
               "takes: `Controller.<kind>(system, **gains)` builds the same law.", ""]
@@ -453,7 +456,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
                     p.unlink()
         with _interrupts_deferred() as deferred:
             # A Ctrl-C now waits for the (short) write: never a partial directory.
-            write_report(result, staging, figures)
+            write_report(result, staging, figures, shortened)
             write_npz(result, staging)
             (staging / MARKER).write_text(f"coopctl {_version()}\n", encoding="utf-8")
             publish(staging, out_dir)
@@ -462,7 +465,7 @@ def _run(args: argparse.Namespace, out: TextIO) -> int:
             shutil.rmtree(staging, ignore_errors=True)
     report, npz = out_dir / "report.md", out_dir / "results.npz"
     print(f"coopctl {_version()}: scenario {s.name!r}, T = {s.duration:g} s", file=out)
-    print("\n".join(metrics_table(result)), file=out)
+    print("\n".join(metrics_table(result, shortened)), file=out)
     animations = sum(p.suffix == ".gif" for p in figures)
     drawn = f"{len(figures)} figures" + (f" ({animations} of them animations)" if animations else "")
     print(f"wrote {report}, {npz} and {drawn} to {out_dir}/", file=out)
@@ -496,7 +499,7 @@ def _draw(args: argparse.Namespace, result: scn.ScenarioResult, staging: Path, o
         system = scn.build_system(result.scenario)
         for run in result.runs:
             if len(run.result) > 0:
-                written.append(plots.animate(run, staging / f"animation_{plots._slug(run.label)}.gif", fps=15, system=system))
+                written.append(plots.animate(run, staging / f"animation_{plots._slug(run.label)}.gif", fps=20, system=system))
     return [out_dir / Path(p).name for p in written]
 
 

@@ -466,7 +466,9 @@ def animate(result, path, fps: float = 30, *, system=None, dpi: int = 100) -> Pa
     ``path``: GIF through Pillow, or MP4 when the name ends in ``.mp4`` and ffmpeg is
     installed. One frame per ``1 / fps`` s of the run (``animation_rows``), each drawn by
     ``scene``. ``system`` is the run's system (default: a RunResult's scenario's, else
-    the paper pair). Returns the path."""
+    the paper pair). Returns the path. A GIF keeps each frame's duration in hundredths of
+    a second, so an ``fps`` that does not divide 100 plays a little off (15 frames/s is
+    stored as 60 or 70 ms a frame); 10, 20, 25 or 50 are exact."""
     from matplotlib import animation
 
     from coopctl.scenario import RunResult

@@ -921,6 +921,10 @@ class _Reader:
 
 
 def _value(v: Any) -> str:
+    if isinstance(v, np.generic):  # a numpy scalar (a seed from rng.integers, say) as its Python value
+        v = v.item()
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (int, float)):

@@ -245,10 +245,20 @@ fn joint_values(obj: &Bound<'_, PyAny>, what: &'static str) -> PyResult<JointVal
 
 /// A non-negative integer seed.
 fn seed_arg(obj: &Bound<'_, PyAny>, what: &'static str) -> PyResult<u64> {
-    if obj.is_instance_of::<pyo3::types::PyBool>() || !obj.is_instance_of::<pyo3::types::PyInt>() {
-        return Err(PyTypeError::new_err(format!("{what}: expected an integer seed")));
+    // An int or a numpy integer (what rng.integers draws), read as count_arg reads one.
+    let integer = obj.is_instance_of::<pyo3::types::PyInt>()
+        || obj
+            .getattr("dtype")
+            .and_then(|d| d.getattr("kind"))
+            .and_then(|k| k.extract::<String>())
+            .map(|k| (k == "i" || k == "u") && obj.getattr("ndim").and_then(|n| n.extract::<usize>()).map(|n| n == 0).unwrap_or(false))
+            .unwrap_or(false);
+    if obj.is_instance_of::<pyo3::types::PyBool>() || !integer {
+        let name = obj.get_type().name().map(|n| n.to_string()).unwrap_or_default();
+        return Err(PyTypeError::new_err(format!("{what}: expected an integer seed (an int or a numpy integer), got {name}")));
     }
-    obj.extract::<u64>()
+    obj.call_method0("__index__")
+        .and_then(|i| i.extract::<u64>())
         .map_err(|_| PyValueError::new_err(format!("{what}: must be an integer in [0, 2**64), got {obj}")))
 }
 
@@ -299,7 +309,9 @@ impl PyDisturbance {
     /// Additive band-limited Gaussian torque noise, independent per joint: an
     /// Ornstein-Uhlenbeck low-pass of white noise with corner `bandwidth` Hz and
     /// stationary standard deviation `std` N m (a float or one per joint), discretised
-    /// exactly per plant step. Reproducible from `seed`; restarted every run.
+    /// exactly per plant step. Reproducible from `seed` (an int or a numpy integer; `None`
+    /// is seed 0, the same noise every time: give each run of a Monte Carlo study its own
+    /// seed); restarted every run.
     #[staticmethod]
     #[pyo3(signature = (std, bandwidth, seed = None))]
     fn noise(std: &Bound<'_, PyAny>, bandwidth: &Bound<'_, PyAny>, seed: Option<Bound<'_, PyAny>>) -> PyResult<Self> {
@@ -336,7 +348,8 @@ impl PyDisturbance {
 /// White Gaussian noise on everything the controller measures, drawn at every control
 /// sample: standard deviation `position` (m or rad) on the plate pose x0 (all 6) and
 /// the joints q1, q2; `velocity` (m/s or rad/s) on x0_dot, qd1, qd2. Reproducible from
-/// `seed`, restarted every run. Controllers see the noisy values; logs and metrics stay
+/// `seed` (an int or a numpy integer; `None` is seed 0, the same noise every time: give
+/// each run of a Monte Carlo study its own seed), restarted every run. Controllers see the noisy values; logs and metrics stay
 /// on the true state.
 #[pyclass(name = "MeasurementNoise", module = "coopctl", frozen, eq)]
 #[derive(PartialEq)]
@@ -540,7 +553,10 @@ fn simulate(
                     }
                 }
                 let done = py.detach(|| sim.advance(p, c, traj, CHUNK));
-                report(progress.as_ref(), p.state.t - t_start, config.duration, done)?;
+                if let Err(e) = report(progress.as_ref(), p.state.t - t_start, config.duration, done) {
+                    let n1 = p.model.arms[0].dof();
+                    return Err(raised_in_run(py, e, sim.finish(p, c, traj), n1, "the progress callback"));
+                }
                 if done {
                     break;
                 }
@@ -619,9 +635,11 @@ fn simulate_callable(
                 sim.forget_failure();
                 break (sim.finish(p, &law, traj), Some(e));
             }
-            return Err(raised_in_run(py, e, sim.finish(p, &law, traj), n1));
+            return Err(raised_in_run(py, e, sim.finish(p, &law, traj), n1, "the Python controller"));
         }
-        report(progress, p.state.t - t_start, config.duration, done)?;
+        if let Err(e) = report(progress, p.state.t - t_start, config.duration, done) {
+            return Err(raised_in_run(py, e, sim.finish(p, &law, traj), n1, "the progress callback"));
+        }
         if done {
             break (sim.finish(p, &law, traj), None);
         }
@@ -632,10 +650,10 @@ fn simulate_callable(
     finish_result(py, result, n1)
 }
 
-/// The exception a Python controller raised, re-raised with the run up to it attached
-/// (`exc.result`, outcome "failed") and a note of when. An exception that takes no
-/// attribute is re-raised as it is.
-fn raised_in_run(py: Python<'_>, e: PyErr, r: SimResult, n1: usize) -> PyErr {
+/// The exception Python code of the run raised (`by`: the controller, the progress
+/// callback), re-raised with the run up to it attached (`exc.result`) and a note of
+/// when. An exception that takes no attribute is re-raised as it is.
+fn raised_in_run(py: Python<'_>, e: PyErr, r: SimResult, n1: usize, by: &str) -> PyErr {
     let t = match &r.outcome {
         Outcome::Failed { t, .. } | Outcome::Interrupted { t, .. } => Some(*t),
         Outcome::Completed => None,
@@ -644,7 +662,7 @@ fn raised_in_run(py: Python<'_>, e: PyErr, r: SimResult, n1: usize) -> PyErr {
         let value = e.value(py);
         let _ = value.setattr("result", partial);
         if let Some(t) = t {
-            let _ = value.call_method1("add_note", (format!("raised by the Python controller at t = {t:.6} s of the run; the run up to it is exc.result"),));
+            let _ = value.call_method1("add_note", (format!("raised by {by} at t = {t:.6} s of the run; the run up to it is exc.result"),));
         }
     }
     e
@@ -682,7 +700,9 @@ fn report(progress: Option<&Bound<'_, PyAny>>, done_s: f64, total: f64, finished
     let Some(p) = progress else {
         return Ok(());
     };
-    p.call1((done_s.min(total), total))?;
+    // A completed run ends at `total`: the sum of its steps may fall an ulp or so short.
+    let close_to_end = (total - done_s).abs() <= 1e-9 * total.abs().max(1.0);
+    p.call1((if finished && close_to_end { total } else { done_s.min(total) }, total))?;
     if finished {
         if let Ok(close) = p.getattr("close") {
             if close.is_callable() {
