@@ -6,7 +6,9 @@ link masses 0.8-1.2x, inertias following the masses), as examples/monte_carlo.py
 every (sample, controller) run is one dask task (`coopctl.batch.dask_map`), with a
 progress bar of finished runs on a terminal. Writes `hold_error.png`: per controller the
 distribution (empirical CDF) of the hold-phase RMS error, position (x, z) in um and
-orientation (roll, pitch) in urad, and `hold_error.npz` with the numbers.
+orientation (roll, pitch) in urad, and `hold_error.npz` with the numbers: per controller
+the errors and each run's outcome, and each sample's drawn factors (`payload_mass`,
+`link_mass`) and the `seed`. T must leave a hold phase after the path.
 
     pip install 'coopctl[dask]'
     python examples/monte_carlo_dask.py                    # 10,000 runs on a LocalCluster
@@ -44,6 +46,15 @@ def hold_errors(results: list[scn.ScenarioResult]) -> dict[str, np.ndarray]:
         for run in r.runs:
             e = np.asarray(run.result.metrics["hold_rms_error"], dtype=float)
             out.setdefault(run.label, []).append(e if run.result.outcome == "completed" else np.full_like(e, np.nan))
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def outcomes(results: list[scn.ScenarioResult]) -> dict[str, np.ndarray]:
+    """Per controller label: each sample's outcome ("completed", "failed", ...)."""
+    out: dict[str, list[str]] = {}
+    for r in results:
+        for run in r.runs:
+            out.setdefault(run.label, []).append(run.result.outcome)
     return {k: np.array(v) for k, v in out.items()}
 
 
@@ -102,6 +113,10 @@ def main(argv: list[str] | None = None) -> dict[str, np.ndarray]:
     base = scn.load(args.scenario) if args.scenario else scn.Scenario.paper()
     if args.duration is not None:
         base = dataclasses.replace(base, duration=args.duration)
+    path_end = scn.build_trajectory(base, scn.build_system(base)).end_time
+    if not base.duration > path_end:
+        # Without a hold phase every run's hold error is NaN, which would read as failed.
+        ap.error(f"--duration: T = {base.duration:g} s leaves no hold phase (the path ends at {path_end:g} s)")
     samples = math.ceil(args.runs / len(base.controllers))
     batch = sample_scenarios(base, samples, args.seed)
     start = time.perf_counter()
@@ -118,10 +133,20 @@ def main(argv: list[str] | None = None) -> dict[str, np.ndarray]:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fig = plot(errors, names, out / "hold_error.png")
-    np.savez(out / "hold_error.npz", **{f"{k}/hold_rms_error": v for k, v in errors.items()}, columns=np.array(names))
+    # Everything to relate an error to its sample: the outcomes and the drawn model factors.
+    np.savez(
+        out / "hold_error.npz",
+        **{f"{k}/hold_rms_error": v for k, v in errors.items()},
+        **{f"{k}/outcome": v for k, v in outcomes(results).items()},
+        payload_mass=np.array([s.uncertainty.payload_mass for s in batch]),
+        link_mass=np.array([s.uncertainty.link_mass for s in batch]),
+        seed=np.array(args.seed),
+        columns=np.array(names),
+    )
     print(f"{samples} samples x {len(base.controllers)} controllers, T = {base.duration:g} s, {wall:.1f} s wall")
+    done = outcomes(results)
     for label, e in errors.items():
-        ok = np.isfinite(e).all(axis=1)
+        ok = done[label] == "completed"
         med = np.median(e[ok], axis=0) if ok.any() else np.full(e.shape[1], np.nan)
         print(f"  {label:>14}: {ok.sum()}/{len(e)} completed, median hold RMS " + ", ".join(
             f"{n} {m * 1e6:.3g}" for n, m in zip(names, med)) + " (um / urad)")

@@ -42,6 +42,13 @@ def test_dask_monte_carlo_writes_the_hold_error_distribution(tmp_path) -> None:
     base = scn.Scenario.paper()
     assert set(errors) == {c.name for c in base.controllers}
     assert (tmp_path / "hold_error.png").stat().st_size > 10_000
+    saved = np.load(tmp_path / "hold_error.npz")
+    label = base.controllers[0].name
+    assert saved[f"{label}/outcome"].shape == (2,) and saved["payload_mass"].shape == (2,)
+    np.testing.assert_array_equal(np.isnan(saved[f"{label}/hold_rms_error"]).all(axis=1), saved[f"{label}/outcome"] != "completed")
+    # A T without a hold phase is refused, not reported as every run failing.
+    with pytest.raises(SystemExit):
+        mc["main"](["--runs", "2", "--duration", "1", "--out", str(tmp_path / "short"), "--quiet"])
     # Equal to the same sample run here, one by one.
     s = mc["sample_scenarios"](dataclasses.replace(base, duration=4.2), 2, 1)[1]
     run = scn.run_controller(s, s.controllers[-1])

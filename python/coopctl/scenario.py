@@ -1213,6 +1213,8 @@ def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None)
     except Exception as exc:
         partial = getattr(exc, "result", None)
         if spec.kind != "python" or not isinstance(partial, coopctl.SimResult) or partial.outcome != "failed":
+            # Which run of a batch it was (the set-up errors name only the argument).
+            exc.add_note(f"in scenario {scenario.name!r}, controller {spec.name!r}")
             raise
         result = partial
     gains = getattr(controller, "gains", {})
