@@ -182,3 +182,20 @@ def test_a_callable_trajectory_from_toml_round_trips_and_follows_its_function() 
     missing = scn.loads(CALLABLE_PATH.replace("x_wave", "nope"))
     with pytest.raises(scn.ScenarioError, match="cannot be loaded"):
         scn.run_scenario(missing)
+
+
+def test_max_log_bytes_is_a_scenario_setting() -> None:
+    """The limit the log-size error tells a user to raise can be raised from a scenario
+    file (for coopctl run and run_batch), and it is the limit the runs get."""
+    import dataclasses
+
+    base = dataclasses.replace(scn.Scenario.paper(), duration=0.2, log_period=1e-3)
+    small = dataclasses.replace(base, max_log_bytes=10_000)
+    assert scn.loads(small.to_toml()).max_log_bytes == 10_000
+    assert scn.loads(base.to_toml()).max_log_bytes is None
+    with pytest.raises(ValueError, match=r"above max_log_bytes = 10000 B") as info:
+        scn.run_controller(small, small.controllers[0])
+    assert "in scenario 'paper', controller 'adaptive'" in info.value.__notes__[-1]
+    assert scn.run_controller(base, base.controllers[0]).result.outcome == "completed"
+    with pytest.raises(scn.ScenarioError, match=r"\[simulation\] max_log_bytes: must be a positive number of bytes"):
+        scn.loads(base.to_toml().replace("[simulation]\n", "[simulation]\nmax_log_bytes = -3\n"))

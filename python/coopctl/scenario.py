@@ -31,7 +31,8 @@ TOML layout (every key optional except where noted)::
                     callable = "module:attribute" of f(t), dt (s, default 0.01)
     [initial]       error (6): the plant starts at start + error, at rest
     [simulation]    duration (s, T), plant_step (s), control_period (s), log_period (s),
-                    settling_tolerance (m or rad, the band of the settling time)
+                    settling_tolerance (m or rad, the band of the settling time),
+                    max_log_bytes (bytes the native log of a run may take, default 2 GiB)
     [disturbance]   kind ("none" | "paper"), amplitude: the paper's multiplicative law
     [[disturbance.terms]]  further terms, added to it (see ``DisturbanceSpec``):
                     kind = "paper": amplitude
@@ -396,6 +397,9 @@ class Scenario:
     measurement_noise: MeasurementNoiseSpec = field(default_factory=MeasurementNoiseSpec)
     #: m or rad, the band of ``metrics["settling_time"]`` (the core's default).
     settling_tolerance: float = 1e-4
+    #: Bytes each run's native log may take (``simulate``'s ``max_log_bytes``); ``None``:
+    #: the core's default, 2 GiB.
+    max_log_bytes: int | None = None
 
     def build_disturbance(self) -> coopctl.Disturbance | None:
         """The run's ``coopctl.Disturbance`` (None without any term)."""
@@ -469,7 +473,7 @@ def loads(text: str, source: str = "<string>") -> Scenario:
     ini = r.table(doc, "initial")
     r.keys("initial", ini, ("error",))
     sim = r.table(doc, "simulation")
-    r.keys("simulation", sim, ("duration", "plant_step", "control_period", "log_period", "settling_tolerance"))
+    r.keys("simulation", sim, ("duration", "plant_step", "control_period", "log_period", "settling_tolerance", "max_log_bytes"))
     dist = r.table(doc, "disturbance")
     r.keys("disturbance", dist, ("kind", "amplitude", "terms"))
     mn = r.table(doc, "measurement_noise")
@@ -518,6 +522,7 @@ def loads(text: str, source: str = "<string>") -> Scenario:
         disturbance_terms=terms,
         measurement_noise=noise,
         settling_tolerance=r.positive(sim, "simulation", "settling_tolerance", 1e-4),
+        max_log_bytes=r.byte_count(sim, "simulation", "max_log_bytes"),
         uncertainty=Uncertainty(
             payload_mass=r.positive(unc, "uncertainty", "payload_mass", 1.0),
             payload_inertia=r.positive(unc, "uncertainty", "payload_inertia", None),
@@ -569,6 +574,14 @@ class _Reader:
         if v < 0.0:
             self.fail(section, key, f"must be >= 0, got {v!r}")
         return v
+
+    def byte_count(self, t: Mapping[str, Any], section: str, key: str) -> int | None:
+        if key not in t:
+            return None
+        v = t[key]
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 < v < 2**63:
+            self.fail(section, key, f"must be a positive number of bytes, got {v!r}")
+        return int(v)
 
     def seed(self, t: Mapping[str, Any], section: str, key: str) -> int:
         v = t.get(key, 0)
@@ -984,7 +997,10 @@ def _dump(s: Scenario) -> str:
     lines += ["", "[initial]", f"error = {_value(list(s.initial_error))}", ""]
     lines += ["[simulation]", f"duration = {_value(s.duration)}", f"plant_step = {_value(s.plant_step)}"]
     lines += [f"control_period = {_value(s.control_period)}", f"log_period = {_value(s.log_period)}"]
-    lines += [f"settling_tolerance = {_value(s.settling_tolerance)}", ""]
+    lines += [f"settling_tolerance = {_value(s.settling_tolerance)}"]
+    if s.max_log_bytes is not None:
+        lines.append(f"max_log_bytes = {_value(s.max_log_bytes)}")
+    lines.append("")
     if s.disturbance == 0.0:
         lines += ["[disturbance]", 'kind = "none"', ""]
     else:
@@ -1208,6 +1224,7 @@ def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None)
             disturbance=scenario.build_disturbance(),
             measurement_noise=scenario.build_measurement_noise(),
             settling_tolerance=scenario.settling_tolerance,
+            max_log_bytes=scenario.max_log_bytes,
             cancel=cancel,
         )
     except Exception as exc:
