@@ -15,6 +15,7 @@ import sys
 import textwrap
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -437,18 +438,24 @@ def test_ctrl_c_inside_a_python_controller_interrupts_with_the_partial_result() 
     assert outcome == "interrupted" and int(rows) > 0 and 0 < int(steps) < 1_000_000 and finite == "True"
 
 
-def test_ctrl_c_in_coopctl_run_writes_the_partial_results_and_exits_130(tmp_path: Path) -> None:
-    out = tmp_path / "out"
+def _coopctl_run_until(tmp_path: Path, duration: str, ready: Callable[[], bool], timeout: float) -> subprocess.Popen[str]:
+    """``coopctl run --duration D --out tmp_path/out`` started, once ``ready()`` holds
+    (polled while it runs; a loaded machine may take a while to import)."""
     proc = subprocess.Popen(
-        [sys.executable, "-m", "coopctl", "run", "--duration", "300", "--out", str(out)],
+        [sys.executable, "-m", "coopctl", "run", "--duration", duration, "--out", str(tmp_path / "out")],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )
-    # The staging directory appears just before the runs start (a loaded machine may
-    # take a while to import); then let them run a moment.
-    deadline = time.perf_counter() + 60
-    while not any(p.name.startswith(".out.tmp") for p in tmp_path.iterdir()):
+    deadline = time.perf_counter() + timeout
+    while not ready():
         assert proc.poll() is None and time.perf_counter() < deadline, proc.communicate()
-        time.sleep(0.05)
+        time.sleep(0.01)
+    return proc
+
+
+def test_ctrl_c_in_coopctl_run_writes_the_partial_results_and_exits_130(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    # The staging directory appears just before the runs start; then let them run a moment.
+    proc = _coopctl_run_until(tmp_path, "300", lambda: any(p.name.startswith(".out.tmp") for p in tmp_path.iterdir()), 60)
     time.sleep(1.5)
     assert proc.poll() is None, proc.communicate()
     t0 = time.perf_counter()
@@ -479,16 +486,10 @@ def test_ctrl_c_in_coopctl_run_writes_the_partial_results_and_exits_130(tmp_path
 
 def test_ctrl_c_while_coopctl_run_draws_writes_the_results_without_figures(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "coopctl", "run", "--duration", "0.3", "--out", str(out)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
     # The runs take a fraction of a second; the first figure in the staging directory
     # says the drawing (tens of figures, seconds) has begun.
-    deadline = time.perf_counter() + 120
-    while not any(p.suffix == ".png" for d in tmp_path.glob(".out.tmp*") for p in d.iterdir()):
-        assert proc.poll() is None and time.perf_counter() < deadline, proc.communicate()
-        time.sleep(0.01)
+    drawing = lambda: any(p.suffix == ".png" for d in tmp_path.glob(".out.tmp*") for p in d.iterdir())  # noqa: E731
+    proc = _coopctl_run_until(tmp_path, "0.3", drawing, 120)
     proc.send_signal(signal.SIGINT)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 130, stderr

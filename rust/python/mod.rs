@@ -378,16 +378,24 @@ pub fn opt_real(obj: Option<&Bound<'_, PyAny>>, what: &str) -> PyResult<Option<f
 }
 
 /// A non-negative integer (a Python int or numpy integer; not a bool or a float).
-pub fn count_arg(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<usize> {
+/// Whether `obj` is one integer: a Python int (not a bool) or a numpy integer scalar
+/// (what `rng.integers` draws); a count or a seed.
+pub fn is_integer(obj: &Bound<'_, PyAny>) -> bool {
     use pyo3::types::{PyBool, PyInt};
-    let integer = obj.is_instance_of::<PyInt>()
+    if obj.is_instance_of::<PyBool>() {
+        return false;
+    }
+    obj.is_instance_of::<PyInt>()
         || obj
             .getattr("dtype")
             .and_then(|d| d.getattr("kind"))
             .and_then(|k| k.extract::<String>())
-            .map(|k| k == "i" || k == "u")
-            .unwrap_or(false);
-    if obj.is_instance_of::<PyBool>() || !integer {
+            .map(|k| (k == "i" || k == "u") && obj.getattr("ndim").and_then(|n| n.extract::<usize>()).map(|n| n == 0).unwrap_or(false))
+            .unwrap_or(false)
+}
+
+pub fn count_arg(obj: &Bound<'_, PyAny>, what: &str) -> PyResult<usize> {
+    if !is_integer(obj) {
         let name = obj.get_type().name().map(|n| n.to_string()).unwrap_or_default();
         return Err(PyTypeError::new_err(format!("{what}: expected a non-negative integer, got {name}")));
     }

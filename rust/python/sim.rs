@@ -245,15 +245,7 @@ fn joint_values(obj: &Bound<'_, PyAny>, what: &'static str) -> PyResult<JointVal
 
 /// A non-negative integer seed.
 fn seed_arg(obj: &Bound<'_, PyAny>, what: &'static str) -> PyResult<u64> {
-    // An int or a numpy integer (what rng.integers draws), read as count_arg reads one.
-    let integer = obj.is_instance_of::<pyo3::types::PyInt>()
-        || obj
-            .getattr("dtype")
-            .and_then(|d| d.getattr("kind"))
-            .and_then(|k| k.extract::<String>())
-            .map(|k| (k == "i" || k == "u") && obj.getattr("ndim").and_then(|n| n.extract::<usize>()).map(|n| n == 0).unwrap_or(false))
-            .unwrap_or(false);
-    if obj.is_instance_of::<pyo3::types::PyBool>() || !integer {
+    if !super::is_integer(obj) {
         let name = obj.get_type().name().map(|n| n.to_string()).unwrap_or_default();
         return Err(PyTypeError::new_err(format!("{what}: expected an integer seed (an int or a numpy integer), got {name}")));
     }
