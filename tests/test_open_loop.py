@@ -361,6 +361,41 @@ def test_joint_logs_named_columns_dict_and_a_continuing_clock(system: coopctl.Du
     assert isinstance(df, pandas.DataFrame) and df.shape[0] == len(a)
 
 
+LOG_ARRAYS = ("t", "x0", "x0_dot", "xi", "xi_d", "error_history", "q1", "q2", "qd1", "qd2", "tau", "tau_applied",
+              "tau_bar", "estimates", "diagnostics", "squeeze", "violation", "kinetic", "potential")
+
+
+def test_log_arrays_are_built_once_and_read_only(system: coopctl.DualArm) -> None:
+    path = coopctl.Trajectory.quintic(START, [0.13, 0, 0.19, 0.2, 0.05, 0], 0.3, system=system)
+    r = coopctl.simulate(coopctl.Plant(system, START), coopctl.Controller.adaptive_robust(system), path, duration=0.3)
+    for name in LOG_ARRAYS:
+        a = getattr(r, name)
+        # One array per result: a loop over rows does not copy the log at each access.
+        assert getattr(r, name) is a, name
+        assert not a.flags.writeable, name
+        if a.size:
+            with pytest.raises(ValueError, match="read-only"):
+                a[0] = 0.0
+    # The derived logs agree with the ones they are derived from (a second reading of the
+    # same rows), and a writable copy is one .copy() away.
+    np.testing.assert_array_equal(r.xi, r.x0[:, r.free_indices])
+    np.testing.assert_array_equal(r.error_history, r.xi - r.xi_d)
+    c = r.x0.copy()
+    c[0] = 0.0
+    assert r.x0[0, 0] != 0.0
+    # to_dict's columns are copies, writable, and leave the result alone.
+    d = r.to_dict()
+    d["x0[z]"][:] = -1.0
+    assert np.all(r.x0[:, 2] > 0)
+    # An unpickled result builds its own arrays, equal to the original's.
+    import pickle
+
+    r2 = pickle.loads(pickle.dumps(r))
+    for name in LOG_ARRAYS:
+        np.testing.assert_array_equal(getattr(r2, name), getattr(r, name))
+        assert getattr(r2, name) is not getattr(r, name)
+
+
 def plant_state_q(r: coopctl.SimResult) -> np.ndarray:
     return np.concatenate([r.q1[-1], r.q2[-1]])
 

@@ -8,6 +8,7 @@
 
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
 use pyo3::types::PyDict;
 
 use super::control::PyController;
@@ -568,9 +569,9 @@ fn simulate(
 /// (`exc.result`, outcome "interrupted").
 fn finish_result(py: Python<'_>, result: (SimResult, Option<PyErr>), n1: usize) -> PyResult<PySimResult> {
     match result {
-        (r, None) => Ok(PySimResult { r, n1 }),
+        (r, None) => Ok(PySimResult::from_parts(r, n1)),
         (r, Some(interrupt)) => {
-            let partial = Py::new(py, PySimResult { r, n1 })?;
+            let partial = Py::new(py, PySimResult::from_parts(r, n1))?;
             interrupt.value(py).setattr("result", partial)?;
             Err(interrupt)
         }
@@ -650,7 +651,7 @@ fn raised_in_run(py: Python<'_>, e: PyErr, r: SimResult, n1: usize, by: &str) ->
         Outcome::Failed { t, .. } | Outcome::Interrupted { t, .. } => Some(*t),
         Outcome::Completed => None,
     };
-    if let Ok(partial) = Py::new(py, PySimResult { r, n1 }) {
+    if let Ok(partial) = Py::new(py, PySimResult::from_parts(r, n1)) {
         let value = e.value(py);
         let _ = value.setattr("result", partial);
         if let Some(t) = t {
@@ -742,6 +743,77 @@ pub struct PySimResult {
     r: SimResult,
     /// Joints of robot 1 (the first n1 columns of the joint and torque logs).
     n1: usize,
+    /// The log arrays, each built from `r` at its first access and read-only: a result
+    /// does not change, so every later access hands out the same array (a loop over
+    /// `res.x0[k]` costs O(1) an access, not a copy of the whole log).
+    arrays: LogArrays,
+}
+
+type Cell1 = PyOnceLock<Py<numpy::PyArray1<f64>>>;
+type Cell2 = PyOnceLock<Py<numpy::PyArray2<f64>>>;
+
+/// One cell per log array of [`PySimResult`], named as its getter.
+struct LogArrays {
+    t: Cell1,
+    q1: Cell2,
+    q2: Cell2,
+    qd1: Cell2,
+    qd2: Cell2,
+    x0: Cell2,
+    x0_dot: Cell2,
+    xi: Cell2,
+    xi_d: Cell2,
+    error_history: Cell2,
+    tau: Cell2,
+    tau_applied: Cell2,
+    tau_bar: Cell2,
+    estimates: Cell2,
+    diagnostics: Cell2,
+    squeeze: Cell1,
+    violation: Cell1,
+    kinetic: Cell1,
+    potential: Cell1,
+}
+
+impl LogArrays {
+    /// Every cell empty.
+    fn new() -> LogArrays {
+        LogArrays {
+            t: PyOnceLock::new(),
+            q1: PyOnceLock::new(),
+            q2: PyOnceLock::new(),
+            qd1: PyOnceLock::new(),
+            qd2: PyOnceLock::new(),
+            x0: PyOnceLock::new(),
+            x0_dot: PyOnceLock::new(),
+            xi: PyOnceLock::new(),
+            xi_d: PyOnceLock::new(),
+            error_history: PyOnceLock::new(),
+            tau: PyOnceLock::new(),
+            tau_applied: PyOnceLock::new(),
+            tau_bar: PyOnceLock::new(),
+            estimates: PyOnceLock::new(),
+            diagnostics: PyOnceLock::new(),
+            squeeze: PyOnceLock::new(),
+            violation: PyOnceLock::new(),
+            kinetic: PyOnceLock::new(),
+            potential: PyOnceLock::new(),
+        }
+    }
+}
+
+/// The array in `cell`, built by `build` and made read-only at the first call (an
+/// in-place write raises numpy's "assignment destination is read-only"; `.copy()` gives
+/// a writable one).
+fn cached<'py, T>(py: Python<'py>, cell: &PyOnceLock<Py<T>>, build: impl FnOnce() -> Bound<'py, T>) -> PyResult<Bound<'py, T>> {
+    let a = cell.get_or_try_init(py, || -> PyResult<Py<T>> {
+        let a = build();
+        let kw = PyDict::new(py);
+        kw.set_item("write", false)?;
+        a.as_any().call_method("setflags", (), Some(&kw))?;
+        Ok(a.unbind())
+    })?;
+    Ok(a.bind(py).clone())
 }
 
 /// The log fields `SimResult.columns`, `to_dict` and `results.npz` know, in order.
@@ -753,7 +825,7 @@ const FIELDS: [&str; 17] = [
 impl PySimResult {
     /// Wraps a core result (unpickling); `n1` joints of robot 1.
     pub fn from_parts(r: SimResult, n1: usize) -> PySimResult {
-        PySimResult { r, n1 }
+        PySimResult { r, n1, arrays: LogArrays::new() }
     }
 
     /// The core result and robot 1's joint count (pickling).
@@ -893,10 +965,12 @@ impl PySimResult {
     /// chained runs of one plant continue (metrics' times, `failure_time` and
     /// `metrics_window` are from the run's start, `t - t0`).
     #[getter]
-    fn t<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        let t0 = self.r.t0;
-        let t: Vec<f64> = self.r.log.t.iter().map(|t| t0 + t).collect();
-        array1(py, &t)
+    fn t<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
+        cached(py, &self.arrays.t, || {
+            let t0 = self.r.t0;
+            let t: Vec<f64> = self.r.log.t.iter().map(|t| t0 + t).collect();
+            array1(py, &t)
+        })
     }
     /// The plant's clock at the start of the run, s.
     #[getter]
@@ -905,23 +979,31 @@ impl PySimResult {
     }
     /// (n, n1) joints of robot 1, rad (true state).
     #[getter]
-    fn q1<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        self.columns_of(py, &self.r.log.q, 0..self.n1)
+    fn q1<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.q1, || {
+            self.columns_of(py, &self.r.log.q, 0..self.n1)
+        })
     }
     /// (n, n2) joints of robot 2, rad.
     #[getter]
-    fn q2<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        self.columns_of(py, &self.r.log.q, self.n1..self.n())
+    fn q2<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.q2, || {
+            self.columns_of(py, &self.r.log.q, self.n1..self.n())
+        })
     }
     /// (n, n1) joint rates of robot 1, rad/s.
     #[getter]
-    fn qd1<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        self.columns_of(py, &self.r.log.qd, 0..self.n1)
+    fn qd1<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.qd1, || {
+            self.columns_of(py, &self.r.log.qd, 0..self.n1)
+        })
     }
     /// (n, n2) joint rates of robot 2, rad/s.
     #[getter]
-    fn qd2<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        self.columns_of(py, &self.r.log.qd, self.n1..self.n())
+    fn qd2<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.qd2, || {
+            self.columns_of(py, &self.r.log.qd, self.n1..self.n())
+        })
     }
     /// Names of the columns of the log `field` ("x0": x..yaw; "xi", "xi_d",
     /// "error_history", "tau_bar": the free coordinates; "tau", "tau_applied":
@@ -972,61 +1054,81 @@ impl PySimResult {
     }
     /// (n, 6) measured object pose [x y z roll pitch yaw].
     #[getter]
-    fn x0<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        series(py, &self.r.log.x0)
+    fn x0<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.x0, || {
+            series(py, &self.r.log.x0)
+        })
     }
     /// (n, 6) its rate.
     #[getter]
-    fn x0_dot<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        series(py, &self.r.log.x0_dot)
+    fn x0_dot<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.x0_dot, || {
+            series(py, &self.r.log.x0_dot)
+        })
     }
     /// (n, k) measured free coordinates.
     #[getter]
-    fn xi<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        let x = &self.r.log.x0;
-        let data: Vec<f64> = (0..x.rows()).flat_map(|r| self.r.free.iter().map(move |&i| x.row(r)[i])).collect();
-        array2(py, x.rows(), self.r.free.len(), data)
+    fn xi<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.xi, || {
+            let x = &self.r.log.x0;
+            let data: Vec<f64> = (0..x.rows()).flat_map(|r| self.r.free.iter().map(move |&i| x.row(r)[i])).collect();
+            array2(py, x.rows(), self.r.free.len(), data)
+        })
     }
     /// (n, k) desired free coordinates.
     #[getter]
-    fn xi_d<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        series(py, &self.r.log.xi_d)
+    fn xi_d<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.xi_d, || {
+            series(py, &self.r.log.xi_d)
+        })
     }
     /// (n, k) tracking error xi - xi_d.
     #[getter]
-    fn error_history<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        let (x, d) = (&self.r.log.x0, &self.r.log.xi_d);
-        let data: Vec<f64> = (0..x.rows())
-            .flat_map(|r| self.r.free.iter().enumerate().map(move |(j, &i)| x.row(r)[i] - d.row(r)[j]))
-            .collect();
-        array2(py, x.rows(), self.r.free.len(), data)
+    fn error_history<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.error_history, || {
+            let (x, d) = (&self.r.log.x0, &self.r.log.xi_d);
+            let data: Vec<f64> = (0..x.rows())
+                .flat_map(|r| self.r.free.iter().enumerate().map(move |(j, &i)| x.row(r)[i] - d.row(r)[j]))
+                .collect();
+            array2(py, x.rows(), self.r.free.len(), data)
+        })
     }
     /// (n, N) commanded joint torques (held between control samples), N m.
     #[getter]
-    fn tau<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        series(py, &self.r.log.tau)
+    fn tau<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.tau, || {
+            series(py, &self.r.log.tau)
+        })
     }
     /// (n, N) torques the plant received (with the disturbance), N m.
     #[getter]
-    fn tau_applied<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        series(py, &self.r.log.tau_applied)
+    fn tau_applied<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.tau_applied, || {
+            series(py, &self.r.log.tau_applied)
+        })
     }
     /// (n, k) generalised object force of the law.
     #[getter]
-    fn tau_bar<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        series(py, &self.r.log.tau_bar)
+    fn tau_bar<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.tau_bar, || {
+            series(py, &self.r.log.tau_bar)
+        })
     }
     /// (n, m) adaptive estimates (m = 0 for static laws).
     #[getter]
-    fn estimates<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        series(py, &self.r.log.estimates)
+    fn estimates<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.estimates, || {
+            series(py, &self.r.log.estimates)
+        })
     }
     /// (n, m) the controller's per-sample diagnostics (m = 0 for laws without), columns
     /// named by `diagnostic_names`.
     #[getter]
-    fn diagnostics<'py>(&self, py: Python<'py>) -> Arr2<'py> {
-        let d = &self.r.log.diagnostics;
-        array2(py, self.r.log.len(), d.width(), d.as_slice().to_vec())
+    fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
+        cached(py, &self.arrays.diagnostics, || {
+            let d = &self.r.log.diagnostics;
+            array2(py, self.r.log.len(), d.width(), d.as_slice().to_vec())
+        })
     }
     /// Names of the columns of `diagnostics`.
     #[getter]
@@ -1035,23 +1137,31 @@ impl PySimResult {
     }
     /// (n,) squeeze force along the grasp line, N (positive: pressing the plate).
     #[getter]
-    fn squeeze<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        array1(py, &self.r.log.squeeze)
+    fn squeeze<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
+        cached(py, &self.arrays.squeeze, || {
+            array1(py, &self.r.log.squeeze)
+        })
     }
     /// (n,) grasp pose error of the plant (max of m and rad).
     #[getter]
-    fn violation<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        array1(py, &self.r.log.violation)
+    fn violation<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
+        cached(py, &self.arrays.violation, || {
+            array1(py, &self.r.log.violation)
+        })
     }
     /// (n,) kinetic energy, J.
     #[getter]
-    fn kinetic<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        array1(py, &self.r.log.kinetic)
+    fn kinetic<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
+        cached(py, &self.arrays.kinetic, || {
+            array1(py, &self.r.log.kinetic)
+        })
     }
     /// (n,) potential energy, J.
     #[getter]
-    fn potential<'py>(&self, py: Python<'py>) -> Arr1<'py> {
-        array1(py, &self.r.log.potential)
+    fn potential<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
+        cached(py, &self.arrays.potential, || {
+            array1(py, &self.r.log.potential)
+        })
     }
     /// dict over the run (errors at every control sample and at the end, true state):
     /// rms_error, max_error, final_error (k,) per free coordinate (m, rad); peak_tau
