@@ -154,6 +154,30 @@ def test_simulate_resets_a_python_controller_with_a_reset_method(system: coopctl
     assert (c.resets, c.calls) == (1, 20)
 
 
+def test_a_reset_that_is_not_a_method_is_named_and_a_raising_one_propagates(system: coopctl.DualArm) -> None:
+    class NotCallable:
+        reset = 3
+
+        def __call__(self, t: float, m: Any, r: Any) -> np.ndarray:
+            return np.zeros(10)
+
+    with pytest.raises(TypeError, match=r"controller\.reset: expected a method .* got int"):
+        run(system, NotCallable(), duration=0.01)
+    # reset=False does not read it.
+    assert run(system, NotCallable(), duration=0.01, reset=False).outcome == "completed"
+
+    class BrokenProperty:
+        @property
+        def reset(self) -> Any:
+            raise KeyError("my property")
+
+        def __call__(self, t: float, m: Any, r: Any) -> np.ndarray:
+            return np.zeros(10)
+
+    with pytest.raises(KeyError, match="my property"):
+        run(system, BrokenProperty(), duration=0.01)
+
+
 def test_measurement_noise_changes_an_adaptive_laws_torques_and_its_seed_reproduces_them(system: coopctl.DualArm) -> None:
     def noisy(seed: int | None) -> coopctl.SimResult:
         noise = None if seed is None else coopctl.MeasurementNoise(position=1e-5, velocity=1e-4, seed=seed)

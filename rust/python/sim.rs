@@ -429,7 +429,8 @@ fn disturbance_arg(obj: Option<Bound<'_, PyAny>>) -> PyResult<Disturbance> {
 /// sample with the zero-order hold, the disturbance and the noise of a built-in law
 /// (such a run holds the GIL; an exception it raises propagates). `reset=True` (the
 /// default) first resets the controller (`Controller.reset()`, or the callable's own
-/// `reset()` method if it has one); `reset=False` continues from its current state.
+/// `reset()` method if it has one; a `reset` attribute that is not callable is a
+/// TypeError); `reset=False` continues from its current state.
 /// Before the first step the path is checked on a grid for reachability and
 /// singularity (`UnreachableError`, `SingularityError`, ... naming the time and pose).
 /// `disturbance`: None, "none", "paper", a float (the paper law's amplitude) or a
@@ -601,10 +602,20 @@ fn simulate_callable(
     let _claim = super::pylaw::Claim::take(function)?;
     let mut guard = plant.get().lock()?;
     if reset {
-        if let Ok(r) = function.getattr("reset") {
-            if r.is_callable() {
+        // A missing `reset` is a stateless law; any other failure to read it is the
+        // controller's own error, and a `reset` that is not callable a mistake to name.
+        match function.getattr("reset") {
+            Ok(r) if r.is_callable() => {
                 r.call0()?;
             }
+            Ok(r) => {
+                return Err(PyTypeError::new_err(format!(
+                    "controller.reset: expected a method reset() (simulate calls it before the run unless reset=False), got {}",
+                    r.get_type().name()?
+                )))
+            }
+            Err(e) if e.is_instance_of::<pyo3::exceptions::PyAttributeError>(py) => {}
+            Err(e) => return Err(e),
         }
     }
     let p: &mut crate::plant::Plant = &mut guard;
