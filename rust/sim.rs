@@ -622,6 +622,7 @@ impl Simulation {
             });
         }
         config.disturbance.validate(n)?;
+        controller.check_control_period(config.control_period)?;
         log_budget(config, &schedule, k, n, controller.estimates().len(), controller.diagnostics().len())?;
         let rows = schedule.steps / schedule.log_every + 2;
         let z = |m: usize| vec![0.0; m];

@@ -105,6 +105,35 @@ def test_adaptive_robust_bounds_only_grow(system: coopctl.DualArm) -> None:
     assert prev[0] > 0.0
 
 
+def test_the_leak_is_integrated_exactly_and_keeps_the_bounds_positive(system: coopctl.DualArm) -> None:
+    # theta_dot = g - r theta with the growth g held over the sample has the closed form
+    # theta0 e^(-r dt) + g (1 - e^(-r dt)) / r; g is read off a law without the leak
+    # (theta0 + dt g) at the same state, which does not depend on theta.
+    plant = coopctl.Plant(system, PAPER_INITIAL_POSE + [0.004, 0, -0.003, 0.01, 0.02, 0])
+    xi_d, zero = PAPER_INITIAL_POSE[system.free_indices], np.zeros(4)
+    theta0, dt = np.array([5.0, 1.0, 1.0]), 1e-3
+    growth_law = coopctl.Controller.adaptive_robust(system, preset="sampled", theta0=theta0)
+    growth_law.compute(plant, xi_d, zero, zero, dt)
+    g = (growth_law.estimates[:3] - theta0) / dt
+    assert np.all(g > 0)
+    for r in (1.0, 500.0, 2500.0, 1e5):  # r dt from 1e-3 to 100: Euler flips sign past 1
+        law = coopctl.Controller.adaptive_robust(system, preset="sampled", theta0=theta0, modification="sigma", sigma_mod=r)
+        law.compute(plant, xi_d, zero, zero, dt)
+        decay = math.exp(-r * dt)
+        np.testing.assert_allclose(law.estimates[:3], theta0 * decay + g * (1 - decay) / r, rtol=1e-12)
+        assert np.all(law.estimates[:3] > 0)
+
+
+def test_a_strong_leak_does_not_turn_the_robust_term_around(system: coopctl.DualArm) -> None:
+    path = coopctl.Trajectory.quintic(PAPER_INITIAL_POSE, [0.15, 0, 0.1, 0.3, 0.1, 0], 3.0, system=system)
+    law = coopctl.Controller.adaptive_robust(system, preset="sampled", modification="sigma", sigma_mod=2500.0)
+    r = coopctl.simulate(coopctl.Plant(system, PAPER_INITIAL_POSE + [0.005, 0, -0.005, 0.02, 0.02, 0]), law, path,
+                         duration=1.0, log_period=1e-3, disturbance="paper")
+    assert r.outcome == "completed", r.error
+    assert np.all(r.estimates[:, :3] >= 0)
+    assert np.all(r.diagnostics[:, r.diagnostic_names.index("robust_gain")] >= 0)
+
+
 @pytest.mark.parametrize(
     ("ctor", "kwargs", "gain"),
     [

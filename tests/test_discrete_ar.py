@@ -70,3 +70,19 @@ def test_discrete_tracks_where_the_printed_law_fails(system):
     # Hold phase (after 2 s): sub-micrometre in x and z from a 5 mm start.
     err = np.abs(d.xi - d.xi_d)[d.t >= 3.5]
     assert err.max() < 1e-5, err.max(axis=0)
+
+
+def test_a_gain_the_control_period_cannot_carry_is_refused_before_the_run(system):
+    # k_D = 20/s against kappa/dt = 0.5/0.05 = 10/s: compute refuses it at every sample,
+    # so simulate refuses the set-up (ValueError) and leaves the plant where it was.
+    law = coopctl.Controller.adaptive_robust(system, preset="discrete")
+    assert law.gains["kd"] == 20.0 and law.gains["kappa"] == 0.5
+    start = [0.125, 0, 0.19, 0.2, 0.04, 0]
+    plant = coopctl.Plant(system, start)
+    hold = coopctl.Trajectory.hold([0.125, 0.19, 0.2, 0.04])
+    with pytest.raises(ValueError, match=r"kd: .*sampled limit kappa/dt = 10/s at the control period 0.05 s"):
+        coopctl.simulate(plant, law, hold, duration=0.2, control_period=0.05)
+    assert plant.state["t"] == 0.0
+    # Just inside the limit (dt = 0.02 s: 25/s) the same law runs.
+    r = coopctl.simulate(plant, law, hold, duration=0.2, control_period=0.02)
+    assert r.outcome == "completed", r.error

@@ -18,7 +18,9 @@
 //!   not grow to `||G_bar||` before the plate is held up.
 //!
 //! Estimates are integrated over the control period after the torque of the sample:
-//! `theta_hat` by explicit Euler, `eps` exactly (`eps <- eps exp(-k_eps dt)`).
+//! `theta_hat`'s growth by explicit Euler (its rate is held over the period), a leak and
+//! `eps` exactly (`theta_hat <- theta_hat e^(-rate dt) + growth (1 - e^(-rate dt)) / rate`,
+//! `eps <- eps exp(-k_eps dt)`): both stay positive at any rate and period.
 
 use super::pd::{reference_inertia_diagonal, GravityCompensation};
 use super::{check_period, check_gains, check_scalar, Controller, Measurement, ObjectSpace, Reference, RobustTerm, RobustWeighting};
@@ -75,7 +77,8 @@ impl AdaptiveRobustGains {
     /// The paper's law as printed, with this project's numbers: `A = 10/s`,
     /// `K_D = 20/s M_ii` (as the other passivity laws); `theta_hat(0) = [0, 0, 0]`
     /// (nothing known a priori); `gamma = [200, 200, 200]`, which takes the bound to the
-    /// plate system's gravity force (about 40 N in `||G_bar||`) within a fraction of a
+    /// plate system's gravity force (`||G_bar||` 32 N at the paper path's start, 59 N at
+    /// its end) within a fraction of a
     /// second at the centimetre-per-second `||sigma||` of a start from rest with a sag;
     /// `eps(0) = 1`, `k_eps = 1/s` (eps shrinks e-fold per second, as in the paper's
     /// "stable and convergent" eps); no floor, no modification, scalar term, no gravity.
@@ -101,10 +104,13 @@ impl AdaptiveRobustGains {
     }
 
     /// The paper's law with the sampled-loop remedies on: inertia weighting, `eps_min =
-    /// 0.1` and projection onto `theta_max = [100, 1000, 10000]`: three times the
-    /// plate system's `||G_bar||` ~ 33 N for `delta0` (room to carry gravity), and then
-    /// the gain `eta_hat^2 / eps_min` stays near 1e5, below the weighted term's sampled
-    /// limit `2 mean(M_ii) / dt` ~ 2.8e5 at 1 kHz for errors `||e||` up to ~0.1.
+    /// 0.1` and projection onto `theta_max = [100, 1000, 10000]`: for `delta0`, 1.7 to 3
+    /// times the plate system's `||G_bar||` (59 N at the paper path's end, 32 N at its
+    /// start: room to carry gravity). With every bound at its cap the gain
+    /// `eta_hat^2 / eps_min` is 1e5 at `||e|| = 0` and reaches the weighted term's
+    /// sampled limit `2 mean(M_ii) / dt` (~2.8e5 at 1 kHz) at `||e||` ~ 0.05
+    /// (`eta_hat = 100 + 1000 ||e|| + 10000 ||e||^2`): the caps are for the hold, an
+    /// error of centimetres there is already far outside the path's.
     pub fn sampled(model: &DualArmModel) -> Result<AdaptiveRobustGains> {
         let mut g = AdaptiveRobustGains::paper(model)?;
         g.eps_min = 0.1;
@@ -229,11 +235,17 @@ impl Controller for AdaptiveRobust {
         d[2 * k + 4] = v_sigma;
         d[2 * k + 5] = if self.gains.k_eps > 0.0 { th[3] / self.gains.k_eps } else { 0.0 };
         for i in 0..3 {
-            let mut rate = self.gains.gamma[i] * sv[i] * sigma_norm;
-            if let BoundModification::SigmaModification { rate: leak } = self.gains.modification {
-                rate -= leak * th[i];
-            }
-            th[i] += dt * rate;
+            let growth = self.gains.gamma[i] * sv[i] * sigma_norm;
+            th[i] = match self.gains.modification {
+                // theta_dot = growth - leak theta with the growth held over the period,
+                // solved exactly: explicit Euler flips theta's sign once leak dt > 1
+                // and diverges past 2, turning the robust term against sigma.
+                BoundModification::SigmaModification { rate: leak } if leak > 0.0 => {
+                    let decay_m1 = (-leak * dt).exp_m1();
+                    th[i] + decay_m1 * th[i] - growth * decay_m1 / leak
+                }
+                _ => th[i] + dt * growth,
+            };
             if let BoundModification::Projection { theta_max } = self.gains.modification {
                 th[i] = th[i].min(theta_max[i]);
             }

@@ -27,10 +27,13 @@
 //!    structure control systems", IEEE Trans. Ind. Electron. 42(2), 1995, for the reaching
 //!    law `s+ = (1 - q dt) s - ...` and its condition `q dt < 1`): the loop of item 3 is a
 //!    discrete PI on `sigma` with the double pole `z = 1 - kappa/2`; with the plant's true
-//!    inertia `M = M_hat / mu` the poles stay real and positive (no sample-to-sample sign
-//!    alternation, i.e. no chattering) for `mu <= 1 / (kappa - kappa^2/4) = 2.29` and
-//!    inside the unit circle beyond `mu = 4`. `kappa = 1/2` is the largest fraction for
-//!    which a controller model whose inertia is off by a factor two still does not
+//!    inertia `M = M_hat / mu` the poles are `z = 1 - (kappa/2)(mu +- sqrt(mu^2 - mu))`:
+//!    a complex pair with positive real part for `mu < 1`, real and positive for
+//!    `1 <= mu <= 1 / (kappa - kappa^2/4) = 2.29` (neither alternates sign from sample
+//!    to sample, i.e. no chattering), one negative past it, and inside the unit circle to
+//!    `mu = 4 / (2 kappa - kappa^2/4) = 4.27` (Jury). Real positive poles at `mu = 2`
+//!    need `kappa < 2/(2 + sqrt 2) = 0.59`: `kappa = 1/2` is the round value below it, so
+//!    a controller model whose inertia is off by a factor two either way does not
 //!    chatter. Saturating `k` at the cap is the discrete boundary layer (Slotine, "Sliding
 //!    controller design for non-linear systems", Int. J. Control 40(2), 1984): inside it
 //!    the robust term is linear with the largest gain the sample rate allows, the
@@ -174,7 +177,7 @@ impl Controller for DiscreteAdaptiveRobust {
         "adaptive_robust"
     }
 
-    fn compute(&mut self, meas: &Measurement<'_>, reference: &Reference<'_>, dt: f64, tau: &mut [f64]) -> Result<()> {
+    fn check_control_period(&self, dt: f64) -> Result<()> {
         check_period(dt)?;
         let limit = self.gain_limit(dt);
         let kd = self.gains.kd;
@@ -186,6 +189,13 @@ impl Controller for DiscreteAdaptiveRobust {
                 ),
             });
         }
+        Ok(())
+    }
+
+    fn compute(&mut self, meas: &Measurement<'_>, reference: &Reference<'_>, dt: f64, tau: &mut [f64]) -> Result<()> {
+        self.check_control_period(dt)?;
+        let limit = self.gain_limit(dt);
+        let kd = self.gains.kd;
         self.space.update_inertia(meas, reference)?;
         let s = &mut self.space;
         let k = s.k();
@@ -301,6 +311,9 @@ mod tests {
     impl<C: Controller> Controller for Additive<C> {
         fn name(&self) -> &'static str {
             self.inner.name()
+        }
+        fn check_control_period(&self, dt: f64) -> Result<()> {
+            self.inner.check_control_period(dt)
         }
         fn compute(&mut self, meas: &Measurement<'_>, r: &Reference<'_>, dt: f64, tau: &mut [f64]) -> Result<()> {
             self.inner.compute(meas, r, dt, tau)?;

@@ -58,6 +58,13 @@ pub trait Controller: Send {
     /// Short name for reports ("pd", "adaptive_robust", ...).
     fn name(&self) -> &'static str;
     fn compute(&mut self, meas: &Measurement<'_>, reference: &Reference<'_>, dt: f64, tau: &mut [f64]) -> Result<()>;
+    /// Whether the law can run at the control period `dt` (s): what `compute` would refuse
+    /// at every sample, asked once before a run so that a bad pairing of gains and period
+    /// is an invalid set-up, not a run that fails at its first sample. By default a
+    /// positive, finite period.
+    fn check_control_period(&self, dt: f64) -> Result<()> {
+        check_period(dt)
+    }
     /// Adaptive state for logging (parameter or bound estimates); empty for static laws.
     fn estimates(&self) -> &[f64] {
         &[]

@@ -67,9 +67,9 @@ impl RobustGains {
     }
 
     /// `A = 10/s`, `K_D = 20/s M_ii` (`s^2 + 30 s + 200` per coordinate with an exact
-    /// model: poles at 10 and 20/s, as fast as the PD default), `eta = 10` (a third of
-    /// the plate system's `||G_bar||` ~ 33 N, a margin for a model off by tens of per
-    /// cent), `eps = 0.1`, the saturating term, inertia-weighted: the gain stays below
+    /// model: poles at 10 and 20/s, as fast as the PD default), `eta = 10` (a sixth to a
+    /// third of the plate system's `||G_bar||`, 59 N at the paper path's end and 32 N
+    /// at its start: a margin for a model off by tens of per cent), `eps = 0.1`, the saturating term, inertia-weighted: the gain stays below
     /// `eta^2 / eps = 1000`, far inside the weighted term's sampled limit
     /// `2 mean(M_ii) / dt` ~ 2.8e5 at 1 kHz. (The scalar term would put up to 1000 on
     /// roll, whose limit is `2 M_roll / dt` ~ 90: it would chatter.)
