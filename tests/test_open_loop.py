@@ -325,6 +325,26 @@ def test_gains_are_everything_needed_to_build_the_same_law(system: coopctl.DualA
         assert np.all(law.gains[key] == value), (key, law.gains[key])
 
 
+def test_the_squeeze_setting_reads_back_apart_from_the_gains(system: coopctl.DualArm) -> None:
+    law = coopctl.Controller.robust(system)
+    assert law.squeeze is None and "squeeze" not in repr(law)
+    law.set_squeeze(3.0)
+    assert law.squeeze == 3.0 and "squeeze=3" in repr(law)
+    again = coopctl.Controller.robust(system, **law.gains)
+    assert again.squeeze is None
+    again.set_squeeze(law.squeeze)
+    a, b = run(system, law, duration=0.1), run(system, again, duration=0.1)
+    np.testing.assert_array_equal(a.tau, b.tau)
+    # It is a setting that changes the torques (not only a label), and survives a pickle.
+    assert np.abs(a.tau - run(system, coopctl.Controller.robust(system), duration=0.1).tau).max() > 1e-6
+    import pickle
+
+    assert pickle.loads(pickle.dumps(law)).squeeze == 3.0
+    law.set_squeeze(None)
+    assert law.squeeze is None
+    assert coopctl.Controller.pd(system).squeeze is None
+
+
 def test_a_path_out_of_reach_mid_way_raises_before_any_step(system: coopctl.DualArm) -> None:
     plant = coopctl.Plant(system, START)
     far = coopctl.Trajectory.quintic(START, [0.9, 0, 0.2, 0.15, 0, 0], 4.0, system=system)

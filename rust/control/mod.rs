@@ -103,7 +103,8 @@ pub trait Controller: Send {
     /// The law's choices of form that are not numbers, by the constructor's keyword of
     /// that name (the robust term, the weighting, a preset that is its own law, whether a
     /// bias or the gravity force is added): with [`Controller::gains`], everything needed
-    /// to build the same law again. Not on the hot path.
+    /// to build the same law again, but for the internal-force setting of an object-space
+    /// law ([`ObjectSpace::internal`], set apart). Not on the hot path.
     fn settings(&self) -> Vec<(&'static str, Setting)> {
         Vec::new()
     }

@@ -381,6 +381,14 @@ impl PyController {
         .py_err()
     }
 
+    /// The squeeze force (N) that `set_squeeze` set the law to hold, or None: the paper's
+    /// minimum-norm distribution (always None for a law not built on the object-space
+    /// model). Not part of `gains`: a law rebuilt from them takes it by `set_squeeze`.
+    #[getter]
+    fn squeeze(&self) -> PyResult<Option<f64>> {
+        self.with(|c| squeeze_target(c))
+    }
+
     /// Name of the law.
     #[getter]
     fn name(&self) -> &'static str {
@@ -496,7 +504,8 @@ impl PyController {
     /// of that name takes, and the law's choices of form (a str such as `term`,
     /// `weighting`, `preset`, or a bool flag such as `bias`). A number passed is used as
     /// it is; the defaults are these numbers (see the README's "Gains").
-    /// `Controller.<kind>(system, **gains)` builds the same law.
+    /// `Controller.<kind>(system, **gains)` builds the same law (and `set_squeeze(c.squeeze)`
+    /// the same squeeze setting, which `gains` leaves out).
     #[getter]
     fn gains<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyDict>> {
         let d = pyo3::types::PyDict::new(py);
@@ -532,6 +541,7 @@ impl PyController {
                         .map(|(n, v)| if v.len() == 1 { format!("{n}={}", v[0]) } else { format!("{n}={v:?}") }),
                 )
                 .collect();
+            let gains: Vec<String> = gains.into_iter().chain(squeeze_target(c).map(|t| format!("squeeze={t}"))).collect();
             if gains.is_empty() {
                 format!("Controller({})", c.name())
             } else {
@@ -539,6 +549,14 @@ impl PyController {
             }
         });
         shown.unwrap_or_else(|_| format!("Controller({})", self.name))
+    }
+}
+
+/// The target of a law's [`InternalForce::Squeeze`], if it holds one.
+fn squeeze_target(c: &mut dyn Controller) -> Option<f64> {
+    match c.object_space().map(|s| s.internal) {
+        Some(InternalForce::Squeeze { target }) => Some(target),
+        _ => None,
     }
 }
 
