@@ -55,7 +55,7 @@ def test_run_writes_figures_report_and_results(tmp_path: Path) -> None:
         assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     report = (out / "report.md").read_text()
     for needle in ("total time T", "0.5 s", "initial error", "control rate", "1000 Hz", "disturbance",
-                   "(1 + 0.1 sin(pi t / T)) tau", "payload mass x0.8", "RMS error x [mm]", "peak squeeze [N]",
+                   "(1 + 0.1 sin(pi t / T)) tau", "payload mass x0.8", "RMS error x [mm]", "peak |squeeze| [N]",
                    "max constraint violation", "run time [s]", "hold RMS error z [mm]", "torque chatter", "| outcome | completed | completed |"):
         assert needle in report, needle
     assert "RMS error pitch [mrad]" in res.stdout

@@ -126,7 +126,7 @@ def test_torque_titles_give_the_log_rate_and_a_peak_the_logs_miss(plots, paper_s
         peak = float(np.max(run.result.metrics["peak_tau"]))
         if peak > 1.05 * drawn:
             missed += 1
-            assert f"peak over every sample {peak:.3g} N m" in title, title
+            assert f"peak over every step {peak:.3g} N m" in title, title
         else:
             assert "every sample" not in title, title
         plots.plt.close(fig)

@@ -337,10 +337,21 @@ def test_pyo3_conversion_errors_name_the_argument(system) -> None:
         coopctl.Trajectory.hold([0.0] * 4).sample("0")
 
 
-@pytest.mark.parametrize("g", [1e308, -1e308, 1e7])
+@pytest.mark.parametrize("g", [1e308, -1e308, 1e7, -9.81, -1e-300])
 def test_absurd_gravity_is_refused_naming_it(system, g) -> None:
+    # Negative: a signed z-component where the magnitude belongs, an upward world.
     with pytest.raises(ValueError, match="gravity"):
         system.with_gravity(g)
+
+
+def test_a_negative_gravity_in_a_scenario_is_refused_at_load() -> None:
+    from coopctl import scenario as scn
+
+    text = scn.Scenario.paper().to_toml().replace("gravity = 9.81", "gravity = -9.81", 1)
+    assert "gravity = -9.81" in text
+    with pytest.raises(scn.ScenarioError, match=r"\[scenario\] gravity: is the magnitude of g along world -z"):
+        scn.loads(text)
+    assert scn.loads(text.replace("gravity = -9.81", "gravity = 0.0")).gravity == 0.0
 
 
 def test_absurd_masses_are_refused_naming_the_field() -> None:

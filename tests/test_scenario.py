@@ -199,3 +199,35 @@ def test_max_log_bytes_is_a_scenario_setting() -> None:
     assert scn.run_controller(base, base.controllers[0]).result.outcome == "completed"
     with pytest.raises(scn.ScenarioError, match=r"\[simulation\] max_log_bytes: must be a positive number of bytes"):
         scn.loads(base.to_toml().replace("[simulation]\n", "[simulation]\nmax_log_bytes = -3\n"))
+
+
+def test_the_report_and_the_scene_describe_a_callable_or_via_path_as_it_is() -> None:
+    """A callable path was reported as "hold at <start>" and drawn ending where it began;
+    a path whose f(0) is not the [trajectory] start starts the run off by more than the
+    initial error, and the report says by how much (f(0) = x 0.12; start x 0.13)."""
+    import math
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from coopctl import cli, plots
+
+    off = scn.loads(CALLABLE_PATH.replace("start = [0.12,", "start = [0.13,"))
+    rows = dict(cli.parameter_rows(off))
+    path = rows["desired path x0_d (m, rad)"]
+    assert path.startswith("_paths_for_tests:x_wave(t), sampled every 0.01 s over 1 s: from [0.12, 0.2, 0.15, 0] to [")
+    assert f"{0.12 + 0.01 * math.sin(1.0):g}" in path
+    assert "the error at t = 0 is [0.01, 0, 0, 0] (x, z, roll, pitch)" in rows["initial error (m, rad)"]
+    on = dict(cli.parameter_rows(scn.loads(CALLABLE_PATH)))
+    assert "the error at t = 0" not in on["initial error (m, rad)"]  # the path starts at start
+    res = scn.run_scenario(dataclasses.replace(scn.loads(CALLABLE_PATH), duration=0.02))
+    end_title = plots.scene_figure(res).axes[1].get_title()
+    assert f"x0 = [{0.12 + 0.01 * math.sin(1.0):.3g}, 0, 0.2, 0.15, 0, 0]" in end_title, end_title
+    via = dataclasses.replace(
+        scn.Scenario.paper(),
+        trajectory=scn.TrajectorySpec(kind="via", start=(0.12, 0, 0.2, 0.15, 0, 0),
+                                      points=((0.12, 0, 0.2, 0.15, 0, 0), (0.14, 0, 0.15, 0.2, 0.05, 0)), times=(0.0, 1.0)),
+        duration=0.02,
+    )
+    res = scn.run_scenario(dataclasses.replace(via, controllers=via.controllers[:1]))
+    assert "x0 = [0.14, 0, 0.15, 0.2, 0.05, 0]" in plots.scene_figure(res).axes[1].get_title()

@@ -161,8 +161,23 @@ def parameter_rows(s: scn.Scenario) -> list[tuple[str, str]]:
         path = f"minimum jerk through {len(t.points)} via-points {', '.join(_vec(p) for p in t.points)} at t = {_vec(t.times)} s"
     elif t.kind == "sampled":
         path = f"cubic spline through {len(t.t)} samples from t = {t.t[0]:g} s to {t.t[-1]:g} s"
+    elif t.kind == "callable":
+        path = f"{t.callable}(t), sampled every {t.dt:g} s over {t.duration:g} s"
     else:
         path = f"hold at {_vec(t.start)}"
+    system = scn.build_system(s)
+    trajectory = scn.build_trajectory(s, system)
+    free = system.free_indices
+    start_free = np.asarray(s.start_pose)[free]
+    if t.kind in ("via", "sampled", "callable"):
+        ends = (scn.path_pose(s, system, trajectory, 0.0), scn.path_pose(s, system, trajectory, trajectory.end_time))
+        path += f": from {_vec(ends[0][free])} to {_vec(ends[1][free])} ({', '.join(system.free_coordinates)})"
+    # The initial error is counted from [trajectory] start; a path that does not pass
+    # through it at t = 0 (a callable's f(0), say) starts the run further off.
+    off = start_free - trajectory.sample(0.0)[0]
+    initial = f"{_vec(s.initial_error)}: the plant starts at {_vec(s.start_pose)}, at rest"
+    if np.max(np.abs(off - np.asarray(s.initial_error)[free])) > 1e-12:
+        initial += f"; the path is at {_vec(trajectory.sample(0.0)[0])} at t = 0, so the error at t = 0 is {_vec(off)} ({', '.join(system.free_coordinates)})"
     d = s.build_disturbance()
     dist = "none" if d is None else repr(d)
     if s.disturbance != 0.0:
@@ -187,7 +202,7 @@ def parameter_rows(s: scn.Scenario) -> list[tuple[str, str]]:
         ),
         ("total time T", f"{s.duration:g} s"),
         ("desired path x0_d (m, rad)", path),
-        ("initial error (m, rad)", f"{_vec(s.initial_error)}: the plant starts at {_vec(s.start_pose)}, at rest"),
+        ("initial error (m, rad)", initial),
         ("control rate", f"{1.0 / s.control_period:g} Hz (period {s.control_period:g} s, zero-order hold)"),
         ("plant step", f"{s.plant_step:g} s (RK4 with projection onto the grasps)"),
         ("log period", f"{s.log_period:g} s"),
@@ -239,7 +254,7 @@ def metrics_table(result: scn.ScenarioResult, shortened: bool = False) -> list[s
     row("torque chatter, largest joint [N m/s]", [f"{np.max(r.result.metrics['torque_chatter']):.4g}" for r in runs])
     row("peak torque, largest joint [N m]", [f"{np.max(r.result.metrics['peak_tau']):.4g}" for r in runs])
     row("peak torque per joint [N m]", [_vec(r.result.metrics["peak_tau"], "{:.3g}") for r in runs])
-    row("peak squeeze [N]", [f"{r.result.metrics['peak_squeeze']:.4g}" for r in runs])
+    row("peak |squeeze| [N]", [f"{r.result.metrics['peak_squeeze']:.4g}" for r in runs])
     row("max constraint violation [m, rad]", [f"{r.result.metrics['max_violation']:.2e}" for r in runs])
     row("simulated time [s]", [f"{r.result.steps * r.result.config['plant_step']:.4g}" for r in runs])
     row("run time [s]", [f"{r.wall_time:.3f}" for r in runs])

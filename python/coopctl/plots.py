@@ -156,7 +156,7 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
 def torque_figure(run: RunResult) -> Figure:
     """Joint torques applied to each robot (with the disturbance), at the logged rows.
     The title says how often they were logged and, where it is larger than the logs
-    show (a law chattering between log rows), the peak over every control sample that
+    show (a law chattering between log rows), the peak over every plant step that
     the report's metrics give."""
     r = run.result
     tau = r.tau_applied
@@ -188,7 +188,7 @@ def torque_figure(run: RunResult) -> Figure:
     peak_samples = float(np.max(r.metrics["peak_tau"])) if len(r.metrics.get("peak_tau", ())) else 0.0
     style: dict[str, Any] = {}
     if peak_samples > 1.05 * peak_logs:
-        notes.append(f"peak over every sample {peak_samples:.3g} N m, {peak_logs:.3g} in these rows")
+        notes.append(f"peak over every step {peak_samples:.3g} N m, {peak_logs:.3g} in these rows")
         style["fontsize"] = 10
     elif clipped:
         notes.append(f"peak {peak_logs:.3g} N m")
@@ -431,11 +431,15 @@ def scene(system, x0=None, q=None, ax=None):  # type: ignore[no-untyped-def]
 def scene_figure(result: ScenarioResult) -> Figure:
     """The arms and the plate at the scenario's start pose (path start plus the initial
     error) and at the path's end pose, side by side."""
-    from coopctl.scenario import build_system
+    from coopctl.scenario import build_system, build_trajectory, path_pose
 
     s = result.scenario
     system = build_system(s)
-    end = s.trajectory.end if s.trajectory.end is not None else s.trajectory.start
+    if s.trajectory.end is not None:
+        end = s.trajectory.end
+    else:  # via, sampled, callable: where the path is at its end time (hold: the start)
+        path = build_trajectory(s, system)
+        end = path_pose(s, system, path, path.end_time)
     fig = plt.figure(figsize=(12, 5.5))
     for k, (pose, what) in enumerate(((s.start_pose, "start"), (np.asarray(end, dtype=float), "end of the path"))):
         ax = fig.add_subplot(1, 2, k + 1, projection="3d")

@@ -511,7 +511,7 @@ def loads(text: str, source: str = "<string>") -> Scenario:
         description=r.string(sc, "scenario", "description", ""),
         system=system,
         system_spec=system_spec,
-        gravity=r.number(sc, "scenario", "gravity", 9.81),
+        gravity=r.gravity(sc),
         trajectory=traj,
         initial_error=r.pose(ini, "initial", "error") if "error" in ini else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
         duration=r.positive(sim, "simulation", "duration", 5.0),
@@ -573,6 +573,14 @@ class _Reader:
         v = self.number(t, section, key, 0.0)
         if v < 0.0:
             self.fail(section, key, f"must be >= 0, got {v!r}")
+        return v
+
+    def gravity(self, sc: Mapping[str, Any]) -> float:
+        """``[scenario] gravity``: the magnitude of g along world -z (a signed -9.81 would
+        turn the world upside down)."""
+        v = self.number(sc, "scenario", "gravity", 9.81)
+        if v < 0.0:
+            self.fail("scenario", "gravity", f"is the magnitude of g along world -z in m/s^2 (9.81 on Earth), >= 0, got {v!r}")
         return v
 
     def byte_count(self, t: Mapping[str, Any], section: str, key: str) -> int | None:
@@ -1199,6 +1207,16 @@ def build_trajectory(scenario: Scenario, system: coopctl.DualArm) -> coopctl.Tra
         return coopctl.Trajectory.from_callable(f, t.duration, dt=t.dt)
     assert t.end is not None
     return coopctl.Trajectory.quintic(t.start, t.end, t.duration, system=system)
+
+
+def path_pose(scenario: Scenario, system: coopctl.DualArm, trajectory: coopctl.Trajectory, t: float) -> np.ndarray:
+    """The object pose (6,) on the scenario's path at time ``t`` (s): the free
+    coordinates sampled from ``trajectory``, the dependent ones the ``[trajectory]
+    start``'s (as the run's path check takes them)."""
+    pose = np.asarray(scenario.trajectory.start, dtype=float).copy()
+    xi, _, _ = trajectory.sample(t)
+    pose[system.free_indices] = xi
+    return pose
 
 
 def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None) -> RunResult:

@@ -168,11 +168,15 @@ impl ArmModel {
 
     /// The same arm under gravity `g` m/s^2 along world -z (0 switches gravity off).
     pub fn with_gravity(&self, g: f64) -> Result<ArmModel> {
-        if !g.is_finite() || g.abs() > MAX_GRAVITY {
+        // A magnitude: a signed z-component (-9.81) would silently turn the world upside
+        // down, the plate accelerating upward.
+        if !(g.is_finite() && (0.0..=MAX_GRAVITY).contains(&g)) {
             return Err(Error::InvalidModel {
                 model: self.name.clone(),
                 field: "gravity",
-                reason: format!("must be finite and at most {MAX_GRAVITY:e} m/s^2 in magnitude, got {g:e}"),
+                reason: format!(
+                    "is the magnitude of g along world -z, from 0 to {MAX_GRAVITY:e} m/s^2 (9.81 on Earth), got {g}"
+                ),
             });
         }
         let mut m = self.clone();
@@ -181,7 +185,7 @@ impl ArmModel {
         Ok(m)
     }
 
-    /// Gravity acceleration magnitude along world -z, m/s^2.
+    /// Gravity acceleration magnitude along world -z, m/s^2 (non-negative).
     pub fn gravity(&self) -> f64 {
         self.gravity
     }

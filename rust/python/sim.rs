@@ -26,8 +26,10 @@ type Arr2<'py> = Bound<'py, numpy::PyArray2<f64>>;
 /// short enough for Ctrl-C (or `cancel`) to stop a run well within 0.5 s.
 const CHUNK: usize = 1000;
 
-/// A desired motion of the free object coordinates. Build it with `Trajectory.quintic`
-/// or `Trajectory.hold`; `sample(t)` gives (xi_d, xi_d_dot, xi_d_ddot).
+/// A desired motion of the free object coordinates. Build it with `Trajectory.quintic`,
+/// `Trajectory.hold`, `Trajectory.via`, `Trajectory.sampled` or
+/// `Trajectory.from_callable`; `sample(t)` gives (xi_d, xi_d_dot, xi_d_ddot), and
+/// `len()` is the number of free coordinates it moves (not of samples).
 #[pyclass(name = "Trajectory", module = "coopctl", frozen)]
 pub struct PyTrajectory {
     pub inner: Trajectory,
@@ -1176,7 +1178,8 @@ impl PySimResult {
     }
     /// dict over the run (errors at every control sample and at the end, true state):
     /// rms_error, max_error, final_error (k,) per free coordinate (m, rad); peak_tau
-    /// (N,) N m; peak_squeeze N; max_violation; samples (error samples);
+    /// (N,) N m, the largest |applied torque| over every plant step; peak_squeeze N, the
+    /// largest |squeeze| over the logged rows; max_violation; samples (error samples);
     /// torque_variation (N,) sum of |tau_k - tau_(k-1)| over the control samples per
     /// second of the run, N m/s; torque_chatter (N,) sum of |tau_(k+1) - 2 tau_k +
     /// tau_(k-1)| per second, N m/s; settling_time (k,) s, the first time from which
