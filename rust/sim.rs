@@ -1025,55 +1025,99 @@ pub const PATH_SINGULAR_RATIO: f64 = 1e-4;
 /// current pose. Errors name the arm, the time on the path and the pose:
 /// [`Error::Unreachable`], [`Error::OrientationUnattainable`], [`Error::JointLimits`],
 /// [`Error::Singular`], or [`Error::Infeasible`] when the numeric solver finds no pose.
+/// [`PathCheck`] runs the same check a part at a time.
 pub fn check_path(plant: &mut Plant, trajectory: &Trajectory, duration: f64) -> Result<()> {
-    let (start, _) = plant.object_state()?;
-    let model = &plant.model;
-    let k = trajectory.len();
-    if k != model.free.free.len() {
-        return Ok(()); // a size mismatch is reported by Simulation::new
-    }
-    let n1 = model.arms[0].dof();
-    let q = plant.state.q.as_slice();
-    let mut seeds = [q[..n1].to_vec(), q[n1..].to_vec()];
-    let end = trajectory.end_time().min(duration).max(0.0);
-    let intervals = if end > 0.0 { ((end / PATH_CHECK_STEP).ceil() as usize).max(100) } else { 0 };
-    let (mut xi, mut xd, mut xdd) = (vec![0.0; k], vec![0.0; k], vec![0.0; k]);
-    let mut data = [crate::kinematics::ArmData::new(&model.arms[0]), crate::kinematics::ArmData::new(&model.arms[1])];
-    let mut jw = [nalgebra::Matrix6xX::zeros(n1), nalgebra::Matrix6xX::zeros(model.arms[1].dof())];
-    for step in 0..=intervals {
-        let t = if intervals == 0 { 0.0 } else { end * step as f64 / intervals as f64 };
-        trajectory.sample(t, &mut xi, &mut xd, &mut xdd)?;
-        let mut x0 = start;
-        for (j, &i) in model.free.free.iter().enumerate() {
-            x0[i] = xi[j];
-        }
-        let joints = model
-            .joints(&x0, Some([&seeds[0], &seeds[1]]))
-            .map_err(|e| at_path_point(e, t, &x0))?;
-        for i in 0..2 {
-            let arm = &model.arms[i];
-            crate::kinematics::forward_kinematics(arm, &mut data[i], &joints[i]);
-            crate::kinematics::jacobian(arm, &mut data[i]);
-            data[i].world_jacobian(arm, &mut jw[i]);
-            if clearly_regular(&jw[i]) {
-                continue;
-            }
-            let sv = jw[i].clone().singular_values();
-            let (smin, smax) = (sv.min(), sv.max());
-            if !(smin > PATH_SINGULAR_RATIO * smax) {
-                return Err(Error::Singular {
-                    during: "the trajectory check",
-                    detail: format!(
-                        "{} at t = {t:.4} s of the path ({}): Jacobian singular values {smin:.3e} of {smax:.3e} (below {PATH_SINGULAR_RATIO:e} of the largest)",
-                        arm.name,
-                        pose_text(&x0)
-                    ),
-                });
-            }
-        }
-        seeds = joints;
-    }
+    let mut check = PathCheck::new(plant, trajectory, duration)?;
+    while !check.advance(plant, trajectory, usize::MAX)? {}
     Ok(())
+}
+
+/// [`check_path`] in parts: [`PathCheck::advance`] checks the next grid points, so that a
+/// caller can look for Ctrl-C or a cancel between parts (a long path at a 10 ms grid is
+/// millions of points, seconds of inverse kinematics).
+pub struct PathCheck {
+    /// The plant's object pose at the start: the dependent coordinates of every point.
+    start: Vector6<f64>,
+    /// Each arm's joints at the last point checked, the next point's IK seed.
+    seeds: [Vec<f64>; 2],
+    end: f64,
+    intervals: usize,
+    /// The next grid point to check (0 ..= intervals).
+    next: usize,
+    xi: Vec<f64>,
+    xd: Vec<f64>,
+    xdd: Vec<f64>,
+    data: [crate::kinematics::ArmData; 2],
+    jw: [nalgebra::Matrix6xX<f64>; 2],
+}
+
+impl PathCheck {
+    /// The check of `trajectory` over `[0, min(duration, end_time)]` from the plant's
+    /// current state (nothing checked yet). A trajectory of the wrong size checks nothing
+    /// (`Simulation::new` reports it).
+    pub fn new(plant: &mut Plant, trajectory: &Trajectory, duration: f64) -> Result<PathCheck> {
+        let (start, _) = plant.object_state()?;
+        let model = &plant.model;
+        let k = trajectory.len();
+        let n1 = model.arms[0].dof();
+        let q = plant.state.q.as_slice();
+        let end = trajectory.end_time().min(duration).max(0.0);
+        let intervals = if end > 0.0 { ((end / PATH_CHECK_STEP).ceil() as usize).max(100) } else { 0 };
+        Ok(PathCheck {
+            start,
+            seeds: [q[..n1].to_vec(), q[n1..].to_vec()],
+            end,
+            intervals,
+            next: if k == model.free.free.len() { 0 } else { intervals + 1 },
+            xi: vec![0.0; k],
+            xd: vec![0.0; k],
+            xdd: vec![0.0; k],
+            data: [crate::kinematics::ArmData::new(&model.arms[0]), crate::kinematics::ArmData::new(&model.arms[1])],
+            jw: [nalgebra::Matrix6xX::zeros(n1), nalgebra::Matrix6xX::zeros(model.arms[1].dof())],
+        })
+    }
+
+    /// Checks up to `points` more grid points; `Ok(true)` once the whole path is checked.
+    pub fn advance(&mut self, plant: &Plant, trajectory: &Trajectory, points: usize) -> Result<bool> {
+        let model = &plant.model;
+        let stop = self.next.saturating_add(points).min(self.intervals + 1);
+        while self.next < stop {
+            let step = self.next;
+            let t = if self.intervals == 0 { 0.0 } else { self.end * step as f64 / self.intervals as f64 };
+            trajectory.sample(t, &mut self.xi, &mut self.xd, &mut self.xdd)?;
+            let mut x0 = self.start;
+            for (j, &i) in model.free.free.iter().enumerate() {
+                x0[i] = self.xi[j];
+            }
+            let joints = model
+                .joints(&x0, Some([&self.seeds[0], &self.seeds[1]]))
+                .map_err(|e| at_path_point(e, t, &x0))?;
+            for i in 0..2 {
+                let arm = &model.arms[i];
+                crate::kinematics::forward_kinematics(arm, &mut self.data[i], &joints[i]);
+                crate::kinematics::jacobian(arm, &mut self.data[i]);
+                self.data[i].world_jacobian(arm, &mut self.jw[i]);
+                if clearly_regular(&self.jw[i]) {
+                    continue;
+                }
+                let sv = self.jw[i].clone().singular_values();
+                let (smin, smax) = (sv.min(), sv.max());
+                if !(smin > PATH_SINGULAR_RATIO * smax) {
+                    return Err(Error::Singular {
+                        during: "the trajectory check",
+                        detail: format!(
+                            "{} at t = {t:.4} s of the path ({}): Jacobian singular values {smin:.3e} of {smax:.3e} (below {PATH_SINGULAR_RATIO:e} of the largest)",
+                            arm.name,
+                            pose_text(&x0)
+                        ),
+                    });
+                }
+            }
+            self.seeds = joints;
+            self.next += 1;
+        }
+        Ok(self.next > self.intervals)
+    }
 }
 
 /// A sufficient test that `j` (6 x n, n <= 6) is not singular in [`check_path`]'s sense,

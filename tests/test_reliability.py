@@ -425,6 +425,55 @@ def test_ctrl_c_in_simulate_raises_with_the_partial_result_attached() -> None:
     assert float(lag) < 0.5
 
 
+def test_ctrl_c_and_cancel_stop_a_long_path_check_before_any_step() -> None:
+    """The path check of a long path is millions of IK solves (seconds); it used to run
+    to its end (or to its error) before Ctrl-C or cancel were looked at. The path here
+    leaves the workspace only at t = 9e4 s, so a check run to the end raises
+    UnreachableError instead of stopping."""
+    res = _python(
+        """
+        import os, signal, threading, time
+        import numpy as np, coopctl
+        s = coopctl.DualArm.paper(); x0 = np.array([0.12, 0, 0.2, 0.15, 0, 0])
+        def f(t):  # far out of reach after 9e4 s
+            return [0.12 + (0.8 if t > 9e4 else 0.0), 0.2, 0.15, 0.0]
+        far = coopctl.Trajectory.from_callable(f, 1e5, dt=1000.0)
+        kw = dict(duration=1e5, plant_step=1.0, control_period=1.0, log_period=1000.0)
+        for law in (coopctl.Controller.pd(s), lambda t, m, r: np.zeros(10)):
+            ev = threading.Event(); ev.set()
+            plant = coopctl.Plant(s, x0)
+            r = coopctl.simulate(plant, law, far, cancel=ev, **kw)
+            print(r.outcome, r.steps, plant.state["t"])
+            class Broken:
+                def is_set(self):
+                    raise KeyError("my flag")
+            try:
+                coopctl.simulate(coopctl.Plant(s, x0), law, far, cancel=Broken(), **kw)
+                print("NOT RAISED")
+            except KeyError as e:
+                print("raised", e.result.outcome, e.result.steps)
+            fired = []
+            def fire():
+                fired.append(time.perf_counter()); os.kill(os.getpid(), signal.SIGINT)
+            threading.Timer(0.3, fire).start()
+            try:
+                coopctl.simulate(coopctl.Plant(s, x0), law, far, **kw)
+                print("NOT INTERRUPTED")
+            except KeyboardInterrupt as e:
+                print("interrupted", e.result.outcome, e.result.steps, f"{time.perf_counter() - fired[0]:.3f}")
+        """,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr
+    lines = res.stdout.splitlines()
+    assert len(lines) == 6, res.stdout
+    for i in (0, 3):
+        assert lines[i] == "interrupted 0 0.0", lines[i]
+        assert lines[i + 1] == "raised interrupted 0", lines[i + 1]
+        word, outcome, steps, lag = lines[i + 2].split()
+        assert (word, outcome, steps) == ("interrupted", "interrupted", "0") and float(lag) < 0.5, lines[i + 2]
+
+
 def test_ctrl_c_inside_a_python_controller_interrupts_with_the_partial_result() -> None:
     res = _python(
         """
@@ -666,3 +715,21 @@ def test_flag_string_and_object_list_arguments_name_themselves() -> None:
     coopctl.Controller.adaptive_robust(system, preset="discrete", bias=False)
     coopctl.Controller.pd(system, gravity_compensation=False)
     assert coopctl.Arm(dh=arm.dh, links=arm.links, limits=[(-1, 1)] * 5, name="mine").limits == [(-1.0, 1.0)] * 5
+
+
+def test_from_callable_refuses_a_grid_it_cannot_hold_and_names_its_arguments() -> None:
+    """duration / dt of 1e10 samples made the process abort on the allocation."""
+    f = lambda t: np.zeros(4)  # noqa: E731
+    for duration, dt in ((10.0, 1e-9), (1e10, 1.0), (1e300, 1e-300)):
+        with pytest.raises(ValueError, match=r"^dt: duration / dt = .* samples .* raise dt"):
+            coopctl.Trajectory.from_callable(f, duration, dt=dt)
+    with pytest.raises(TypeError, match=r"^duration: "):
+        coopctl.Trajectory.from_callable(f, "1.0")
+    with pytest.raises(TypeError, match=r"^duration: .*bool"):
+        coopctl.Trajectory.from_callable(f, True)
+    with pytest.raises(TypeError, match=r"^dt: "):
+        coopctl.Trajectory.from_callable(f, 1.0, dt="0.1")
+    # The default dt is 0.01 s: 101 samples over 1 s, each f(t) called once.
+    calls = []
+    coopctl.Trajectory.from_callable(lambda t: calls.append(t) or np.zeros(4), 1.0)
+    assert len(calls) == 101 and calls[-1] == 1.0

@@ -26,6 +26,11 @@ type Arr2<'py> = Bound<'py, numpy::PyArray2<f64>>;
 /// short enough for Ctrl-C (or `cancel`) to stop a run well within 0.5 s.
 const CHUNK: usize = 1000;
 
+/// Most samples `Trajectory.from_callable` takes: ten million calls of a Python function
+/// (about a minute) and under 1 GB of samples with their rates. Beyond it the grid only
+/// allocated until the process aborted.
+const MAX_CALLABLE_SAMPLES: usize = 10_000_000;
+
 /// A desired motion of the free object coordinates. Build it with `Trajectory.quintic`,
 /// `Trajectory.hold`, `Trajectory.via`, `Trajectory.sampled` or
 /// `Trajectory.from_callable`; `sample(t)` gives (xi_d, xi_d_dot, xi_d_ddot), and
@@ -95,12 +100,15 @@ impl PyTrajectory {
     }
 
     /// A path from a Python function of time, sampled once here (the run itself stays
-    /// native) every `dt` s over `[0, duration]`: `f(t)` returns `xi` (k,), then the
+    /// native) every `dt` s (default 0.01; at most ten million samples) over
+    /// `[0, duration]`: `f(t)` returns `xi` (k,), then the
     /// samples are splined as `Trajectory.sampled`, or `(xi, xi_dot, xi_ddot)`, then
     /// they are interpolated by quintic Hermite segments (exact at the samples, C2).
     #[staticmethod]
-    #[pyo3(signature = (f, duration, *, dt = 0.01))]
-    fn from_callable(f: &Bound<'_, PyAny>, duration: f64, dt: f64) -> PyResult<Self> {
+    #[pyo3(signature = (f, duration, *, dt = None))]
+    fn from_callable(f: &Bound<'_, PyAny>, duration: &Bound<'_, PyAny>, dt: Option<Bound<'_, PyAny>>) -> PyResult<Self> {
+        let duration = real_arg(duration, "duration")?;
+        let dt = opt_real(dt.as_ref(), "dt")?.unwrap_or(0.01);
         if !(duration.is_finite() && duration > 0.0) {
             return Err(PyValueError::new_err(format!("duration: must be a positive finite time in s, got {duration}")));
         }
@@ -110,7 +118,13 @@ impl PyTrajectory {
         if !f.is_callable() {
             return Err(PyTypeError::new_err("f: expected a callable f(t) -> xi or (xi, xi_dot, xi_ddot)"));
         }
-        let n = (duration / dt).round().max(1.0) as usize;
+        let intervals = (duration / dt).round().max(1.0);
+        if !(intervals <= MAX_CALLABLE_SAMPLES as f64) {
+            return Err(PyValueError::new_err(format!(
+                "dt: duration / dt = {intervals:e} samples (one call of f each), above the {MAX_CALLABLE_SAMPLES:e} from_callable takes; raise dt"
+            )));
+        }
+        let n = intervals as usize;
         let times: Vec<f64> = (0..=n).map(|i| duration * i as f64 / n as f64).collect();
         let (mut x, mut v, mut a) = (Vec::new(), Vec::new(), Vec::new());
         let mut with_rates: Option<bool> = None;
@@ -534,23 +548,23 @@ fn simulate(
     let result = ctrl.with(|c| {
         guarded("simulate", || -> PyResult<(SimResult, Option<PyErr>)> {
             let mut sim = Simulation::new(p, c, traj, &config).py_err()?;
+            let n1 = p.model.arms[0].dof();
             // The path check solves the IK along the whole path: without the GIL, so
             // that runs on other threads go on meanwhile.
-            py.detach(|| sim::check_path(p, traj, config.duration)).py_err()?;
+            if let Some(stop) = check_path_in_parts(py, p, traj, config.duration, cancel.as_ref())? {
+                return stopped(py, stop, sim.finish(p, c, traj), n1);
+            }
             if reset {
                 c.reset().py_err()?;
             }
             let t_start = p.state.t;
             loop {
                 // Cancelled before a step (a batch's queued run after Ctrl-C): no chunk run.
-                if let Some(flag) = &cancel {
-                    if flag.call_method0("is_set")?.is_truthy()? {
-                        return Ok((sim.finish(p, c, traj), None));
-                    }
+                if let Some(stop) = cancel_stop(cancel.as_ref()) {
+                    return stopped(py, stop, sim.finish(p, c, traj), n1);
                 }
                 let done = py.detach(|| sim.advance(p, c, traj, CHUNK));
                 if let Err(e) = report(progress.as_ref(), p.state.t - t_start, config.duration, done) {
-                    let n1 = p.model.arms[0].dof();
                     return Err(raised_in_run(py, e, sim.finish(p, c, traj), n1, "the progress callback"));
                 }
                 if done {
@@ -566,6 +580,63 @@ fn simulate(
     })??;
     let n1 = p.model.arms[0].dof();
     finish_result(py, result, n1)
+}
+
+/// Grid points of the path check between looks for Ctrl-C and `cancel` (about 15 ms).
+const PATH_CHUNK: usize = 10_000;
+
+/// What ended a run before the end of its duration, seen between chunks.
+enum Stop {
+    /// `cancel.is_set()` was true.
+    Cancelled,
+    /// Ctrl-C (the KeyboardInterrupt to raise with the result).
+    Interrupted(PyErr),
+    /// `cancel.is_set()` raised this.
+    Raised(PyErr),
+}
+
+/// Whether the cancel flag is set: `Stop::Cancelled`, or `Stop::Raised` if asking raised.
+fn cancel_stop(cancel: Option<&Bound<'_, PyAny>>) -> Option<Stop> {
+    let flag = cancel?;
+    match flag.call_method0("is_set").and_then(|v| v.is_truthy()) {
+        Ok(true) => Some(Stop::Cancelled),
+        Ok(false) => None,
+        Err(e) => Some(Stop::Raised(e)),
+    }
+}
+
+/// The path check (`sim::PathCheck`) without the GIL, in parts of [`PATH_CHUNK`] points,
+/// with a look for Ctrl-C and the cancel flag between them: a long path takes seconds.
+/// `Ok(Some(stop))` if one of them ended it before the path was checked.
+fn check_path_in_parts(
+    py: Python<'_>,
+    p: &mut crate::plant::Plant,
+    traj: &Trajectory,
+    duration: f64,
+    cancel: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Option<Stop>> {
+    let mut check = sim::PathCheck::new(p, traj, duration).py_err()?;
+    loop {
+        if py.detach(|| check.advance(p, traj, PATH_CHUNK)).py_err()? {
+            return Ok(None);
+        }
+        if let Some(stop) = cancel_stop(cancel) {
+            return Ok(Some(stop));
+        }
+        if let Err(interrupt) = py.check_signals() {
+            return Ok(Some(Stop::Interrupted(interrupt)));
+        }
+    }
+}
+
+/// The run's end for a [`Stop`]: the result (with the Ctrl-C to raise), or the error
+/// `cancel.is_set()` raised, with the result attached.
+fn stopped(py: Python<'_>, stop: Stop, r: SimResult, n1: usize) -> PyResult<(SimResult, Option<PyErr>)> {
+    match stop {
+        Stop::Cancelled => Ok((r, None)),
+        Stop::Interrupted(e) => Ok((r, Some(e))),
+        Stop::Raised(e) => Err(raised_in_run(py, e, r, n1, "cancel.is_set()")),
+    }
 }
 
 /// The result of a run, or the Ctrl-C that stopped it with the partial result attached
@@ -624,15 +695,16 @@ fn simulate_callable(
     let n1 = p.model.arms[0].dof();
     let mut law = CallableLaw::new(function.clone().unbind(), p.model.free.free.clone(), n1);
     let mut sim = Simulation::new(p, &law, traj, config).py_err()?;
-    py.detach(|| sim::check_path(p, traj, config.duration)).py_err()?;
+    if let Some(stop) = check_path_in_parts(py, p, traj, config.duration, cancel)? {
+        let r = stopped(py, stop, sim.finish(p, &law, traj), n1)?;
+        return finish_result(py, r, n1);
+    }
     let t_start = p.state.t;
     // The callable runs under the GIL at each sample: the chunks are for the progress
     // report, Ctrl-C and cancel, as in the native case.
     let result = loop {
-        if let Some(flag) = cancel {
-            if flag.call_method0("is_set")?.is_truthy()? {
-                break (sim.finish(p, &law, traj), None);
-            }
+        if let Some(stop) = cancel_stop(cancel) {
+            break stopped(py, stop, sim.finish(p, &law, traj), n1)?;
         }
         let done = sim.advance(p, &mut law, traj, CHUNK);
         if let Some(e) = law.raised.take() {
