@@ -417,8 +417,19 @@ impl Codec for ArmModel {
         let base = r.get()?;
         let inertia = (0..n).map(|_| r.get()).collect::<Result<Vec<SpatialInertia>>>()?;
         let gravity = r.f64()?;
-        let gravity_base = r.get()?;
+        let gravity_base: Vec3 = r.get()?;
         let alpha_sin_cos = (0..n).map(|_| Ok((r.f64()?, r.f64()?))).collect::<Result<Vec<_>>>()?;
+        // The constructor's checks on what it was built from (a corrupt stream must not
+        // make a NaN model, whose solvers may never return), and the derived fields finite.
+        let spec = crate::model::ArmSpec { name: name.clone(), joints: joints.clone(), links: links.clone(), limits: limits.clone(), base };
+        crate::model::ArmModel::new(spec)
+            .and_then(|m| m.with_gravity(gravity))
+            .map_err(|e| corrupt(format!("arm {name:?}: {e}")))?;
+        let derived = inertia.iter().flat_map(|s: &SpatialInertia| std::iter::once(s.mass).chain(s.h.iter().copied()).chain(s.i_o.iter().copied()));
+        let derived = derived.chain(gravity_base.iter().copied()).chain(alpha_sin_cos.iter().flat_map(|&(s, c)| [s, c]));
+        if derived.clone().any(|v| !v.is_finite()) {
+            return Err(corrupt(format!("arm {name:?}: a derived inertia, gravity or DH factor is not finite")));
+        }
         Ok(ArmModel {
             name,
             joints,
@@ -442,12 +453,18 @@ impl Codec for Payload {
         w.put(&self.spatial);
     }
     fn decode(r: &mut Reader<'_>) -> Result<Self> {
-        Ok(Payload {
+        let p = Payload {
             mass: r.f64()?,
             com: r.get()?,
             inertia: r.get()?,
             spatial: r.get()?,
-        })
+        };
+        Payload::new(p.mass, p.com, p.inertia).map_err(|e| corrupt(format!("payload: {e}")))?;
+        let s = &p.spatial;
+        if !(s.mass.is_finite() && s.h.iter().chain(s.i_o.iter()).all(|v| v.is_finite())) {
+            return Err(corrupt("payload: its spatial inertia is not finite"));
+        }
+        Ok(p)
     }
 }
 
@@ -491,6 +508,14 @@ impl Codec for DualArmModel {
             r.f64s_len("reference_joints[0]", arms[0].dof())?,
             r.f64s_len("reference_joints[1]", arms[1].dof())?,
         ];
+        for (what, g) in [("grasps[0]", &grasps[0]), ("grasps[1]", &grasps[1])] {
+            let g: &Pose = g;
+            crate::ik::check_pose(what, g).map_err(|e| corrupt(format!("dual arm: {e}")))?;
+        }
+        let numbers = home.iter().chain(&reference_joints).flatten().chain(reference_pose.iter());
+        if numbers.clone().any(|v| !v.is_finite()) {
+            return Err(corrupt("dual arm: a home, reference pose or reference joint is not finite"));
+        }
         Ok(DualArmModel {
             arms,
             payload,
@@ -538,7 +563,17 @@ impl Codec for Plant {
         // A plant at the model's reference pose (feasible by construction), then the state.
         let x0: Vec<f64> = model.reference_pose.iter().copied().collect();
         let seeds = model.reference_joints.clone();
-        let mut plant = Plant::new(model, &x0, &[0.0; 6], Some([&seeds[0], &seeds[1]]))?.with_integrator(integrator);
+        // At most a thousand iterations: a corrupt count (2^63) with a tolerance no
+        // projection meets would loop for ever in the first step.
+        if !(options.projection_tolerance.is_finite() && options.projection_tolerance > 0.0 && (1..=1000).contains(&options.projection_iterations)) {
+            return Err(corrupt("plant: projection options out of range"));
+        }
+        if !(t.is_finite() && q.iter().chain(&qd).chain(&last_tau).all(|v| v.is_finite())) {
+            return Err(corrupt("plant: a time, joint, rate or torque of the state is not finite"));
+        }
+        let mut plant = Plant::new(model, &x0, &[0.0; 6], Some([&seeds[0], &seeds[1]]))
+            .map_err(|e| corrupt(format!("plant: its model has no plant at its reference pose: {e}")))?
+            .with_integrator(integrator);
         plant.options = options;
         plant.state = PlantState {
             t,

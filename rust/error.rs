@@ -38,7 +38,10 @@ pub enum Error {
     #[error("{what}: {reason}")]
     InvalidArgument { what: &'static str, reason: String },
     /// The wrist centre of a pose lies outside the arm's workspace.
-    #[error("{arm}: pose out of reach: the wrist centre is {distance:.6} m from the shoulder, the arm reaches {min_reach:.6} m to {max_reach:.6} m (off by {excess:.6} m)")]
+    #[error(
+        "{arm}: pose out of reach: the wrist centre is {} m from the shoulder, the arm reaches {} m to {} m (off by {} m)",
+        length(*distance), length(*min_reach), length(*max_reach), length(*excess)
+    )]
     Unreachable {
         arm: String,
         distance: f64,
@@ -130,5 +133,15 @@ pub fn check_finite(what: &'static str, values: &[f64]) -> Result<()> {
             value: values[index],
         }),
         None => Ok(()),
+    }
+}
+
+/// A length for a message: six decimals in the range of arms (to 1e6 m), else
+/// scientific (a corrupt or absurd input must not print 300 digits).
+fn length(v: f64) -> String {
+    if v.is_finite() && v.abs() < 1e6 {
+        format!("{v:.6}")
+    } else {
+        format!("{v:.3e}")
     }
 }

@@ -203,7 +203,7 @@ pub fn wrap(x: f64) -> f64 {
     PI - (PI - x).rem_euclid(TAU)
 }
 
-fn check_pose(what: &'static str, pose: &Pose) -> Result<()> {
+pub(crate) fn check_pose(what: &'static str, pose: &Pose) -> Result<()> {
     check_finite(what, pose.rot.as_slice())?;
     check_finite(what, pose.pos.as_slice())?;
     let ortho = (pose.rot.transpose() * pose.rot - Mat3::identity()).abs().max();

@@ -24,7 +24,9 @@ use crate::spatial::Force;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PlantOptions {
     /// Grasp pose error (m and rad) the position projection iterates down to. 1e-13: a
-    /// few ulps of the 0.5 m workspace, far below the 1e-9 the plant promises.
+    /// few ulps of the 0.5 m workspace, far below the 1e-9 the plant promises. For joints
+    /// wound beyond half a turn an error up to `max|q| / pi` times it that Newton no
+    /// longer halves (their angles' own roundoff) is accepted too.
     pub projection_tolerance: f64,
     /// Newton iterations allowed per projection; 2-3 are used in practice.
     pub projection_iterations: usize,
@@ -114,6 +116,13 @@ impl Plant {
             ad.world_jacobian(arm, &mut jw);
             let r = po.rot * model.grasps[i].pos;
             let twist = crate::closed_chain::rate_map(&x0v, &r) * xdv;
+            // nalgebra's SVD may never return on a NaN: refuse a non-finite Jacobian first.
+            if jw.iter().any(|v| !v.is_finite()) {
+                return Err(Error::Singular {
+                    during: "plant initial state",
+                    detail: format!("{}'s Jacobian at its initial joints is not finite", arm.name),
+                });
+            }
             let sv = jw.singular_values();
             let (smin, smax) = (sv.min(), sv.max());
             if !(smin > 1e-8 * smax) {
@@ -419,7 +428,15 @@ fn project(
     scratch: &mut DVector<f64>,
 ) -> Result<()> {
     scratch.fill(0.0);
+    // A pose computed from joint angles of magnitude |q| carries their own roundoff,
+    // ulp(q) ~ 2.2e-16 |q| each: an arm wound up by turns (a passive run over minutes)
+    // may not meet an absolute 1e-13. Up to `floor`, which grows with the turns, an
+    // error that Newton no longer halves is that roundoff, and is accepted; an error it
+    // still reduces is iterated on, so unwound joints are projected as tightly as ever.
+    let turns = q.iter().fold(0.0_f64, |m, v| m.max(v.abs())) / std::f64::consts::PI;
+    let floor = options.projection_tolerance * turns.max(1.0);
     let mut err = f64::INFINITY;
+    let mut last = f64::INFINITY;
     for _ in 0..=options.projection_iterations {
         chain_kinematics(model, data, q.as_slice(), scratch.as_slice(), Terms::Poses);
         let e = grasp_error(model, data);
@@ -427,7 +444,7 @@ fn project(
         if !err.is_finite() {
             break;
         }
-        if err < options.projection_tolerance {
+        if err < options.projection_tolerance || (err < floor && err > 0.5 * last) {
             // Velocity projection at the projected configuration.
             let mut pq = Vector6::zeros();
             for (c, v) in qd.as_slice().iter().enumerate() {
@@ -439,6 +456,7 @@ fn project(
             }
             return Ok(());
         }
+        last = err;
         let lam = solve_phi_phit(data, &e)?;
         for (c, v) in q.as_mut_slice().iter_mut().enumerate() {
             *v -= phi_column(data, c).dot(&lam);
@@ -925,6 +943,35 @@ mod tests {
         c.ready = Start::Fresh;
         step_both(&mut b, &mut c, &tau);
         assert_eq!(b.state, c.state);
+    }
+
+    /// Joints wound up by a thousand turns are the same configuration: a passive plant
+    /// steps from them as from the unwound joints (to the roundoff of angles of 6e3 rad),
+    /// where an absolute projection tolerance of 1e-13 could no longer be met (a healthy
+    /// run of minutes "diverged").
+    #[test]
+    fn wound_joints_step_like_the_unwound_ones() {
+        let model = DualArmModel::paper().unwrap();
+        let mut a = Plant::new(model, &PAPER_INITIAL_POSE, &[0.05, 0.0, -0.04, 0.3, -0.2, 0.0], None).unwrap();
+        let mut b = a.clone();
+        let turn = 2.0 * std::f64::consts::PI;
+        for (i, q) in b.state.q.iter_mut().enumerate() {
+            *q += turn * if i % 2 == 0 { 1000.0 } else { -1000.0 };
+        }
+        let tau = [0.0; 10];
+        for _ in 0..200 {
+            a.step(&tau, 1e-3).unwrap();
+            b.step(&tau, 1e-3).unwrap();
+        }
+        for (qa, qb) in a.state.q.iter().zip(b.state.q.iter()) {
+            let d = (qb - qa).rem_euclid(turn);
+            assert!(d.min(turn - d) < 1e-9, "{qa} {qb}");
+        }
+        for (va, vb) in a.state.qd.iter().zip(b.state.qd.iter()) {
+            assert!((va - vb).abs() < 1e-8, "{va} {vb}");
+        }
+        let (pos, _) = b.constraint_violation();
+        assert!(pos < 1e-11, "{pos:e}");
     }
 
     #[test]

@@ -182,3 +182,50 @@ def test_corrupt_state_is_a_value_error() -> None:
         with pytest.raises(ValueError, match="state"):
             restore(bad)
     assert pickle.loads(good).free_coordinates == ["x", "z", "roll", "pitch"]
+
+
+def test_a_stream_whose_numbers_were_corrupted_is_refused_not_a_nan_model() -> None:
+    """Every 8-byte window of a DualArm's and a Plant's stream set to NaN in turn: each
+    such stream is refused (a ValueError naming the state), or restores a model whose
+    plant builds and steps to finite numbers or refuses with an error of its own. A NaN DH value used to restore, give
+    NaN kinematics and hang Plant() in an SVD."""
+    import struct
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent(
+        """
+        import math, struct, numpy as np, coopctl
+        restore = coopctl._core._restore
+        x0 = [0.12, 0, 0.2, 0.15, 0, 0]
+        nan = struct.pack("<d", math.nan)
+        for obj in (coopctl.DualArm.paper(), coopctl.Plant(coopctl.DualArm.paper(), x0)):
+            data = obj.__reduce__()[1][0]
+            refused = kept = 0
+            for at in range(0, len(data) - 7):
+                if not math.isfinite(struct.unpack("<d", data[at:at + 8])[0]) or struct.unpack("<d", data[at:at + 8])[0] == 0.0:
+                    continue
+                bad = data[:at] + nan + data[at + 8:]
+                try:
+                    o = restore(bad)
+                except ValueError:
+                    refused += 1
+                    continue
+                # Garbage that is finite (a NaN written across two numbers) may still make
+                # a model a plant refuses: an error of its own, never a hang or a NaN.
+                try:
+                    plant = o if isinstance(o, coopctl.Plant) else coopctl.Plant(o, x0)
+                    plant.step(np.zeros(5), np.zeros(5), 1e-3)
+                except (ValueError, coopctl.CoopctlError):
+                    continue
+                assert all(np.all(np.isfinite(v)) for v in plant.state.values() if isinstance(v, np.ndarray)), at
+                kept += 1
+            print(type(obj).__name__, refused, kept)
+        """
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600, check=False)
+    assert res.returncode == 0, res.stderr[-2000:]
+    for line in res.stdout.splitlines():
+        name, refused, kept = line.split()
+        assert int(refused) > 100, line  # the DH rows, links, poses, gravity of each arm
