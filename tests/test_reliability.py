@@ -733,3 +733,34 @@ def test_from_callable_refuses_a_grid_it_cannot_hold_and_names_its_arguments() -
     calls = []
     coopctl.Trajectory.from_callable(lambda t: calls.append(t) or np.zeros(4), 1.0)
     assert len(calls) == 101 and calls[-1] == 1.0
+
+
+def test_reads_of_one_object_model_from_two_threads_are_never_busy(system) -> None:
+    """The regressor's (k, 110) array was built under the object model's lock; numpy may
+    release the GIL allocating it, and every read from another thread meanwhile raised
+    BusyError. No lock is held across a GIL release now."""
+    import threading
+
+    om = system.object_model(X0[system.free_indices], np.zeros(4))
+    ones = np.ones(4)
+    expected = om.m_bar.copy()
+    errors: list[BaseException] = []
+    stop = threading.Event()
+
+    def regressors() -> None:
+        try:
+            while not stop.is_set():
+                om.regressor(system, ones, ones)
+        except BaseException as e:  # noqa: BLE001 - reported below
+            errors.append(e)
+
+    t = threading.Thread(target=regressors)
+    t.start()
+    try:
+        for _ in range(3000):
+            np.testing.assert_array_equal(om.m_bar, expected)
+            om.squeeze_directions()
+    finally:
+        stop.set()
+        t.join()
+    assert not errors, errors[0]

@@ -330,7 +330,8 @@ impl PyController {
     /// The generalised object force `tau_bar` (k,) of the last sample.
     #[getter]
     fn tau_bar<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-        self.with(|c| array1(py, c.tau_bar()))
+        let v = self.with(|c| c.tau_bar().to_vec())?;
+        Ok(array1(py, &v))
     }
 
     /// PD with model gravity compensation, `tau_bar = -Kp e - Kd e_dot + G_bar`.
@@ -398,14 +399,16 @@ impl PyController {
     /// Adaptive estimates (parameters or bounds); empty for static laws.
     #[getter]
     fn estimates<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-        self.with(|c| array1(py, c.estimates()))
+        let v = self.with(|c| c.estimates().to_vec())?;
+        Ok(array1(py, &v))
     }
 
     /// Per-sample internals of the last sample (the adaptive-robust laws: sigma, eta_hat,
     /// the robust gain and its sampled limit, u0, eps, V_sigma, V_eps); empty for others.
     #[getter]
     fn diagnostics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-        self.with(|c| array1(py, c.diagnostics()))
+        let v = self.with(|c| c.diagnostics().to_vec())?;
+        Ok(array1(py, &v))
     }
 
     /// Names of the entries of `diagnostics`.

@@ -394,42 +394,50 @@ impl PyObjectModel {
     /// M_bar (k, k), eq. (29).
     #[getter]
     fn m_bar<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
-        self.with(|d| array2(py, d.m_bar.nrows(), d.m_bar.ncols(), col_major_to_rows(&d.m_bar)))
+        let (r, c, rows) = self.with(|d| (d.m_bar.nrows(), d.m_bar.ncols(), col_major_to_rows(&d.m_bar)))?;
+        Ok(array2(py, r, c, rows))
     }
     /// C_bar (k, k), eq. (30) with the d/dt Gamma term.
     #[getter]
     fn c_bar<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
-        self.with(|d| array2(py, d.c_bar.nrows(), d.c_bar.ncols(), col_major_to_rows(&d.c_bar)))
+        let (r, c, rows) = self.with(|d| (d.c_bar.nrows(), d.c_bar.ncols(), col_major_to_rows(&d.c_bar)))?;
+        Ok(array2(py, r, c, rows))
     }
     /// G_bar (k,), eq. (31).
     #[getter]
     fn g_bar<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
-        self.with(|d| array1(py, d.g_bar.as_slice()))
+        let v = self.with(|d| d.g_bar.as_slice().to_vec())?;
+        Ok(array1(py, &v))
     }
     /// Input map B (k, n1 + n2) from the joint torques to the generalised object force.
     #[getter]
     fn b<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
-        self.with(|d| array2(py, d.b.nrows(), d.b.ncols(), col_major_to_rows(&d.b)))
+        let (r, c, rows) = self.with(|d| (d.b.nrows(), d.b.ncols(), col_major_to_rows(&d.b)))?;
+        Ok(array2(py, r, c, rows))
     }
     /// Completed object pose x0 (6,).
     #[getter]
     fn x0<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
-        self.with(|d| array1(py, d.chain.x0.as_slice()))
+        let v = self.with(|d| d.chain.x0.as_slice().to_vec())?;
+        Ok(array1(py, &v))
     }
     /// Joints of both arms on the completed pose.
     #[getter]
     fn joints<'py>(&self, py: Python<'py>) -> PyResult<(Arr1<'py>, Arr1<'py>)> {
-        self.with(|d| (array1(py, d.chain.q[0].as_slice()), array1(py, d.chain.q[1].as_slice())))
+        let (q1, q2) = self.with(|d| (d.chain.q[0].as_slice().to_vec(), d.chain.q[1].as_slice().to_vec()))?;
+        Ok((array1(py, &q1), array1(py, &q2)))
     }
     /// [q1_dot; q2_dot; x0_dot] = Gamma xi_dot.
     #[getter]
     fn velocity<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
-        self.with(|d| array1(py, d.velocity.as_slice()))
+        let v = self.with(|d| d.velocity.as_slice().to_vec())?;
+        Ok(array1(py, &v))
     }
     /// Gamma (n1 + n2 + 6, k).
     #[getter]
     fn gamma<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
-        self.with(|d| array2(py, d.chain.gamma.nrows(), d.chain.gamma.ncols(), col_major_to_rows(&d.chain.gamma)))
+        let (r, c, rows) = self.with(|d| (d.chain.gamma.nrows(), d.chain.gamma.ncols(), col_major_to_rows(&d.chain.gamma)))?;
+        Ok(array2(py, r, c, rows))
     }
     /// Joint torques (n1 + n2,) of least norm producing `tau_bar` (k,), eq. (36):
     /// `B tau = tau_bar` with the least `sum_i tau_i^2`, or with `weights` (n1 + n2, positive)
@@ -448,10 +456,11 @@ impl PyObjectModel {
     }
     /// Orthonormal basis (n1 + n2, n1 + n2 - k) of torques that only squeeze the plate.
     fn squeeze_directions<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
-        self.with(|d| {
+        let (r, c, rows) = self.with(|d| {
             let s = object_model::squeeze_directions(d);
-            array2(py, s.nrows(), s.ncols(), col_major_to_rows(&s))
-        })
+            (s.nrows(), s.ncols(), col_major_to_rows(&s))
+        })?;
+        Ok(array2(py, r, c, rows))
     }
     /// Object-space regressor `Y_bar` (k, 10 n1 + 10 n2 + 10) for reference rates `zeta`
     /// and `zeta_dot` (k,): `Y_bar @ system.parameters() = M_bar zeta_dot + C_bar zeta + G_bar`.
@@ -462,11 +471,14 @@ impl PyObjectModel {
         if system.model.joint_count() != self.with(|d| d.b.ncols())? || system.model.free.free.len() != k {
             return Err(pyo3::exceptions::PyValueError::new_err("system: not the dual-arm system this object model was evaluated for"));
         }
-        // One lock for the update and the read: another thread cannot interleave.
-        self.with(|d| {
+        // One lock for the update and the read: another thread cannot interleave. The
+        // array is built after it (numpy may release the GIL allocating it, and a lock
+        // held across that makes the other threads' reads BusyError).
+        let (r, c, rows) = self.with(|d| -> PyResult<_> {
             object_model::regressor(&system.model, d, &z, &zd).py_err()?;
-            Ok(array2(py, d.y_bar.nrows(), d.y_bar.ncols(), col_major_to_rows(&d.y_bar)))
-        })?
+            Ok((d.y_bar.nrows(), d.y_bar.ncols(), col_major_to_rows(&d.y_bar)))
+        })??;
+        Ok(array2(py, r, c, rows))
     }
 
     /// xi_ddot the model predicts under joint torques `tau` (n1 + n2,).
@@ -523,8 +535,8 @@ impl PyPlant {
     /// (NaN torques, a singularity) the state is unchanged.
     fn step(&self, tau1: &Bound<'_, PyAny>, tau2: &Bound<'_, PyAny>, dt: &Bound<'_, PyAny>) -> PyResult<()> {
         let dt = super::real_arg(dt, "dt")?;
+        let tau = self.tau_of(tau1, tau2)?;
         let mut plant = self.lock()?;
-        let tau = tau_arg(&plant, tau1, tau2)?;
         super::guarded("Plant.step", || plant.step(&tau, dt).py_err())
     }
 
@@ -538,8 +550,8 @@ impl PyPlant {
                 reason: format!("{steps} is above the cap of {} plant steps per call", crate::sim::MAX_STEPS),
             }));
         }
+        let tau = self.tau_of(tau1, tau2)?;
         let mut guard = self.lock()?;
-        let tau = tau_arg(&guard, tau1, tau2)?;
         let plant: &mut Plant = &mut guard;
         super::guarded("Plant.run", || run_steps(py, plant, &tau, dt, steps))
     }
@@ -583,7 +595,8 @@ impl PyPlant {
     /// (default: the torques of the last step).
     #[pyo3(signature = (tau1 = None, tau2 = None))]
     fn grasp_wrenches<'py>(&self, py: Python<'py>, tau1: Option<Bound<'py, PyAny>>, tau2: Option<Bound<'py, PyAny>>) -> PyResult<(Arr1<'py>, Arr1<'py>)> {
-        let f = wrenches(&mut *self.lock()?, tau1, tau2)?;
+        let tau = self.opt_tau_of(tau1, tau2)?;
+        let f = wrenches(&mut *self.lock()?, tau.as_deref())?;
         Ok((array1(py, f[0].to_vector().as_slice()), array1(py, f[1].to_vector().as_slice())))
     }
 
@@ -591,21 +604,26 @@ impl PyPlant {
     /// torques of the last step).
     #[pyo3(signature = (tau1 = None, tau2 = None))]
     fn internal_wrench<'py>(&self, py: Python<'py>, tau1: Option<Bound<'py, PyAny>>, tau2: Option<Bound<'py, PyAny>>) -> PyResult<(f64, Arr1<'py>)> {
-        let mut plant = self.lock()?;
-        let f = wrenches(&mut plant, tau1, tau2)?;
-        let (s, w) = plant::internal_wrench(&plant.data, &f);
+        let tau = self.opt_tau_of(tau1, tau2)?;
+        let (s, w) = {
+            let mut plant = self.lock()?;
+            let f = wrenches(&mut plant, tau.as_deref())?;
+            plant::internal_wrench(&plant.data, &f)
+        };
         Ok((s, array1(py, &w)))
     }
 
     /// Object acceleration x0_ddot (6,) at the current state under tau1, tau2.
     fn object_acceleration<'py>(&self, py: Python<'py>, tau1: &Bound<'py, PyAny>, tau2: &Bound<'py, PyAny>) -> PyResult<Arr1<'py>> {
-        let mut plant = self.lock()?;
-        let tau = tau_arg(&plant, tau1, tau2)?;
-        super::guarded("Plant.object_acceleration", || {
-            plant.evaluate(&tau).py_err()?;
-            let a = plant::object_acceleration(&plant.data).py_err()?;
-            Ok(array1(py, a.as_slice()))
-        })
+        let tau = self.tau_of(tau1, tau2)?;
+        let a = {
+            let mut plant = self.lock()?;
+            super::guarded("Plant.object_acceleration", || {
+                plant.evaluate(&tau).py_err()?;
+                plant::object_acceleration(&plant.data).py_err()
+            })?
+        };
+        Ok(array1(py, a.as_slice()))
     }
 }
 
@@ -641,20 +659,39 @@ fn run_steps(py: Python<'_>, plant: &mut Plant, tau: &[f64], dt: f64, steps: usi
     Ok(())
 }
 
-fn wrenches(plant: &mut Plant, tau1: Option<Bound<'_, PyAny>>, tau2: Option<Bound<'_, PyAny>>) -> PyResult<[crate::spatial::Force; 2]> {
-    match (tau1, tau2) {
-        (None, None) => plant.grasp_wrenches().py_err(),
-        (Some(a), Some(b)) => {
-            let tau = tau_arg(plant, &a, &b)?;
-            plant.grasp_wrenches_under(&tau).py_err()
-        }
-        _ => Err(pyo3::exceptions::PyValueError::new_err("tau1, tau2: give both or neither")),
+/// The grasp wrenches under `tau` (both arms', robot 1 first), or under the torques of
+/// the last step.
+fn wrenches(plant: &mut Plant, tau: Option<&[f64]>) -> PyResult<[crate::spatial::Force; 2]> {
+    match tau {
+        None => plant.grasp_wrenches().py_err(),
+        Some(tau) => plant.grasp_wrenches_under(tau).py_err(),
     }
 }
 
-/// Both arms' torques, robot 1 first, read without allocating.
-fn tau_arg(plant: &Plant, tau1: &Bound<'_, PyAny>, tau2: &Bound<'_, PyAny>) -> PyResult<super::Floats> {
-    let (n1, n2) = (plant.model.arms[0].dof(), plant.model.arms[1].dof());
+impl PyPlant {
+    /// Both arms' torques, robot 1 first, read without allocating and before the plant
+    /// is locked for the work (reading an argument may run Python code, which may
+    /// release the GIL: no lock is held across it).
+    fn tau_of(&self, tau1: &Bound<'_, PyAny>, tau2: &Bound<'_, PyAny>) -> PyResult<super::Floats> {
+        let (n1, n2) = {
+            let p = self.lock()?;
+            (p.model.arms[0].dof(), p.model.arms[1].dof())
+        };
+        read_torques(n1, n2, tau1, tau2)
+    }
+
+    /// [`PyPlant::tau_of`] of both torques or neither (None: the last step's).
+    fn opt_tau_of(&self, tau1: Option<Bound<'_, PyAny>>, tau2: Option<Bound<'_, PyAny>>) -> PyResult<Option<super::Floats>> {
+        match (tau1, tau2) {
+            (Some(a), Some(b)) => Ok(Some(self.tau_of(&a, &b)?)),
+            (None, None) => Ok(None),
+            _ => Err(pyo3::exceptions::PyValueError::new_err("tau1, tau2: give both or neither")),
+        }
+    }
+}
+
+/// Both arms' torques (n1 and n2 of them), robot 1 first, read without allocating.
+fn read_torques(n1: usize, n2: usize, tau1: &Bound<'_, PyAny>, tau2: &Bound<'_, PyAny>) -> PyResult<super::Floats> {
     let mut t = super::Floats::zeroed(n1 + n2);
     let (t1, t2) = t.split_at_mut(n1);
     super::read_into(tau1, "tau1", &[n1], t1)?;
