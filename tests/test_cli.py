@@ -294,3 +294,53 @@ def test_unknown_argument_is_a_usage_error() -> None:
     res = run_cli("run", "--frobnicate")
     assert res.returncode == 2
     assert "Traceback" not in res.stderr
+
+
+def _python_controller_scenario(tmp_path: Path, body: str, entry: str) -> subprocess.CompletedProcess[str]:
+    """``coopctl run`` of pd_quick (0.05 s) plus a ``kind = "python"`` controller
+    ``laws_for_test:<entry>`` whose module is ``body``."""
+    (tmp_path / "laws_for_test.py").write_text("import sys\nimport numpy as np\n" + body)
+    s = dataclasses.replace(scn.load(ROOT / "examples" / "pd_quick.toml"), duration=0.05)
+    text = s.to_toml() + f'\n[[controllers]]\nkind = "python"\nlabel = "mine"\ncallable = "laws_for_test:{entry}"\n'
+    (tmp_path / "s.toml").write_text(text)
+    env_path = os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])
+    return subprocess.run([sys.executable, "-m", "coopctl", "run", "s.toml", "--no-plots", "--out", "o"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=300, check=False, env=dict(os.environ, PYTHONPATH=env_path))
+
+
+def test_a_python_controller_calling_sys_exit_fails_its_own_run(tmp_path: Path) -> None:
+    """sys.exit(7) inside a controller made coopctl exit 7 with nothing written."""
+    proc = _python_controller_scenario(tmp_path, "def bye(t, m, r):\n    if t >= 0.02:\n        sys.exit(7)\n    return np.zeros(10)\n", "bye")
+    assert proc.returncode == 1, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    report = (tmp_path / "o" / "report.md").read_text()
+    assert "SystemExit" in report
+    labels = {k.split("/")[0] for k in np.load(tmp_path / "o" / "results.npz").files}
+    assert "mine" in labels
+
+
+def test_a_python_controller_class_that_cannot_be_built_is_a_set_up_error_naming_it(tmp_path: Path) -> None:
+    body = "class Broken:\n    def __init__(self, system):\n        raise RuntimeError('no hardware')\n    def __call__(self, t, m, r):\n        return np.zeros(10)\n"
+    proc = _python_controller_scenario(tmp_path, body, "Broken")
+    assert proc.returncode == 2, (proc.returncode, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    assert "controller 'mine' (python): laws_for_test:Broken(system, **gains) raised RuntimeError: no hardware" in proc.stderr
+    body = ("class BadGains:\n    def __init__(self, system):\n        pass\n    @property\n    def gains(self):\n"
+            "        raise KeyError('x')\n    def __call__(self, t, m, r):\n        return np.zeros(10)\n")
+    sub = tmp_path / "gains"
+    sub.mkdir()
+    proc = _python_controller_scenario(sub, body, "BadGains")
+    assert proc.returncode == 0, proc.stderr  # a gains property that raises: the run stands without them
+    assert "Traceback" not in proc.stderr
+
+
+def test_unreadable_scenario_files_are_one_line_errors_naming_the_file(tmp_path: Path) -> None:
+    binary = tmp_path / "b.toml"
+    binary.write_bytes(b"\xff\xfe\x00\x81" * 10)
+    deep = tmp_path / "deep.toml"
+    deep.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    for path, what in ((binary, "not a text (UTF-8) file"), (deep, "nested too deeply")):
+        res = run_cli("run", str(path), "--no-plots", "--out", str(tmp_path / "o"))
+        assert res.returncode == 2, res.stderr
+        assert res.stderr.count("\n") == 1 and "Traceback" not in res.stderr, res.stderr
+        assert str(path) in res.stderr and what in res.stderr, res.stderr

@@ -455,7 +455,13 @@ def load(path: str | Path) -> Scenario:
         raise ScenarioError(f"scenario file {str(p)!r} does not exist")
     if not p.is_file():
         raise ScenarioError(f"scenario {str(p)!r} is not a file")
-    return loads(p.read_text(encoding="utf-8"), source=str(p))
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{str(p)}: not a text (UTF-8) file: {exc}") from None
+    except OSError as exc:
+        raise ScenarioError(f"{str(p)}: cannot be read: {exc.strerror or exc}") from None
+    return loads(text, source=str(p))
 
 
 def loads(text: str, source: str = "<string>") -> Scenario:
@@ -464,6 +470,8 @@ def loads(text: str, source: str = "<string>") -> Scenario:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{source}: not valid TOML: {exc}") from None
+    except RecursionError:  # tomllib's parser recurses once per level of nesting
+        raise ScenarioError(f"{source}: not valid TOML: arrays or tables nested too deeply") from None
     r = _Reader(source)
     r.keys("", doc, _SECTIONS)
     sc = r.table(doc, "scenario")
@@ -1151,6 +1159,8 @@ def build_python_controller(scenario: Scenario, spec: ControllerSpec, belief: co
             obj = obj(belief, **dict(spec.gains))
         except (TypeError, ValueError) as exc:
             raise ScenarioError(f"{where}: {spec.callable}(system, **gains): {exc}") from None
+        except Exception as exc:  # a bug in the class: still a controller that cannot be built
+            raise ScenarioError(f"{where}: {spec.callable}(system, **gains) raised {type(exc).__name__}: {exc}") from None
     elif spec.gains:
         raise ScenarioError(f"{where}: gains are given but {spec.callable} is not a class to pass them to")
     if not callable(obj):
@@ -1245,14 +1255,17 @@ def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None)
             max_log_bytes=scenario.max_log_bytes,
             cancel=cancel,
         )
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:  # sys.exit() in a controller fails its run, not the batch
         partial = getattr(exc, "result", None)
         if spec.kind != "python" or not isinstance(partial, coopctl.SimResult) or partial.outcome != "failed":
             # Which run of a batch it was (the set-up errors name only the argument).
             exc.add_note(f"in scenario {scenario.name!r}, controller {spec.name!r}")
             raise
         result = partial
-    gains = getattr(controller, "gains", {})
+    try:
+        gains = getattr(controller, "gains", {})
+    except Exception:  # a Python controller's own property: the run stands without them
+        gains = {}
     return RunResult(
         spec=spec, result=result, wall_time=time.perf_counter() - t0, gains=dict(gains) if isinstance(gains, Mapping) else {}
     )
