@@ -30,6 +30,15 @@ impl Quintic {
                 reason: format!("must be a positive finite time in s, got {duration}"),
             });
         }
+        // The peak jerk, 60 |end - start| / T^3: beyond floating point (a move in 1e-300 s)
+        // the samples' rates would be NaN and infinities.
+        let delta = start.iter().zip(end).fold(0.0_f64, |m, (a, b)| m.max((b - a).abs()));
+        if delta > 0.0 && !(60.0 * delta / (duration * duration * duration)).is_finite() {
+            return Err(Error::InvalidArgument {
+                what: "trajectory duration",
+                reason: format!("{duration:e} s is too short for a move of {delta:.3e}: its accelerations are beyond floating point"),
+            });
+        }
         Ok(Quintic {
             start: start.to_vec(),
             end: end.to_vec(),

@@ -116,6 +116,10 @@ def test_a_python_controller_exception_propagates_and_bad_returns_name_the_value
     assert ok.outcome == "completed"
     bad = run(system, lambda t, m, r: np.full(10, np.nan), duration=0.02)
     assert bad.outcome == "failed" and "non-finite" in (bad.error or "")
+    # A masked array's mask would be ignored: refused, as it is as an argument.
+    masked = np.ma.masked_array(np.zeros(5), mask=[1, 0, 0, 0, 0])
+    with pytest.raises(TypeError, match=r"controller return value tau1: a masked array is not accepted"):
+        run(system, lambda t, m, r: (masked, np.zeros(5)), duration=0.02)
 
 
 def test_two_runs_with_one_adaptive_controller_give_identical_logs(system: coopctl.DualArm) -> None:

@@ -764,3 +764,15 @@ def test_reads_of_one_object_model_from_two_threads_are_never_busy(system) -> No
         stop.set()
         t.join()
     assert not errors, errors[0]
+
+
+def test_a_quintic_too_short_for_floating_point_is_refused_not_nan() -> None:
+    xi = np.array([0.12, 0.2, 0.15, 0.0])
+    for duration in (1e-300, 1e-200):
+        with pytest.raises(ValueError, match=r"trajectory duration: .* too short for a move of 1\.000e-2"):
+            coopctl.Trajectory.quintic(xi, xi + 0.01, duration)
+    # Short but representable: every sample finite; a hold of any length is fine.
+    for duration in (1e-90, 1e-3):
+        path = coopctl.Trajectory.quintic(xi, xi + 0.01, duration)
+        assert all(np.all(np.isfinite(v)) for v in path.sample(duration / 3))
+    assert np.all(np.isfinite(coopctl.Trajectory.quintic(xi, xi, 1e-300).sample(0.0)[2]))

@@ -258,7 +258,11 @@ impl PyReference {
 /// Copies one torque vector of length `n` into `out`: a float64 numpy array is read
 /// directly, anything else through the general array conversion (which names `what`).
 fn read_torque(obj: &Bound<'_, PyAny>, what: &'static str, out: &mut [f64]) -> PyResult<()> {
-    if let Ok(a) = obj.cast::<numpy::PyArray1<f64>>() {
+    use pyo3::type_object::PyTypeInfo;
+    // The fast path for an exact ndarray only: a subclass (a masked array) goes through
+    // `vec_arg`'s checks, which refuse what they would misread.
+    let exact = numpy::PyUntypedArray::is_exact_type_of(obj);
+    if let Ok(a) = obj.cast::<numpy::PyArray1<f64>>().ok().filter(|_| exact).ok_or(()) {
         let ro = a.readonly();
         if let Ok(s) = ro.as_slice() {
             if s.len() == out.len() {
