@@ -130,9 +130,16 @@ fn payload(o: &SystemOptions, preset: ([f64; 3], f64)) -> Result<Payload> {
             return Err(bad("plate_size", format!("entry {i} must be a positive length in m, got {s}")));
         }
     }
+    // The payload's own checks, blamed on the argument that gave the value refused.
+    let blame = |shape: &'static str| {
+        move |e: Error| match &e {
+            Error::InvalidModel { field: "mass", .. } => bad("plate_mass", e.to_string()),
+            _ => bad(shape, e.to_string()),
+        }
+    };
     match &o.plate_inertia {
-        Some(i) => Payload::new(mass, Vec3::zeros(), *i).map_err(|e| bad("plate_inertia", e.to_string())),
-        None => Payload::cuboid(size[0], size[1], size[2], mass).map_err(|e| bad("plate_size", e.to_string())),
+        Some(i) => Payload::new(mass, Vec3::zeros(), *i).map_err(blame("plate_inertia")),
+        None => Payload::cuboid(size[0], size[1], size[2], mass).map_err(blame("plate_size")),
     }
 }
 

@@ -776,3 +776,21 @@ def test_a_quintic_too_short_for_floating_point_is_refused_not_nan() -> None:
         path = coopctl.Trajectory.quintic(xi, xi + 0.01, duration)
         assert all(np.all(np.isfinite(v)) for v in path.sample(duration / 3))
     assert np.all(np.isfinite(coopctl.Trajectory.quintic(xi, xi, 1e-300).sample(0.0)[2]))
+
+
+@pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
+def test_messages_blame_the_argument_that_gave_the_value(system, hold) -> None:
+    with pytest.raises(ValueError, match=r"^plate_mass: .*1e40 kg is above"):
+        coopctl.DualArm.paper(plate_mass=1e40)
+    pts = np.array([[0.12, 0.2, 0.15, 0.0], [0.13, 0.19, 0.2, 0.05], [0.14, 0.15, 0.2, 0.1]])
+    # An np.matrix's rows are 2-D themselves: the width is numpy's, the path the array's.
+    a, b = coopctl.Trajectory.via(np.asmatrix(pts), [0, 1, 2]), coopctl.Trajectory.via(pts, [0, 1, 2])
+    assert all(np.array_equal(x, y) for x, y in zip(a.sample(0.7), b.sample(0.7)))
+    with pytest.raises(ValueError, match=r"^via times: expected at least 2"):
+        coopctl.Trajectory.via(np.zeros((0, 4)), [])
+    with pytest.raises(ValueError, match=r"^points: expected a 2-D array of 4 rows, got shape \[4\]"):
+        coopctl.Trajectory.via(np.zeros(4), [0, 1, 2, 3])
+    # numpy's bools are flags like Python's, for progress as for reset.
+    r = coopctl.simulate(coopctl.Plant(system, X0), coopctl.Controller.pd(system), hold, duration=0.01,
+                         progress=np.bool_(False), reset=np.bool_(True))
+    assert r.outcome == "completed"

@@ -193,10 +193,17 @@ impl PyTrajectory {
 /// Rows of a path: (m, k) free coordinates, or with `system` (m, 6) poses whose
 /// dependent coordinates agree with the first row's.
 fn path_rows(obj: &Bound<'_, PyAny>, what: &'static str, m: usize, system: Option<&PyDualArm>) -> PyResult<Vec<Vec<f64>>> {
-    let width = obj
-        .get_item(0)
-        .and_then(|r| r.len())
-        .map_err(|_| PyTypeError::new_err(format!("{what}: expected a 2-D array of {m} rows")))?;
+    // The width from numpy's own reading (an np.matrix's row is 2-D, an empty array has
+    // no row 0): a shape that is not 2-D is left to array_arg's message.
+    let shape: Option<Vec<usize>> = obj.py().import("numpy")?.call_method1("shape", (obj,)).and_then(|s| s.extract()).ok();
+    let width = match shape.as_deref() {
+        Some([_, w]) => *w,
+        Some(other) => {
+            return Err(PyValueError::new_err(format!("{what}: expected a 2-D array of {m} rows, got shape {other:?}")));
+        }
+        // Ragged rows: array_arg says what numpy made of them.
+        None => obj.get_item(0).and_then(|r| r.len()).unwrap_or(0),
+    };
     let flat = super::array_arg(obj, what, &[m, width])?;
     let rows: Vec<Vec<f64>> = flat.chunks(width).map(|c| c.to_vec()).collect();
     let Some(s) = system else {
@@ -756,14 +763,15 @@ fn progress_arg<'py>(py: Python<'py>, progress: Option<Bound<'py, PyAny>>, durat
     if p.is_none() {
         return Ok(None);
     }
-    if p.is_instance_of::<pyo3::types::PyBool>() {
-        if !p.is_truthy()? {
-            return Ok(None);
-        }
-        let bar = py.import("coopctl._progress")?.call_method1("simulation_bar", (duration,))?;
-        return Ok(Some(bar));
-    }
     if !p.is_callable() {
+        // True / False, numpy's bools too (as every other flag takes them).
+        if let Ok(Some(on)) = super::opt_bool(Some(&p), "progress") {
+            if !on {
+                return Ok(None);
+            }
+            let bar = py.import("coopctl._progress")?.call_method1("simulation_bar", (duration,))?;
+            return Ok(Some(bar));
+        }
         return Err(PyTypeError::new_err(format!(
             "progress: expected None, a bool or a callable progress(done, total), got {}",
             p.get_type().name()?
