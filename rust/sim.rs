@@ -858,6 +858,15 @@ impl Simulation {
         }
         self.disturbance
             .apply(&self.config.disturbance, t, self.config.duration, &self.tau, &mut self.tau_applied);
+        // The same bound on what the plant receives: a disturbance (an amplitude of 1e300)
+        // can carry a torque the controller kept in range beyond it.
+        if let Some(j) = self.tau_applied.iter().position(|v| !(v.abs() <= MAX_TORQUE)) {
+            let detail = format!(
+                "the disturbance made the applied torque tau[{j}] = {:.3e} N m (commanded {:.3e}), beyond {MAX_TORQUE:e} N m",
+                self.tau_applied[j], self.tau[j]
+            );
+            return Err(Error::Diverged { t, step: i, detail });
+        }
         if log {
             self.record(plant, controller, t)?;
         }

@@ -794,3 +794,11 @@ def test_messages_blame_the_argument_that_gave_the_value(system, hold) -> None:
     r = coopctl.simulate(coopctl.Plant(system, X0), coopctl.Controller.pd(system), hold, duration=0.01,
                          progress=np.bool_(False), reset=np.bool_(True))
     assert r.outcome == "completed"
+
+
+def test_a_disturbance_beyond_the_torque_bound_fails_the_run_naming_it(system, hold) -> None:
+    """An amplitude of 1e300 used to fail as 'the mass matrix is not positive definite'."""
+    r = coopctl.simulate(coopctl.Plant(system, X0), coopctl.Controller.pd(system), hold, duration=1.0, disturbance=1e300)
+    assert r.outcome == "failed"
+    assert "the disturbance made the applied torque tau[" in r.error and "beyond 1e12 N m" in r.error
+    assert len(r) >= 1 and np.all(np.isfinite(r.x0))  # what ran before it is kept
