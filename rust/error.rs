@@ -145,3 +145,20 @@ fn length(v: f64) -> String {
         format!("{v:.3e}")
     }
 }
+
+/// A number as a message or a repr shows it: Rust's shortest round-trip digits, in
+/// scientific notation outside `[1e-5, 1e16)` (where plain `{}` prints hundreds of
+/// digits: 1e300, 5e-324).
+#[derive(Debug, Clone, Copy)]
+pub struct Num(pub f64);
+
+impl std::fmt::Display for Num {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let v = self.0;
+        if v == 0.0 || !v.is_finite() || (1e-5..1e16).contains(&v.abs()) {
+            write!(f, "{v}")
+        } else {
+            write!(f, "{v:e}")
+        }
+    }
+}

@@ -24,7 +24,7 @@ use crate::closed_chain::DualArmModel;
 use crate::control::{Controller, Measurement, Reference};
 pub use crate::disturbance::{Disturbance, DisturbanceTerm, JointValues, MeasurementNoise};
 use crate::disturbance::{DisturbanceState, Gaussian};
-use crate::error::{Error, Result};
+use crate::error::{Error, Num, Result};
 use crate::model::Link;
 use crate::payload::Payload;
 use crate::plant::Plant;
@@ -111,7 +111,7 @@ fn positive(what: &'static str, v: f64) -> Result<()> {
     } else {
         Err(Error::InvalidArgument {
             what,
-            reason: format!("must be positive and finite, got {v}"),
+            reason: format!("must be positive and finite, got {}", Num(v)),
         })
     }
 }
@@ -132,7 +132,7 @@ fn multiple(what: &'static str, a: f64, b: f64) -> Result<usize> {
         // A step longer than the period is the step's fault, whichever was given.
         return Err(Error::InvalidArgument {
             what: "plant_step",
-            reason: format!("{b} s is longer than {what} = {a} s; the plant step must divide {what}"),
+            reason: format!("{} s is longer than {what} = {} s; the plant step must divide {what}", Num(b), Num(a)),
         });
     }
     if (r - n).abs() > 1e-6 * n {

@@ -802,3 +802,10 @@ def test_a_disturbance_beyond_the_torque_bound_fails_the_run_naming_it(system, h
     assert r.outcome == "failed"
     assert "the disturbance made the applied torque tau[" in r.error and "beyond 1e12 N m" in r.error
     assert len(r) >= 1 and np.all(np.isfinite(r.x0))  # what ran before it is kept
+
+
+def test_absurd_numbers_print_in_scientific_notation_in_messages_and_reprs(system, hold) -> None:
+    assert repr(coopctl.DH(d=1e300, a=0.1, alpha=0)) == "DH(d=1e300, a=0.1, alpha=0, offset=0)"
+    with pytest.raises(ValueError) as info:
+        coopctl.simulate(coopctl.Plant(system, X0), coopctl.Controller.pd(system), hold, duration=5e-324)
+    assert "duration = 5e-324 s" in str(info.value) and len(str(info.value)) < 120

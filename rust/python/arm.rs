@@ -34,10 +34,8 @@ impl PyDh {
     }
 
     fn __repr__(&self) -> String {
-        format!(
-            "DH(d={}, a={}, alpha={}, offset={})",
-            self.d, self.a, self.alpha, self.offset
-        )
+        use crate::error::Num;
+        format!("DH(d={}, a={}, alpha={}, offset={})", Num(self.d), Num(self.a), Num(self.alpha), Num(self.offset))
     }
 }
 
