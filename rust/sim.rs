@@ -966,13 +966,16 @@ impl Simulation {
             self.hold_sum_sq.iter().map(|s| (s / self.hold_samples as f64).sqrt()).collect()
         };
         let hold_max = if self.hold_samples == 0 { vec![f64::NAN; self.free.len()] } else { self.hold_max.clone() };
+        // No error sample (a run cancelled or failed before its first): NaN, as the hold
+        // phase's, not the 0 that would read as perfect tracking.
+        let sampled = |v: Vec<f64>| if self.samples == 0 { vec![f64::NAN; v.len()] } else { v };
         SimResult {
             controller: self.controller,
             config: self.config,
             metrics: SimMetrics {
-                rms_error: self.sum_sq.iter().map(|s| (s / samples).sqrt()).collect(),
-                max_error: self.max_error,
-                final_error: self.last_error,
+                rms_error: sampled(self.sum_sq.iter().map(|s| (s / samples).sqrt()).collect()),
+                max_error: sampled(self.max_error),
+                final_error: sampled(self.last_error),
                 peak_tau: self.peak_tau,
                 peak_squeeze: self.peak_squeeze,
                 max_violation: self.max_violation,

@@ -809,3 +809,31 @@ def test_absurd_numbers_print_in_scientific_notation_in_messages_and_reprs(syste
     with pytest.raises(ValueError) as info:
         coopctl.simulate(coopctl.Plant(system, X0), coopctl.Controller.pd(system), hold, duration=5e-324)
     assert "duration = 5e-324 s" in str(info.value) and len(str(info.value)) < 120
+
+
+def test_rough_edges_of_the_hostile_trial(system, hold, tmp_path) -> None:
+    import threading
+
+    from coopctl import cli
+    from coopctl import scenario as scn
+
+    # A run with no error sample reports NaN errors, not a perfect 0.
+    ev = threading.Event()
+    ev.set()
+    r = coopctl.simulate(coopctl.Plant(system, X0), coopctl.Controller.pd(system), hold, duration=1.0, cancel=ev)
+    assert r.metrics["samples"] == 0
+    for key in ("rms_error", "max_error", "final_error"):
+        assert np.all(np.isnan(r.metrics[key])), key
+    # sum() of disturbances starts from 0.
+    d1, d2 = coopctl.Disturbance.paper(), coopctl.Disturbance.step(1.0, 0.5)
+    assert sum([d1, d2]) == d1 + d2 and len(sum([d1, d2])) == 2
+    with pytest.raises(TypeError, match=r"x \+ Disturbance"):
+        1 + d1  # noqa: B018
+    # An empty label is refused (it silently became the kind).
+    text = scn.Scenario.paper().to_toml().replace('label = "adaptive"', 'label = ""', 1)
+    assert 'label = ""' in text
+    with pytest.raises(scn.ScenarioError, match=r"label: must name the run"):
+        scn.loads(text)
+    # init and --out name what the user gave.
+    rc = cli.main(["init", str(tmp_path / "missing" / "x.toml")])
+    assert rc == 2

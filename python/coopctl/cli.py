@@ -440,6 +440,8 @@ def _staging_dir(out_dir: Path) -> Path:
             path.mkdir()
         except FileExistsError:
             continue
+        except OSError as exc:  # name the directory the user gave, not the hidden sibling
+            raise OSError(f"--out {str(out_dir)!r}: cannot write in {str(parent)!r}: {exc.strerror or exc}") from None
         return path
     raise OSError(f"--out: could not create a staging directory in {str(parent)!r}")
 
@@ -596,7 +598,10 @@ def _init(args: argparse.Namespace, out: TextIO) -> int:
     path = Path(args.file)
     if path.exists() and not args.force:
         raise ValueError(f"init: {path} exists (--force overwrites it)")
-    path.write_text(shipped_scenarios()["template"].read_text(encoding="utf-8"), encoding="utf-8")
+    try:
+        path.write_text(shipped_scenarios()["template"].read_text(encoding="utf-8"), encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"init: cannot write {path}: {exc.strerror or exc}") from None
     print(f"wrote {path}; run it with: coopctl run {path}", file=out)
     return 0
 

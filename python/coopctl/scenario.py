@@ -928,9 +928,13 @@ class _Reader:
                 if isinstance(sq, bool) or not isinstance(sq, (int, float)) or not math.isfinite(sq):
                     self.fail(sec, "squeeze", f"must be a finite number of N, got {sq!r}")
                 squeeze = float(sq)
+            label = self.string(c, sec, "label", "")
+            if "label" in c and not any(ch.isalnum() for ch in label):
+                # An empty label would silently become the kind, and name the files so.
+                self.fail(sec, "label", f"must name the run (its figures and npz keys), got {label!r}; leave it out to use the kind")
             spec = ControllerSpec(
                 kind=kind,
-                label=self.string(c, sec, "label", ""),
+                label=label,
                 gains=dict(gains),
                 expect=expect,
                 squeeze=squeeze,

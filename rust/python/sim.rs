@@ -351,6 +351,20 @@ impl PyDisturbance {
         })
     }
 
+    /// `x + self`: another Disturbance's terms first; `0 + self` is `self`, so that
+    /// `sum([d1, d2, ...])` works (it starts from 0).
+    fn __radd__(&self, other: &Bound<'_, PyAny>) -> PyResult<Self> {
+        if let Ok(o) = other.cast::<PyDisturbance>() {
+            return Ok(PyDisturbance {
+                inner: o.get().inner.clone() + self.inner.clone(),
+            });
+        }
+        if other.is_exact_instance_of::<pyo3::types::PyInt>() && other.extract::<i64>().ok() == Some(0) {
+            return Ok(PyDisturbance { inner: self.inner.clone() });
+        }
+        Err(PyTypeError::new_err("x + Disturbance: x must be a Disturbance (or 0, where sum() starts)"))
+    }
+
     /// Number of terms.
     fn __len__(&self) -> usize {
         self.inner.terms().len()
