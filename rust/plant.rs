@@ -433,8 +433,8 @@ fn project(
     // may not meet an absolute 1e-13. Up to `floor`, which grows with the turns, an
     // error that Newton no longer halves is that roundoff, and is accepted; an error it
     // still reduces is iterated on, so unwound joints are projected as tightly as ever.
-    let turns = q.iter().fold(0.0_f64, |m, v| m.max(v.abs())) / std::f64::consts::PI;
-    let floor = options.projection_tolerance * turns.max(1.0);
+    // (The floor is only worked out for a stagnating error: not on the common path.)
+    let floor = |q: &DVector<f64>| options.projection_tolerance * (q.iter().fold(0.0_f64, |m, v| m.max(v.abs())) / std::f64::consts::PI).max(1.0);
     let mut err = f64::INFINITY;
     let mut last = f64::INFINITY;
     for _ in 0..=options.projection_iterations {
@@ -444,7 +444,7 @@ fn project(
         if !err.is_finite() {
             break;
         }
-        if err < options.projection_tolerance || (err < floor && err > 0.5 * last) {
+        if err < options.projection_tolerance || (err > 0.5 * last && err < floor(q)) {
             // Velocity projection at the projected configuration.
             let mut pq = Vector6::zeros();
             for (c, v) in qd.as_slice().iter().enumerate() {
