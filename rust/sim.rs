@@ -1104,9 +1104,9 @@ impl PathCheck {
             let joints = model
                 .joints(&x0, Some([&self.seeds[0], &self.seeds[1]]))
                 .map_err(|e| at_path_point(e, t, &x0))?;
-            for i in 0..2 {
+            for (i, qi) in joints.iter().enumerate() {
                 let arm = &model.arms[i];
-                crate::kinematics::forward_kinematics(arm, &mut self.data[i], &joints[i]);
+                crate::kinematics::forward_kinematics(arm, &mut self.data[i], qi);
                 crate::kinematics::jacobian(arm, &mut self.data[i]);
                 self.data[i].world_jacobian(arm, &mut self.jw[i]);
                 if clearly_regular(&self.jw[i]) {
