@@ -834,6 +834,14 @@ def test_rough_edges_of_the_hostile_trial(system, hold, tmp_path) -> None:
     assert 'label = ""' in text
     with pytest.raises(scn.ScenarioError, match=r"label: must name the run"):
         scn.loads(text)
+    # A Measurement's free coordinates are distinct indices into x0.
+    z5 = np.zeros(5)
+    for free, match in (([0, 0, 2, 3], "given twice"), ([], "at least one"), ([-1, 2], "index -1")):
+        with pytest.raises(ValueError, match=rf"^free: .*{match}"):
+            coopctl.Measurement(0.0, X0, np.zeros(6), z5, z5, z5, z5, free=free)
+    # A log field that is not a str is named.
+    with pytest.raises(TypeError, match=r"^field: expected the name of a log"):
+        r.columns(None)
     # init and --out name what the user gave.
     rc = cli.main(["init", str(tmp_path / "missing" / "x.toml")])
     assert rc == 2

@@ -83,11 +83,20 @@ impl PyMeasurement {
 }
 
 fn index_list(obj: &Bound<'_, PyAny>) -> PyResult<Vec<usize>> {
-    let v: Vec<usize> = obj
+    // Negative or non-integer entries are not indices at all: a ValueError for a
+    // negative one (the type is right, the value is not), a TypeError otherwise.
+    let v: Vec<i64> = obj
         .extract()
         .map_err(|_| PyTypeError::new_err("free: expected a sequence of indices into x0 (0..5)"))?;
-    if let Some(i) = v.iter().find(|&&i| i > 5) {
+    if let Some(i) = v.iter().find(|&&i| !(0..=5).contains(&i)) {
         return Err(PyValueError::new_err(format!("free: index {i} is not an index into x0 (0..5)")));
+    }
+    let v: Vec<usize> = v.into_iter().map(|i| i as usize).collect();
+    if v.is_empty() {
+        return Err(PyValueError::new_err("free: at least one free coordinate is needed"));
+    }
+    if let Some((k, i)) = v.iter().enumerate().find(|(k, i)| v[..*k].contains(i)) {
+        return Err(PyValueError::new_err(format!("free: index {i} is given twice (at {k} and before); the free coordinates are distinct")));
     }
     Ok(v)
 }

@@ -1116,7 +1116,11 @@ impl PySimResult {
     /// "error_history", "tau_bar": the free coordinates; "tau", "tau_applied":
     /// "robot1 joint 1" ... "robot2 joint 5"; "q1", "qd1", "q2", "qd2"; "estimates";
     /// "diagnostics"); [] for the 1-D logs (t, squeeze, violation, kinetic, potential).
-    fn columns(&self, field: &str) -> PyResult<Vec<String>> {
+    fn columns(&self, field: &Bound<'_, PyAny>) -> PyResult<Vec<String>> {
+        let field: String = field
+            .extract()
+            .map_err(|_| PyTypeError::new_err(format!("field: expected the name of a log (a str), got {}", field.get_type().name().map(|n| n.to_string()).unwrap_or_default())))?;
+        let field = field.as_str();
         self.column_names(field).ok_or_else(|| {
             PyValueError::new_err(format!(
                 "field: unknown log {field:?}; known: {}, kinetic, potential",
