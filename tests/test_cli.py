@@ -344,3 +344,17 @@ def test_unreadable_scenario_files_are_one_line_errors_naming_the_file(tmp_path:
         assert res.returncode == 2, res.stderr
         assert res.stderr.count("\n") == 1 and "Traceback" not in res.stderr, res.stderr
         assert str(path) in res.stderr and what in res.stderr, res.stderr
+
+
+def test_a_scenarios_python_module_beside_it_is_found_from_another_directory(tmp_path: Path) -> None:
+    """The module a scenario names was looked up in the current directory only."""
+    sub = tmp_path / "study"
+    sub.mkdir()
+    (sub / "beside_laws.py").write_text("import numpy as np\ndef zero(t, m, r):\n    return np.zeros(10)\n")
+    s = dataclasses.replace(scn.load(ROOT / "examples" / "pd_quick.toml"), duration=0.02)
+    (sub / "s.toml").write_text(s.to_toml() + '\n[[controllers]]\nkind = "python"\nlabel = "mine"\ncallable = "beside_laws:zero"\n')
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    proc = subprocess.run([sys.executable, "-m", "coopctl", "run", str(sub / "s.toml"), "--no-plots", "--out", str(tmp_path / "o")],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300, check=False, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "mine" in {k.split("/")[0] for k in np.load(tmp_path / "o" / "results.npz").files}

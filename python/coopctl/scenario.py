@@ -457,6 +457,9 @@ def load(path: str | Path) -> Scenario:
         raise ScenarioError(f"scenario {str(p)!r} is not a file")
     try:
         text = p.read_text(encoding="utf-8")
+        where = str(p.absolute().parent)
+        if where not in _SCENARIO_DIRS:
+            _SCENARIO_DIRS.append(where)
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{str(p)}: not a text (UTF-8) file: {exc}") from None
     except OSError as exc:
@@ -1133,16 +1136,25 @@ def build_system(scenario: Scenario) -> coopctl.DualArm:
     return system if scenario.gravity == system.gravity else system.with_gravity(scenario.gravity)
 
 
+#: Directories of the scenario files ``load`` read in this process, in order: where a
+#: scenario's ``module:attribute`` names are looked for after ``sys.path`` and the
+#: current directory (a scenario and its controller module side by side work from
+#: anywhere).
+_SCENARIO_DIRS: list[str] = []
+
+
 def load_callable(target: str) -> Any:
     """The object ``"module:attribute"`` names (dots in the attribute walk into it). The
-    current directory is searched after ``sys.path``, as ``python -m`` would."""
+    current directory, then the directories of the scenario files loaded, are searched
+    after ``sys.path``."""
     module_name, _, attr = target.partition(":")
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:
-        if exc.name != module_name.split(".")[0] or os.getcwd() in sys.path:
+        extra = [d for d in dict.fromkeys([os.getcwd(), *_SCENARIO_DIRS]) if d not in sys.path]
+        if exc.name != module_name.split(".")[0] or not extra:
             raise
-        sys.path.append(os.getcwd())
+        sys.path.extend(extra)
         module = importlib.import_module(module_name)
     obj: Any = module
     for part in attr.split("."):
