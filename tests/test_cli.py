@@ -358,3 +358,10 @@ def test_a_scenarios_python_module_beside_it_is_found_from_another_directory(tmp
                           cwd=tmp_path, capture_output=True, text=True, timeout=300, check=False, env=env)
     assert proc.returncode == 0, proc.stderr
     assert "mine" in {k.split("/")[0] for k in np.load(tmp_path / "o" / "results.npz").files}
+
+
+def test_bench_control_refuses_empty_or_repeated_selections(tmp_path: Path) -> None:
+    for args, what in ((["--cases", ""], "--cases: names no case"), (["--cases", "exact,exact"], "names a case twice"),
+                       (["--controllers", ","], "--controllers: names no controller")):
+        res = run_cli("bench-control", *args, "--no-plots", "--out", str(tmp_path / "b"))
+        assert res.returncode == 2 and what in res.stderr, (args, res.stderr)

@@ -568,9 +568,15 @@ def _bench(args: argparse.Namespace, out: TextIO) -> int:
                 cases.append(Path(name))
             else:
                 raise ValueError(f"--cases: no case {name!r} (known: {', '.join(known)}) and no such file")
+        if not cases:
+            raise ValueError(f"--cases: names no case (known: {', '.join(known)}); leave it out for all")
+        if len(set(cases)) != len(cases):
+            raise ValueError(f"--cases: names a case twice ({args.cases!r}); each row of the table is one case")
     if args.duration is not None and not (np.isfinite(args.duration) and args.duration > 0):
         raise ValueError(f"--duration: must be a positive time in s, got {args.duration}")
     controllers = None if args.controllers is None else [c.strip() for c in args.controllers.split(",") if c.strip()]
+    if controllers is not None and not controllers:
+        raise ValueError("--controllers: names no controller; leave it out for the whole roster")
     results = bench_control.run(cases, duration=args.duration, controllers=controllers)
     if not args.no_plots:
         _use_file_backend()
