@@ -426,8 +426,8 @@ impl Codec for ArmModel {
             .and_then(|m| m.with_gravity(gravity))
             .map_err(|e| corrupt(format!("arm {name:?}: {e}")))?;
         let derived = inertia.iter().flat_map(|s: &SpatialInertia| std::iter::once(s.mass).chain(s.h.iter().copied()).chain(s.i_o.iter().copied()));
-        let derived = derived.chain(gravity_base.iter().copied()).chain(alpha_sin_cos.iter().flat_map(|&(s, c)| [s, c]));
-        if derived.clone().any(|v| !v.is_finite()) {
+        let mut derived = derived.chain(gravity_base.iter().copied()).chain(alpha_sin_cos.iter().flat_map(|&(s, c)| [s, c]));
+        if derived.any(|v| !v.is_finite()) {
             return Err(corrupt(format!("arm {name:?}: a derived inertia, gravity or DH factor is not finite")));
         }
         Ok(ArmModel {
@@ -512,8 +512,7 @@ impl Codec for DualArmModel {
             let g: &Pose = g;
             crate::ik::check_pose(what, g).map_err(|e| corrupt(format!("dual arm: {e}")))?;
         }
-        let numbers = home.iter().chain(&reference_joints).flatten().chain(reference_pose.iter());
-        if numbers.clone().any(|v| !v.is_finite()) {
+        if home.iter().chain(&reference_joints).flatten().chain(reference_pose.iter()).any(|v| !v.is_finite()) {
             return Err(corrupt("dual arm: a home, reference pose or reference joint is not finite"));
         }
         Ok(DualArmModel {

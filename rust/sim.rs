@@ -838,10 +838,9 @@ impl Simulation {
             let started = Instant::now();
             controller.compute(&meas, &reference, self.config.control_period, &mut self.tau)?;
             self.control_time += started.elapsed().as_secs_f64();
-            // One pass for NaN, infinities and magnitudes beyond MAX_TORQUE (`!(|v| <= max)`
-            // is true for all three). Said here: left to the plant, a huge torque shows up
-            // steps later as a mass matrix or a projection that fails, far from its cause.
-            if let Some(j) = self.tau.iter().position(|v| !(v.abs() <= MAX_TORQUE)) {
+            // Said here: left to the plant, a huge torque shows up steps later as a mass
+            // matrix or a projection that fails, far from its cause.
+            if let Some(j) = beyond_max_torque(&self.tau) {
                 let v = self.tau[j];
                 let detail = if v.is_finite() {
                     format!(
@@ -860,7 +859,7 @@ impl Simulation {
             .apply(&self.config.disturbance, t, self.config.duration, &self.tau, &mut self.tau_applied);
         // The same bound on what the plant receives: a disturbance (an amplitude of 1e300)
         // can carry a torque the controller kept in range beyond it.
-        if let Some(j) = self.tau_applied.iter().position(|v| !(v.abs() <= MAX_TORQUE)) {
+        if let Some(j) = beyond_max_torque(&self.tau_applied) {
             let detail = format!(
                 "the disturbance made the applied torque tau[{j}] = {:.3e} N m (commanded {:.3e}), beyond {MAX_TORQUE:e} N m",
                 self.tau_applied[j], self.tau[j]
@@ -1019,6 +1018,14 @@ pub fn simulate(plant: &mut Plant, controller: &mut dyn Controller, trajectory: 
 /// accelerations stay well inside floating point. Beyond it the run fails at
 /// that sample, naming the joint.
 pub const MAX_TORQUE: f64 = 1e12;
+
+/// The first torque of `tau` that is NaN, infinite or beyond [`MAX_TORQUE`] in magnitude
+/// (`!(|v| <= max)` is true for all three): the commanded torques at a sample and the
+/// applied ones at every step.
+#[inline]
+fn beyond_max_torque(tau: &[f64]) -> Option<usize> {
+    tau.iter().position(|v| !(v.abs() <= MAX_TORQUE))
+}
 
 /// Largest spacing of the grid [`check_path`] checks a path on, s. 10 ms: a path the
 /// arms can follow at all does not leave the workspace and come back within it.

@@ -167,17 +167,16 @@ def parameter_rows(s: scn.Scenario) -> list[tuple[str, str]]:
         path = f"hold at {_vec(t.start)}"
     system = scn.build_system(s)
     trajectory = scn.build_trajectory(s, system)
-    free = system.free_indices
-    start_free = np.asarray(s.start_pose)[free]
+    free, names = system.free_indices, ", ".join(system.free_coordinates)
+    first, last = trajectory.sample(0.0)[0], trajectory.sample(trajectory.end_time)[0]
     if t.kind in ("via", "sampled", "callable"):
-        ends = (scn.path_pose(s, system, trajectory, 0.0), scn.path_pose(s, system, trajectory, trajectory.end_time))
-        path += f": from {_vec(ends[0][free])} to {_vec(ends[1][free])} ({', '.join(system.free_coordinates)})"
+        path += f": from {_vec(first)} to {_vec(last)} ({names})"
     # The initial error is counted from [trajectory] start; a path that does not pass
     # through it at t = 0 (a callable's f(0), say) starts the run further off.
-    off = start_free - trajectory.sample(0.0)[0]
+    off = np.asarray(s.start_pose)[free] - first
     initial = f"{_vec(s.initial_error)}: the plant starts at {_vec(s.start_pose)}, at rest"
     if np.max(np.abs(off - np.asarray(s.initial_error)[free])) > 1e-12:
-        initial += f"; the path is at {_vec(trajectory.sample(0.0)[0])} at t = 0, so the error at t = 0 is {_vec(off)} ({', '.join(system.free_coordinates)})"
+        initial += f"; the path is at {_vec(first)} at t = 0, so the error at t = 0 is {_vec(off)} ({names})"
     d = s.build_disturbance()
     dist = "none" if d is None else repr(d)
     if s.disturbance != 0.0:

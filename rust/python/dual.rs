@@ -387,6 +387,22 @@ impl PyObjectModel {
         let mut g = super::try_lock(&self.data, "object model")?;
         Ok(f(&mut g))
     }
+
+    /// The matrix `pick` chooses, copied out under the lock and made an array after it
+    /// (numpy may release the GIL allocating it: no lock is held across that).
+    fn matrix<'py>(&self, py: Python<'py>, pick: impl FnOnce(&ObjectModelData) -> &nalgebra::DMatrix<f64>) -> PyResult<Arr2<'py>> {
+        let (r, c, rows) = self.with(|d| {
+            let m = pick(d);
+            (m.nrows(), m.ncols(), col_major_to_rows(m))
+        })?;
+        Ok(array2(py, r, c, rows))
+    }
+
+    /// The vector `pick` chooses, as [`PyObjectModel::matrix`] does.
+    fn vector<'py>(&self, py: Python<'py>, pick: impl FnOnce(&ObjectModelData) -> &[f64]) -> PyResult<Arr1<'py>> {
+        let v = self.with(|d| pick(d).to_vec())?;
+        Ok(array1(py, &v))
+    }
 }
 
 #[pymethods]
@@ -394,32 +410,27 @@ impl PyObjectModel {
     /// M_bar (k, k), eq. (29).
     #[getter]
     fn m_bar<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
-        let (r, c, rows) = self.with(|d| (d.m_bar.nrows(), d.m_bar.ncols(), col_major_to_rows(&d.m_bar)))?;
-        Ok(array2(py, r, c, rows))
+        self.matrix(py, |d| &d.m_bar)
     }
     /// C_bar (k, k), eq. (30) with the d/dt Gamma term.
     #[getter]
     fn c_bar<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
-        let (r, c, rows) = self.with(|d| (d.c_bar.nrows(), d.c_bar.ncols(), col_major_to_rows(&d.c_bar)))?;
-        Ok(array2(py, r, c, rows))
+        self.matrix(py, |d| &d.c_bar)
     }
     /// G_bar (k,), eq. (31).
     #[getter]
     fn g_bar<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
-        let v = self.with(|d| d.g_bar.as_slice().to_vec())?;
-        Ok(array1(py, &v))
+        self.vector(py, |d| d.g_bar.as_slice())
     }
     /// Input map B (k, n1 + n2) from the joint torques to the generalised object force.
     #[getter]
     fn b<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
-        let (r, c, rows) = self.with(|d| (d.b.nrows(), d.b.ncols(), col_major_to_rows(&d.b)))?;
-        Ok(array2(py, r, c, rows))
+        self.matrix(py, |d| &d.b)
     }
     /// Completed object pose x0 (6,).
     #[getter]
     fn x0<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
-        let v = self.with(|d| d.chain.x0.as_slice().to_vec())?;
-        Ok(array1(py, &v))
+        self.vector(py, |d| d.chain.x0.as_slice())
     }
     /// Joints of both arms on the completed pose.
     #[getter]
@@ -430,14 +441,12 @@ impl PyObjectModel {
     /// [q1_dot; q2_dot; x0_dot] = Gamma xi_dot.
     #[getter]
     fn velocity<'py>(&self, py: Python<'py>) -> PyResult<Arr1<'py>> {
-        let v = self.with(|d| d.velocity.as_slice().to_vec())?;
-        Ok(array1(py, &v))
+        self.vector(py, |d| d.velocity.as_slice())
     }
     /// Gamma (n1 + n2 + 6, k).
     #[getter]
     fn gamma<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
-        let (r, c, rows) = self.with(|d| (d.chain.gamma.nrows(), d.chain.gamma.ncols(), col_major_to_rows(&d.chain.gamma)))?;
-        Ok(array2(py, r, c, rows))
+        self.matrix(py, |d| &d.chain.gamma)
     }
     /// Joint torques (n1 + n2,) of least norm producing `tau_bar` (k,), eq. (36):
     /// `B tau = tau_bar` with the least `sum_i tau_i^2`, or with `weights` (n1 + n2, positive)
