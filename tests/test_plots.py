@@ -67,7 +67,7 @@ def test_every_figure_of_a_failed_run_carries_the_marker(plots, paper_short) -> 
         for ax in (a for a in f.axes if a.get_visible() and a.lines):
             entries = [e.get_text() for e in ax.get_legend().get_texts()]
             assert f"adaptive-robust (failed at {t:.3g} s)" in entries, entries
-            assert not ax.texts, [x.get_text() for x in ax.texts]
+            assert not any("fail" in x.get_text() for x in ax.texts), [x.get_text() for x in ax.texts]
         matplotlib.pyplot.close(f)
     # and a completed run draws no marker
     ok = paper_short.runs[0]
@@ -97,6 +97,22 @@ def test_errors_in_mm_and_mrad_on_a_symmetric_log_axis(plots, paper_short) -> No
     run = paper_short.runs[0]
     line = f.axes[0].lines[0]
     np.testing.assert_allclose(line.get_ydata(), 1e3 * run.result.error_history[:, 0])
+
+
+def test_the_error_axis_is_linear_only_below_every_runs_typical_error(plots, paper_short) -> None:
+    # The discrete law holds its errors near 1e-4 mm: a fixed linear band of 1e-3 drew
+    # it as a flat zero. Each panel's band must lie below every run's typical error
+    # (median |e| over the second half), be a power of ten and lie in [1e-9, 1e-3].
+    f = plots.error_figure(paper_short.runs)
+    for j, ax in enumerate(a for a in f.axes if a.get_visible()):
+        linthresh = ax.yaxis.get_transform().linthresh
+        assert 1e-9 <= linthresh <= 1e-3
+        assert np.isclose(np.log10(linthresh), round(np.log10(linthresh)))
+        for run in paper_short.runs:
+            e = 1e3 * np.abs(run.result.error_history[:, j])
+            tail = e[len(e) // 2 :]
+            assert linthresh <= max(np.median(tail), 1e-9), (run.label, j, linthresh)
+        assert any(f"±{linthresh:.0e}" in t.get_text() for t in ax.texts)
 
 
 def test_estimates_are_labelled(plots, paper_short) -> None:

@@ -126,9 +126,27 @@ def overlay_figure(runs: tuple[RunResult, ...], coordinate: str, scenario_name: 
     return fig
 
 
+def _linthresh(errors: list[np.ndarray]) -> float:
+    """The linear band of a symmetric-log error axis: the power of ten at or below the
+    smallest run's typical error over the second half of its logs, within [1e-9, 1e-3]
+    (display units). A fixed 1e-3 drew a law that holds its error at 1e-4 mm as a flat
+    zero, the very result the figure is there to show."""
+    typical = []
+    for e in errors:
+        tail = np.abs(e[len(e) // 2 :])
+        tail = tail[np.isfinite(tail) & (tail > 0)]
+        if tail.size:
+            typical.append(float(np.median(tail)))
+    if not typical:
+        return 1e-3
+    return float(10.0 ** np.clip(np.floor(np.log10(min(typical))), -9, -3))
+
+
 def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure:
     """Tracking error xi - xi_d of every controller, one panel per free coordinate, in mm
-    and mrad on a symmetric-log axis (linear within 1 um or 1 urad)."""
+    and mrad on a symmetric-log axis. Each panel is linear only within a band below the
+    smallest run's typical error (at most 1 um or 1 urad, at least 1e-9 of them), which
+    the panel's label gives."""
     names = runs[0].result.free_coordinates
     cols = 2
     rows = (len(names) + 1) // 2
@@ -136,13 +154,16 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
     for j, name in enumerate(names):
         ax = axes[j // cols][j % cols]
         unit, scale = ERROR_UNITS[name]
-        for k, run in enumerate(runs):
+        errors = [scale * run.result.error_history[:, j] for run in runs]
+        for k, (run, e) in enumerate(zip(runs, errors)):
             color = f"C{k % 10}"
-            ax.plot(run.result.t, scale * run.result.error_history[:, j], label=_legend_label(run), linewidth=1.2, color=color)
+            ax.plot(run.result.t, e, label=_legend_label(run), linewidth=1.2, color=color)
             _failure_note(ax, run, color=color, label=False)
-        ax.set_yscale("symlog", linthresh=1e-3)
+        linthresh = _linthresh(errors)
+        ax.set_yscale("symlog", linthresh=linthresh)
         ax.set_xlabel("time t [s]")
         ax.set_ylabel(f"{name} error [{unit}]")
+        ax.text(0.01, 0.01, f"linear within ±{linthresh:.0e}", transform=ax.transAxes, fontsize=7, color="0.4", va="bottom")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     for j in range(len(names), rows * cols):
