@@ -12,7 +12,7 @@ fn bench_laws(c: &mut Criterion) {
     let model = DualArmModel::paper().expect("paper model");
     let mut q = model.reference_joints[0].clone();
     q.extend_from_slice(&model.reference_joints[1]);
-    let qd = vec![0.0; 10];
+    let qd = [0.0; 10];
     let x0 = model.reference_pose;
     let xd = Vector6::new(0.01, 0.0, -0.02, 0.05, 0.01, 0.0);
     let xi = [0.121, 0.199, 0.16, 0.01];

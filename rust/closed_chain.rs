@@ -717,7 +717,7 @@ pub(crate) mod tests {
         // One plant, one world: arms under different gravity are refused.
         let err = DualArmModel::new(DualArmSpec {
             arms: [standard.arms[0].clone(), arm.clone()],
-            payload: standard.payload.clone(),
+            payload: standard.payload,
             grasps: standard.grasps,
             home: standard.home.clone(),
             reference_pose: PAPER_INITIAL_POSE,
@@ -851,6 +851,6 @@ pub(crate) mod tests {
             gam[s] = ds.gamma.clone();
         }
         let fd = (&gam[0] - &gam[1]) / (2.0 * h);
-        assert!((fd - &d.gamma_dot).abs().max() < 1e-6, "{}", (&d.gamma_dot).abs().max());
+        assert!((fd - &d.gamma_dot).abs().max() < 1e-6, "{}", d.gamma_dot.abs().max());
     }
 }

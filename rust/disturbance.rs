@@ -520,7 +520,7 @@ mod tests {
         let a = (-2.0 * PI * bw * h).exp();
         assert_eq!(p.correlation(), a);
         let n = 400_000;
-        let mut xs = vec![Vec::with_capacity(n), Vec::with_capacity(n)];
+        let mut xs = [Vec::with_capacity(n), Vec::with_capacity(n)];
         for _ in 0..n {
             xs[0].push(p.value()[0]);
             xs[1].push(p.value()[1]);

@@ -663,7 +663,7 @@ mod tests {
             let mut w = Force::ZERO;
             for i in 0..2 {
                 let d = p.data.tool[i].pos - o;
-                w = w + Force::new(f[i].lin, f[i].ang + d.cross(&f[i].lin));
+                w += Force::new(f[i].lin, f[i].ang + d.cross(&f[i].lin));
             }
             w.to_vector()
         };

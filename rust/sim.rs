@@ -1245,6 +1245,20 @@ pub fn scaled_model(model: &DualArmModel, scale: &InertialScale) -> Result<DualA
     Ok(m)
 }
 
+impl Series {
+    /// A series of `width` columns from its row-major data (the serialised form, `codec`).
+    pub fn from_parts(width: usize, data: Vec<f64>) -> Result<Series> {
+        if (width == 0 && !data.is_empty()) || (width > 0 && data.len() % width != 0) {
+            return Err(Error::Shape {
+                what: "series",
+                expected: format!("a multiple of its width {width}"),
+                got: format!("{} values", data.len()),
+            });
+        }
+        Ok(Series { width, data })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1867,19 +1881,5 @@ mod tests {
         assert!((light.payload.mass - 0.2).abs() < 1e-15);
         assert_eq!(light.arms[0].links, model.arms[0].links);
         assert!(scaled_model(&model, &InertialScale { link_mass: -1.0, ..InertialScale::default() }).is_err());
-    }
-}
-
-impl Series {
-    /// A series of `width` columns from its row-major data (the serialised form, `codec`).
-    pub fn from_parts(width: usize, data: Vec<f64>) -> Result<Series> {
-        if (width == 0 && !data.is_empty()) || (width > 0 && data.len() % width != 0) {
-            return Err(Error::Shape {
-                what: "series",
-                expected: format!("a multiple of its width {width}"),
-                got: format!("{} values", data.len()),
-            });
-        }
-        Ok(Series { width, data })
     }
 }

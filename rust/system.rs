@@ -114,7 +114,7 @@ fn payload(o: &SystemOptions, preset: ([f64; 3], f64)) -> Result<Payload> {
         if o.plate_mass.is_some() || o.plate_size.is_some() || o.plate_inertia.is_some() {
             return Err(bad("payload", "give either payload or plate_mass / plate_size / plate_inertia, not both".into()));
         }
-        return Ok(p.clone());
+        return Ok(*p);
     }
     if o.plate_size.is_some() && o.plate_inertia.is_some() {
         // The size only makes a uniform cuboid's inertia: with an inertia it would be unused.

@@ -439,6 +439,29 @@ impl Trajectory {
     }
 }
 
+impl Piecewise {
+    /// Knots, coordinate count and coefficient rows: the serialised form (`codec`).
+    pub fn parts(&self) -> (&[f64], usize, &[[f64; 6]]) {
+        (&self.times, self.k, &self.coeffs)
+    }
+
+    /// A path from [`Piecewise::parts`], checked for consistent sizes and finite values.
+    pub fn from_parts(kind: PiecewiseKind, times: Vec<f64>, k: usize, coeffs: Vec<[f64; 6]>) -> Result<Piecewise> {
+        check_times("trajectory times", &times)?;
+        if k == 0 || coeffs.len() != (times.len() - 1) * k {
+            return Err(Error::Shape {
+                what: "trajectory coefficients",
+                expected: format!("{} rows of {k} coordinates", times.len() - 1),
+                got: format!("{} rows", coeffs.len()),
+            });
+        }
+        for c in &coeffs {
+            crate::error::check_finite("trajectory coefficients", c)?;
+        }
+        Ok(Piecewise { kind, times, k, coeffs })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -510,7 +533,7 @@ mod tests {
         }
         let mid = vec![0.2, 0.15, 0.2, -0.1];
         let tr = Trajectory::via(&[a.clone(), mid.clone(), b.clone()], &[0.0, 1.5, 4.0]).unwrap();
-        assert_eq!(at(&tr, 1.5).0.iter().zip(&mid).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) < 1e-13, true);
+        assert!(at(&tr, 1.5).0.iter().zip(&mid).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max) < 1e-13);
         // Continuity across the via-point, and the derivatives are those of the position.
         let e = 1e-7;
         let (l, r) = (at(&tr, 1.5 - e), at(&tr, 1.5 + e));
@@ -557,28 +580,5 @@ mod tests {
         let mut s = [0.0; 3];
         assert!(tr.sample(0.0, &mut s, &mut [0.0; 2], &mut [0.0; 2]).is_err());
         assert!(tr.sample(f64::NAN, &mut [0.0; 2], &mut [0.0; 2], &mut [0.0; 2]).is_err());
-    }
-}
-
-impl Piecewise {
-    /// Knots, coordinate count and coefficient rows: the serialised form (`codec`).
-    pub fn parts(&self) -> (&[f64], usize, &[[f64; 6]]) {
-        (&self.times, self.k, &self.coeffs)
-    }
-
-    /// A path from [`Piecewise::parts`], checked for consistent sizes and finite values.
-    pub fn from_parts(kind: PiecewiseKind, times: Vec<f64>, k: usize, coeffs: Vec<[f64; 6]>) -> Result<Piecewise> {
-        check_times("trajectory times", &times)?;
-        if k == 0 || coeffs.len() != (times.len() - 1) * k {
-            return Err(Error::Shape {
-                what: "trajectory coefficients",
-                expected: format!("{} rows of {k} coordinates", times.len() - 1),
-                got: format!("{} rows", coeffs.len()),
-            });
-        }
-        for c in &coeffs {
-            crate::error::check_finite("trajectory coefficients", c)?;
-        }
-        Ok(Piecewise { kind, times, k, coeffs })
     }
 }

@@ -151,7 +151,7 @@ impl DiscreteAdaptiveRobust {
         }
         let t = gains.theta0;
         let mut state = vec![t[0], t[1], t[2], gains.eps0];
-        state.extend(std::iter::repeat(0.0).take(k));
+        state.extend(std::iter::repeat_n(0.0, k));
         Ok(DiscreteAdaptiveRobust {
             gains,
             space,
