@@ -226,6 +226,7 @@ impl DualArmModel {
             }
         }
         check_vector("reference_pose", &spec.reference_pose, 6)?;
+        check_mobility(&spec.arms)?;
         let x0 = Vector6::from_row_slice(&spec.reference_pose);
         let mut model = DualArmModel {
             arms: spec.arms,
@@ -247,8 +248,17 @@ impl DualArmModel {
 
     /// The same system under gravity `g` m/s^2 along world -z (0 switches it off).
     pub fn with_gravity(&self, g: f64) -> Result<DualArmModel> {
+        let rename = |e: Error| match e {
+            // One world, one gravity: the system is at fault, not robot 1.
+            Error::InvalidModel { field, reason, .. } => Error::InvalidModel {
+                model: "dual arm".into(),
+                field,
+                reason,
+            },
+            other => other,
+        };
         let mut m = self.clone();
-        m.arms = [self.arms[0].with_gravity(g)?, self.arms[1].with_gravity(g)?];
+        m.arms = [self.arms[0].with_gravity(g).map_err(rename)?, self.arms[1].with_gravity(g).map_err(rename)?];
         Ok(m)
     }
 
@@ -324,6 +334,21 @@ impl DualArmModel {
                 detail: "the closed chain is rigid: no feasible object velocity at the reference pose".into(),
             });
         }
+        let by_count = self.joint_count() - 6;
+        if k > by_count {
+            // Both arms move their tools without self-motion (else the basis would have
+            // failed above), yet the plate has more freedom than the count: the 12 grasp
+            // constraints are dependent, as for arms that cannot leave a plane.
+            return Err(Error::Unsupported {
+                what: "the closed chain",
+                model: "these arms".into(),
+                reason: format!(
+                    "the 12 grasp constraints are dependent at the reference pose: the plate has {k} feasible directions where {} + {} joints give {by_count} by count (arms whose tools cannot leave a plane?), and the closed-chain solvers need independent constraints",
+                    self.arms[0].dof(),
+                    self.arms[1].dof()
+                ),
+            });
+        }
         let mut best: Option<(f64, Vec<usize>)> = None;
         for mask in 0u32..64 {
             if mask.count_ones() as usize != k {
@@ -353,6 +378,36 @@ impl DualArmModel {
         let dependent = (0..6).filter(|i| !free.contains(i)).collect();
         Ok(FreeCoordinates { free, dependent })
     }
+}
+
+/// The closed chain's mobility by count is `n1 + n2 - 6` (the plate's 6 coordinates and
+/// both arms' joints under 12 grasp constraints); the closed-chain solvers take exactly
+/// 12 independent constraints, so each arm has at most 6 joints (more move with the tool
+/// held: self-motion) and both together at least 7 (the plate keeps a free coordinate).
+fn check_mobility(arms: &[ArmModel; 2]) -> Result<()> {
+    let unsupported = |reason: String| Error::Unsupported {
+        what: "the closed chain",
+        model: "these arms".into(),
+        reason,
+    };
+    for (i, arm) in arms.iter().enumerate() {
+        if arm.dof() > 6 {
+            return Err(unsupported(format!(
+                "robot {} ({}) has {} joints: an arm of more than 6 moves with its tool held (self-motion), and redundant arms are not supported",
+                i + 1,
+                arm.name,
+                arm.dof()
+            )));
+        }
+    }
+    let (n1, n2) = (arms[0].dof(), arms[1].dof());
+    if n1 + n2 < 7 {
+        return Err(unsupported(format!(
+            "robot 1 ({n1} joints) and robot 2 ({n2} joints) hold the plate rigidly: {n1} + {n2} - 6 = {} degrees of freedom by count, and the plate needs at least one (7 to 12 joints in all)",
+            n1 as i64 + n2 as i64 - 6
+        )));
+    }
+    Ok(())
 }
 
 /// Fills the world Jacobians, the rate maps and `data.system_jacobian` (eq. 11) at
@@ -425,6 +480,9 @@ pub fn feasible_object_velocities(data: &DualArmData) -> Result<DMatrix<f64>> {
     })?;
     let smax = svd.singular_values.max().max(f64::MIN_POSITIVE);
     let null: Vec<usize> = (0..nn).filter(|&i| svd.singular_values[i] < 1e-9 * smax).collect();
+    if null.is_empty() {
+        return Ok(DMatrix::zeros(6, 0));
+    }
     let nx = DMatrix::from_fn(6, null.len(), |r, c| v_t[(null[c], nn - 6 + r)]);
     // Orthonormalise the x0 block (its rank is k when both Jacobians have full column rank).
     let svd = nx.svd(true, false);

@@ -20,7 +20,7 @@ use crate::dynamics;
 use crate::error::{Error, Result};
 use crate::kinematics::{self, ArmData};
 use crate::linalg::{self, Cholesky6};
-use crate::spatial::{rotation_vector, rpy_rate_matrix, rpy_rate_matrix_dot, skew, Force, Motion, Pose, SpatialInertia, Vec3};
+use crate::spatial::{rotation_vector, rpy_rate_matrix_dot, rpy_rate_matrix_inverse, skew, Force, Motion, Pose, SpatialInertia, Vec3};
 
 /// Workspace of one constrained-dynamics evaluation. All fields written by [`evaluate`].
 #[derive(Debug, Clone)]
@@ -421,11 +421,7 @@ pub fn internal_wrench(data: &PlantData, f: &[Force; 2]) -> (f64, [f64; 12]) {
 /// `x0`, `x0_dot` from the object frame and twist in `data` (after `kinematics_at`).
 pub fn object_coordinates(data: &PlantData) -> Result<(Vector6<f64>, Vector6<f64>)> {
     let x0 = pose_coordinates(&data.object);
-    let e = rpy_rate_matrix(&Vec3::new(x0[3], x0[4], x0[5]));
-    let einv = e.try_inverse().ok_or_else(|| Error::Singular {
-        during: "object velocity",
-        detail: "roll-pitch-yaw rates are undefined at pitch = +-pi/2".into(),
-    })?;
+    let einv = rpy_rate_matrix_inverse(&Vec3::new(x0[3], x0[4], x0[5]), "object velocity")?;
     let tw = &data.object_twist;
     let rd = einv * tw.ang;
     Ok((x0, Vector6::new(tw.lin.x, tw.lin.y, tw.lin.z, rd.x, rd.y, rd.z)))
@@ -436,11 +432,7 @@ pub fn object_acceleration(data: &PlantData) -> Result<Vector6<f64>> {
     let (x0, xd) = object_coordinates(data)?;
     let rpy = Vec3::new(x0[3], x0[4], x0[5]);
     let rd = Vec3::new(xd[3], xd[4], xd[5]);
-    let e: Matrix3<f64> = rpy_rate_matrix(&rpy);
-    let einv = e.try_inverse().ok_or_else(|| Error::Singular {
-        during: "object acceleration",
-        detail: "roll-pitch-yaw rates are undefined at pitch = +-pi/2".into(),
-    })?;
+    let einv = rpy_rate_matrix_inverse(&rpy, "object acceleration")?;
     let a = &data.object_acc;
     let rdd = einv * (a.ang - rpy_rate_matrix_dot(&rpy, &rd) * rd);
     Ok(Vector6::new(a.lin.x, a.lin.y, a.lin.z, rdd.x, rdd.y, rdd.z))

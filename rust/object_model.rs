@@ -318,6 +318,13 @@ pub fn object_kinematics(model: &DualArmModel, data: &mut ObjectModelData, xi: &
     }
     both_arms_kinematics(model, data);
     let (mut po, mut trig) = object_pose(&data.chain.x0);
+    // Gamma maps through E(rpy)^-1: at gimbal lock the model is singular, and near it
+    // roundoff (cos(pi/2) is 6e-17 in floating point). A dependent pitch is checked at
+    // its last value, before completion moves it.
+    if let Err(e) = crate::spatial::check_rpy_rates(data.chain.x0[4], trig.cos_pitch(), "object model") {
+        data.chain.x0 = x0_before;
+        return Err(e);
+    }
     let mut r = [[0.0; 6]; 2];
     let on_manifold = grasp_residual(model, &data.chain, &po, &mut r) < closed_chain::NEWTON_TOL;
     // closed_chain::complete (its own Newton's method and LU) only where the block

@@ -498,6 +498,12 @@ pub struct RpyTrig {
 }
 
 impl RpyTrig {
+    /// `cos pitch`.
+    #[inline]
+    pub fn cos_pitch(&self) -> f64 {
+        self.pitch.1
+    }
+
     pub fn new(rpy: &Vec3) -> RpyTrig {
         RpyTrig {
             roll: crate::trig::sin_cos(rpy.x),
@@ -550,6 +556,41 @@ pub fn rpy_rate_matrix(rpy: &Vec3) -> Mat3 {
 #[inline]
 fn rate_from_sin_cos((sp, cp): (f64, f64), (sy, cy): (f64, f64)) -> Mat3 {
     Mat3::new(cy * cp, -sy, 0.0, sy * cp, cy, 0.0, -sp, 0.0, 1.0)
+}
+
+/// `|cos pitch|` below which roll-pitch-yaw rates are refused (gimbal lock): `E^-1`
+/// grows as `1/|cos pitch|`, so at this bound the rates still keep about 10 of their 16
+/// digits, and nearer they become roundoff (at `pitch = pi/2` in floating point,
+/// `cos pitch` is 6e-17, not 0, and an exact-zero test never fires).
+pub const RPY_MIN_COS_PITCH: f64 = 1e-6;
+
+/// Whether roll-pitch-yaw rates are defined at `pitch` (with its cosine `cos_pitch`):
+/// a [`crate::error::Error::Singular`] naming `during` within [`RPY_MIN_COS_PITCH`] of
+/// gimbal lock, or for a NaN pitch.
+#[inline]
+pub fn check_rpy_rates(pitch: f64, cos_pitch: f64, during: &'static str) -> crate::error::Result<()> {
+    if cos_pitch.abs() >= RPY_MIN_COS_PITCH {
+        return Ok(());
+    }
+    Err(crate::error::Error::Singular {
+        during,
+        detail: format!(
+            "roll-pitch-yaw rates are undefined at pitch = +-pi/2 (pitch = {}, |cos pitch| = {} < {RPY_MIN_COS_PITCH:e})",
+            crate::error::Num(pitch),
+            crate::error::Num(cos_pitch.abs())
+        ),
+    })
+}
+
+/// `E(rpy)^-1` (`rpy_dot = E^-1 omega`), or a [`crate::error::Error::Singular`] naming
+/// `during` within [`RPY_MIN_COS_PITCH`] of gimbal lock.
+pub fn rpy_rate_matrix_inverse(rpy: &Vec3, during: &'static str) -> crate::error::Result<Mat3> {
+    let (sp, cp) = crate::trig::sin_cos(rpy.y);
+    check_rpy_rates(rpy.y, cp, during)?;
+    let (sy, cy) = crate::trig::sin_cos(rpy.z);
+    // The closed form of the inverse of `rate_from_sin_cos`.
+    let (tp, ic) = (sp / cp, 1.0 / cp);
+    Ok(Mat3::new(cy * ic, sy * ic, 0.0, -sy, cy, 0.0, cy * tp, sy * tp, 1.0))
 }
 
 /// `d/dt E(rpy)` along `rpy_dot`.
@@ -714,5 +755,25 @@ mod tests {
         let b = coriolis_wrench(&inertia, &v, &v);
         let bias = v.cross_force(&inertia.mul(&v));
         assert!((b - bias).to_vector().norm() < 1e-12);
+    }
+
+    /// The closed-form `E^-1` times `E` is the identity across pitch up to the gimbal-lock
+    /// bound (its error grows as 1/cos pitch), and within the bound, or for a NaN, it is a
+    /// `Singular` error that gives the pitch.
+    #[test]
+    fn rpy_rate_inverse_inverts_e_and_refuses_gimbal_lock() {
+        for p in [0.0, 0.4, -1.2, 1.5, 1.57, -1.5707, std::f64::consts::FRAC_PI_2 - 2e-6] {
+            for (r, y) in [(0.3, -2.0), (-1.1, 0.7), (3.0, 3.1)] {
+                let rpy = Vec3::new(r, p, y);
+                let inv = rpy_rate_matrix_inverse(&rpy, "test").unwrap();
+                let err = (inv * rpy_rate_matrix(&rpy) - Mat3::identity()).abs().max();
+                assert!(err < 1e-15 / p.cos().abs(), "pitch {p}: {err:e}");
+            }
+        }
+        for p in [std::f64::consts::FRAC_PI_2, -std::f64::consts::FRAC_PI_2, std::f64::consts::FRAC_PI_2 + 5e-7, f64::NAN] {
+            let e = rpy_rate_matrix_inverse(&Vec3::new(0.1, p, 0.2), "object velocity").unwrap_err();
+            assert!(matches!(e, crate::error::Error::Singular { during: "object velocity", .. }), "{e}");
+            assert!(e.to_string().contains("roll-pitch-yaw rates are undefined at pitch = +-pi/2"), "{e}");
+        }
     }
 }

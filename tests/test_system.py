@@ -329,3 +329,74 @@ def test_a_plate_is_given_by_its_size_or_its_inertia_and_grasps_as_either_pose_f
     built = coopctl.DualArm(grasps=as_coordinates, arms=p.arms, payload=p.payload, home=p.home, reference_pose=p.reference_pose)
     for got, want in zip(built.grasps, p.grasps):
         np.testing.assert_allclose(got, want, atol=1e-15)
+
+
+def _rigid_pair(n1: int, n2: int, seed: int = 0) -> dict[str, object]:
+    """Two random arms of n1 and n2 joints whose tools meet at a common pose: the
+    arguments of a `DualArm` (grasps at the object frame)."""
+    rng = np.random.default_rng(seed)
+    link = coopctl.Link(mass=1.0, com=[0, 0, 0], inertia=np.eye(3) * 0.01)
+
+    def arm(n: int) -> coopctl.Arm:
+        dh = [coopctl.DH(d=rng.uniform(-0.3, 0.3), a=rng.uniform(0.1, 0.3), alpha=rng.uniform(-3, 3)) for _ in range(n)]
+        return coopctl.Arm(dh=dh, links=[link] * n)
+
+    a1, a2 = arm(n1), arm(n2)
+    q1, q2 = rng.uniform(-1, 1, n1), rng.uniform(-1, 1, n2)
+    t0 = a1.fk(q1)
+    a2 = a2.with_base(t0 @ np.linalg.inv(a2.fk(q2)))
+    r = t0[:3, :3]
+    x0 = [*t0[:3, 3], math.atan2(r[2, 1], r[2, 2]), -math.asin(r[2, 0]), math.atan2(r[1, 0], r[0, 0])]
+    return dict(arms=(a1, a2), payload=coopctl.Payload.paper(), grasps=(np.eye(4), np.eye(4)), home=(q1, q2), reference_pose=x0)
+
+
+@pytest.mark.parametrize("n1,n2", [(3, 3), (2, 4), (1, 5), (2, 2)])
+def test_arms_that_hold_the_plate_rigidly_are_refused_with_the_count(n1: int, n2: int) -> None:
+    # n1 + n2 <= 6 leaves the plate no freedom: an SVD of an empty null space panicked
+    # (a PanicException, which `except Exception` does not catch).
+    with pytest.raises(coopctl.UnsupportedError, match=rf"robot 1 \({n1} joints\) and robot 2 \({n2} joints\) hold the plate rigidly: {n1} \+ {n2} - 6 = {n1 + n2 - 6} degrees of freedom"):
+        coopctl.DualArm(**_rigid_pair(n1, n2))
+
+
+def test_an_arm_of_more_than_six_joints_is_refused_as_redundant() -> None:
+    # Both Jacobians have rank 6: the 7-joint arm is redundant, not rank deficient.
+    with pytest.raises(coopctl.UnsupportedError, match=r"robot 1 \(arm\) has 7 joints: .*self-motion.*redundant arms are not supported"):
+        coopctl.DualArm(**_rigid_pair(7, 6))
+    # and a pair the count admits builds, with n1 + n2 - 6 free coordinates
+    assert len(coopctl.DualArm(**_rigid_pair(4, 5)).free_coordinates) == 3
+
+
+def test_gimbal_lock_is_refused_where_rates_are_roundoff() -> None:
+    # At pitch = pi/2, cos(pitch) is 6e-17, not 0: an exact-zero test never fired, and the
+    # roll and yaw accelerations came back as 1e17 rad/s^2.
+    s = coopctl.DualArm.paper(arm="puma560")
+    x = np.array(s.reference_pose)
+    x[4] = np.pi / 2
+    p = coopctl.Plant(s, x)
+    with pytest.raises(coopctl.SingularityError, match=r"roll-pitch-yaw rates are undefined at pitch = \+-pi/2 \(pitch = 1\.57"):
+        p.object_acceleration(np.zeros(6), np.zeros(6))
+    with pytest.raises(coopctl.SingularityError, match=r"object model: roll-pitch-yaw rates are undefined"):
+        s.object_model(x, np.zeros(6))
+    # Near it the rates are defined: the given rates come back through E and E^-1, and
+    # the (large: 1/cos pitch) accelerations agree with a finite difference of them.
+    x[4] = np.pi / 2 - 1e-3
+    xd = np.array([0.0, 0.0, 0.0, 0.3, 0.2, -0.1])
+    p = coopctl.Plant(s, x, xd)
+    np.testing.assert_allclose(p.state["x0_dot"], xd, atol=1e-6)
+    acc = p.object_acceleration(np.zeros(6), np.zeros(6))
+    h = 1e-7
+    p.step(np.zeros(6), np.zeros(6), h)
+    fd = (p.state["x0_dot"] - xd) / h
+    assert np.abs(acc[3:]).max() > 1e3
+    np.testing.assert_allclose(fd, acc, rtol=1e-3, atol=1e-2 * np.abs(acc).max() * 1e-2)
+
+
+def test_gravity_is_the_systems_and_each_arm_reads_it_back() -> None:
+    with pytest.raises(ValueError, match=r"^dual arm: gravity: is the magnitude"):
+        coopctl.DualArm.paper().with_gravity(-9.81)
+    s = coopctl.DualArm.paper().with_gravity(3.7)
+    assert [a.gravity_acceleration for a in s.arms] == [3.7, 3.7]
+    assert coopctl.Arm.paper().gravity_acceleration == 9.81
+    # the arm's gravity torque is the one of that g: g(q) scales with it
+    q = np.array([0.1, -0.4, 0.9, 0.3, 0.2])
+    np.testing.assert_allclose(s.arms[0].gravity(q), coopctl.Arm.paper().gravity(q) * 3.7 / 9.81, rtol=1e-12, atol=1e-15)

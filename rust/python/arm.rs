@@ -192,6 +192,14 @@ impl PyArm {
         self.model.dof()
     }
 
+    /// Gravity along world -z the arm's dynamics apply, m/s^2: 9.81 for an arm built
+    /// here, the system's value for one read from `DualArm.arms` (`gravity(q)` is the
+    /// gravity torque).
+    #[getter]
+    fn gravity_acceleration(&self) -> f64 {
+        self.model.gravity()
+    }
+
     /// Base pose in the world, (4, 4).
     #[getter]
     fn base<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray2<f64>> {

@@ -95,7 +95,7 @@ impl PyDualArm {
             reference_pose: [x0[0], x0[1], x0[2], x0[3], x0[4], x0[5]],
         };
         Ok(PyDualArm {
-            model: DualArmModel::new(spec).py_err()?,
+            model: super::guarded("DualArm", || DualArmModel::new(spec).py_err())?,
         })
     }
 
@@ -170,7 +170,7 @@ impl PyDualArm {
             o.reference_pose = Some([x[0], x[1], x[2], x[3], x[4], x[5]]);
         }
         Ok(PyDualArm {
-            model: crate::system::build(&o).py_err()?,
+            model: super::guarded("DualArm.paper", || crate::system::build(&o).py_err())?,
         })
     }
 
@@ -185,7 +185,7 @@ impl PyDualArm {
     fn with_gravity(&self, g: &Bound<'_, PyAny>) -> PyResult<Self> {
         let g = super::real_arg(g, "g")?;
         Ok(PyDualArm {
-            model: self.model.with_gravity(g).py_err()?,
+            model: super::guarded("DualArm.with_gravity", || self.model.with_gravity(g).py_err())?,
         })
     }
 
