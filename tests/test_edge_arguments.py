@@ -6,6 +6,7 @@ rejected form the same exception, and every result must be a fresh array."""
 from __future__ import annotations
 
 import math
+import re
 import threading
 
 import numpy as np
@@ -134,7 +135,8 @@ def test_results_are_fresh_arrays(method: str) -> None:
         ([0.0] * 4, ValueError, "shape (5,)"),
         (np.zeros(6), ValueError, "shape (5,)"),
         (np.zeros((5, 1)), ValueError, "shape (5,)"),
-        ([True] * 5, TypeError, "booleans"),
+        ([True] * 5, TypeError, "q[0]: expected a real number, got a bool"),
+        (np.array([True] * 5), TypeError, "booleans"),
         (np.zeros(5, dtype=complex), TypeError, "complex"),
         ([0.0, 0.0, 1j, 0.0, 0.0], TypeError, "complex"),
         (["0", "0", "0", "0", "0"], TypeError, "strings"),
@@ -161,10 +163,23 @@ def test_the_second_and_third_arguments_are_named() -> None:
         arm.inverse_dynamics(Q, QD, QDD[:4] + [math.inf])
 
 
-def test_a_bool_inside_a_list_of_floats_is_read_as_numpy_reads_it() -> None:
-    """np.asarray([True, 0.5, ...]) is a float array: the general path's rule, kept."""
+def test_a_bool_inside_a_list_of_numbers_is_refused_where_it_sits() -> None:
+    """np.asarray([0.5, True]) is a float array: numpy would read the bool as 1.0, which
+    the README's rule (a bool where a number is meant is a TypeError) forbids."""
     arm = coopctl.Arm.paper()
-    np.testing.assert_array_equal(arm.fk([True, -0.25, 0.75, 1.5, -2.0]), arm.fk([1.0, -0.25, 0.75, 1.5, -2.0]))
+    for bad, at in (([0.0, 0, 0, 0, True], "q[4]"), ((0.5, np.bool_(False), 0, 0, 0), "q[1]")):
+        with pytest.raises(TypeError, match=rf"^{re.escape(at)}: expected a real number, got a bool"):
+            arm.fk(bad)
+    s = coopctl.DualArm.paper()
+    with pytest.raises(TypeError, match=r"^pose\[1\]: expected a real number, got a bool"):
+        coopctl.Plant(s, [0.12, False, 0.2, 0.15, 0, 0])
+    with pytest.raises(TypeError, match=r"kp\[3\]: expected a real number, got a bool"):
+        coopctl.Controller.pd(s, kp=[100.0, 100.0, 100.0, True])
+    # nested: a row of a (k, 4) matrix of path points
+    with pytest.raises(TypeError, match=r"^xi\[1\]\[2\]: expected a real number, got a bool"):
+        coopctl.Trajectory.sampled([0.0, 1.0], [[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, True, 0.0]])
+    # and a number is still a number, of whatever real type
+    np.testing.assert_array_equal(arm.fk([1, np.float32(-0.25), 0.75, np.int64(1), -2.0]), arm.fk([1.0, -0.25, 0.75, 1.0, -2.0]))
 
 
 def test_integers_beyond_int64_take_the_general_path() -> None:

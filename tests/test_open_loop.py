@@ -435,6 +435,11 @@ def test_log_arrays_are_built_once_and_read_only(system: coopctl.DualArm) -> Non
     d = r.to_dict()
     d["x0[z]"][:] = -1.0
     assert np.all(r.x0[:, 2] > 0)
+    # the 1-D logs too (they were the result's own read-only arrays)
+    for field in ("t", "squeeze", "violation", "kinetic", "potential"):
+        assert d[field] is not getattr(r, field), field
+        d[field][0] = 1e9
+        assert getattr(r, field)[0] != 1e9, field
     # An unpickled result builds its own arrays, equal to the original's.
     import pickle
 

@@ -262,6 +262,10 @@ fn array_arg_general(obj: &Bound<'_, PyAny>, what: &'static str, shape: &[usize]
             "{what}: a masked array is not accepted (its mask would be ignored); pass a.filled(value) or a.compressed()"
         )));
     }
+    // numpy casts a bool among numbers to 1.0 or 0.0: look for one first.
+    if let Some(at) = bool_entry(obj, 0)? {
+        return Err(PyTypeError::new_err(format!("{what}{at}: expected a real number, got a bool")));
+    }
     let np = obj.py().import("numpy")?;
     let asarray = np.getattr("asarray")?.call1((obj,)).map_err(|e| {
         PyTypeError::new_err(format!("{what}: expected an array of real numbers with shape {}: {e}", shape_str(shape)))
@@ -294,6 +298,29 @@ fn array_arg_general(obj: &Bound<'_, PyAny>, what: &'static str, shape: &[usize]
     let v: Vec<f64> = arr.as_array().iter().copied().collect();
     check_values(what, &v)?;
     Ok(v)
+}
+
+/// Where a Python or numpy bool sits in nested lists and tuples (`[i][j]`), if one does.
+fn bool_entry(obj: &Bound<'_, PyAny>, depth: usize) -> PyResult<Option<String>> {
+    use pyo3::types::{PyBool, PyList, PyTuple};
+    // Deeper nesting than any argument's shape is numpy's to refuse.
+    if depth > 8 || !(obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>()) {
+        return Ok(None);
+    }
+    for (i, item) in obj.try_iter()?.enumerate() {
+        let item = item?;
+        let numpy_bool = !item.is_instance_of::<PyBool>()
+            && item.hasattr("dtype")?
+            && item.getattr("ndim").and_then(|n| n.extract::<usize>()).unwrap_or(1) == 0
+            && item.getattr("dtype")?.getattr("kind")?.extract::<String>()? == "b";
+        if item.is_instance_of::<PyBool>() || numpy_bool {
+            return Ok(Some(format!("[{i}]")));
+        }
+        if let Some(inner) = bool_entry(&item, depth + 1)? {
+            return Ok(Some(format!("[{i}]{inner}")));
+        }
+    }
+    Ok(None)
 }
 
 /// A real number: a Python int or float, or a numpy integer or floating scalar (or a 0-d

@@ -1142,7 +1142,9 @@ impl PySimResult {
             let value = slf.getattr(field)?;
             let names = this.column_names(field).unwrap_or_default();
             if names.is_empty() && field != "estimates" && field != "diagnostics" {
-                d.set_item(field, value)?;
+                // The cached logs are read-only and shared; the dict's columns are the
+                // caller's to change.
+                d.set_item(field, value.call_method0("copy")?)?;
                 continue;
             }
             for (c, name) in names.iter().enumerate() {
