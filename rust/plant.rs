@@ -199,6 +199,15 @@ impl Plant {
     pub fn step(&mut self, tau: &[f64], dt: f64) -> Result<()> {
         let n = self.joint_count();
         check_vector("tau", tau, n)?;
+        if let Some(j) = beyond_max_torque(tau) {
+            return Err(Error::InvalidArgument {
+                what: "tau",
+                reason: format!(
+                    "joint torque {j} (robot 1's joints first) is {:e} N m, beyond {MAX_TORQUE:e} N m: no actuator gives it, and the dynamics lose their precision there",
+                    tau[j]
+                ),
+            });
+        }
         if !(dt.is_finite() && dt > 0.0) {
             return Err(Error::InvalidArgument {
                 what: "dt",
@@ -234,6 +243,17 @@ impl Plant {
                 t,
                 step: steps,
                 detail: "the state became non-finite".into(),
+            });
+        }
+        if let Some(j) = self.new_qd.iter().position(|v| v.abs() > MAX_JOINT_RATE) {
+            return Err(Error::Diverged {
+                t,
+                step: steps,
+                detail: format!(
+                    "joint {j}'s rate reached {} rad/s, beyond {MAX_JOINT_RATE:e} rad/s: the state ran away (the torques were {} N m at most)",
+                    crate::error::Num(self.new_qd[j]),
+                    crate::error::Num(tau.iter().fold(0.0_f64, |m, v| m.max(v.abs())))
+                ),
             });
         }
         self.state.q.as_mut_slice().copy_from_slice(self.new_q.as_slice());
@@ -419,6 +439,31 @@ impl Plant {
 /// Projects `(q, qd)` onto the manifold: Gauss-Newton minimum-norm corrections
 /// `dq = -Phi^T (Phi Phi^T)^-1 e` until the grasp error is below tolerance, then
 /// `qd -= Phi^T (Phi Phi^T)^-1 Phi qd`. `scratch` (N).
+/// Largest joint torque the plant takes, N m: ten orders above the paper scenario's
+/// peaks (tens of N m) and any actuator, yet small enough that the plant's accelerations
+/// stay inside floating point (a step that torque drives to a runaway fails on
+/// [`MAX_JOINT_RATE`]). `simulate` fails a run at the sample that commands more,
+/// naming the joint; [`Plant::step`] refuses it.
+pub const MAX_TORQUE: f64 = 1e12;
+
+/// The first torque of `tau` that is NaN, infinite or beyond [`MAX_TORQUE`] in magnitude
+/// (`!(|v| <= max)` is true for all three).
+#[inline]
+pub(crate) fn beyond_max_torque(tau: &[f64]) -> Option<usize> {
+    tau.iter().position(|v| !(v.abs() <= MAX_TORQUE))
+}
+
+/// Largest joint rate a step may end with, rad/s: five orders above any motor, and where
+/// the constraints' roundoff (`ulp(q) |qd|`, a joint winding by a radian a microsecond)
+/// still stays far below a micrometre a second. A step beyond it has run away (a torque
+/// of 1e8 N m on a wrist), and is a divergence, not a state to project and go on from.
+pub const MAX_JOINT_RATE: f64 = 1e6;
+
+/// Turns of a joint up to which [`project`] takes its angles' roundoff as the limit of
+/// its accuracy: a million (a passive run over hours); beyond, the joint is no wound-up
+/// arm but a state gone wrong, and the projection must meet its tolerance or fail.
+const MAX_WOUND_TURNS: f64 = 1e6;
+
 fn project(
     model: &DualArmModel,
     data: &mut PlantData,
@@ -434,7 +479,9 @@ fn project(
     // error that Newton no longer halves is that roundoff, and is accepted; an error it
     // still reduces is iterated on, so unwound joints are projected as tightly as ever.
     // (The floor is only worked out for a stagnating error: not on the common path.)
-    let floor = |q: &DVector<f64>| options.projection_tolerance * (q.iter().fold(0.0_f64, |m, v| m.max(v.abs())) / std::f64::consts::PI).max(1.0);
+    let floor = |q: &DVector<f64>| {
+        options.projection_tolerance * (q.iter().fold(0.0_f64, |m, v| m.max(v.abs())) / std::f64::consts::PI).clamp(1.0, MAX_WOUND_TURNS)
+    };
     let mut err = f64::INFINITY;
     let mut last = f64::INFINITY;
     for _ in 0..=options.projection_iterations {

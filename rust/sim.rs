@@ -27,7 +27,7 @@ use crate::disturbance::{DisturbanceState, Gaussian};
 use crate::error::{Error, Num, Result};
 use crate::model::Link;
 use crate::payload::Payload;
-use crate::plant::Plant;
+use crate::plant::{beyond_max_torque, Plant, MAX_TORQUE};
 use crate::trajectory::Trajectory;
 
 /// Two sample times closer than this (s) count as equal when a sample is tested against
@@ -1011,20 +1011,6 @@ pub fn simulate(plant: &mut Plant, controller: &mut dyn Controller, trajectory: 
     check_path(plant, trajectory, config.duration)?;
     sim.advance(plant, controller, trajectory, usize::MAX);
     Ok(sim.finish(plant, controller, trajectory))
-}
-
-/// Largest joint torque a controller may command, N m: ten orders above the paper
-/// scenario's peaks (tens of N m) and any actuator, yet small enough that the plant's
-/// accelerations stay well inside floating point. Beyond it the run fails at
-/// that sample, naming the joint.
-pub const MAX_TORQUE: f64 = 1e12;
-
-/// The first torque of `tau` that is NaN, infinite or beyond [`MAX_TORQUE`] in magnitude
-/// (`!(|v| <= max)` is true for all three): the commanded torques at a sample and the
-/// applied ones at every step.
-#[inline]
-fn beyond_max_torque(tau: &[f64]) -> Option<usize> {
-    tau.iter().position(|v| !(v.abs() <= MAX_TORQUE))
 }
 
 /// Largest spacing of the grid [`check_path`] checks a path on, s. 10 ms: a path the

@@ -68,6 +68,28 @@ def test_huge_durations_are_refused_before_allocating(system, hold, duration) ->
     assert "cap" in str(e.value) or "max_log_bytes" in str(e.value)
 
 
+def test_a_plant_step_refuses_an_absurd_torque_and_fails_a_runaway(system) -> None:
+    # Plant.step had neither simulate's torque bound nor a check on where the step ended:
+    # 1e12 N m left the plant 1.4 m off its grasps, with joint rates of 1e37 and no error.
+    p = coopctl.Plant(system, X0)
+    before = p.state
+    with pytest.raises(ValueError, match=r"^tau: joint torque 6 \(robot 1's joints first\) is -2e12 N m, beyond 1e12 N m"):
+        p.step(np.zeros(5), [0, -2e12, 0, 0, 0], 1e-3)
+    for tau in (1e12, 1e8):
+        with pytest.raises(coopctl.DivergenceError, match=r"rad/s|projection"):
+            p.step(np.full(5, tau), np.zeros(5), 1e-3)
+        # the plant keeps its state
+        assert p.t == 0.0
+        np.testing.assert_array_equal(p.state["q1"], before["q1"])
+        np.testing.assert_array_equal(p.state["qd2"], before["qd2"])
+    # A large torque that does not run away is integrated and projected as ever: both
+    # grasps held to 1e-12 m and 1e-9 m/s at joint rates of 1e4 rad/s.
+    p.step(np.full(5, 1e6), np.zeros(5), 1e-3)
+    assert np.abs(p.state["qd1"]).max() > 1e4
+    pos, vel = p.constraint_violation()
+    assert pos < 1e-12 and vel < 1e-9
+
+
 def test_the_log_budget_says_how_much_and_the_period_that_fits(system, hold) -> None:
     # The adaptive law for 3e4 s logged at 1 kHz: 26+ GB (issue 9).
     c = coopctl.Controller.adaptive(system)
