@@ -105,6 +105,18 @@ pub struct Schedule {
     pub log_every: usize,
 }
 
+impl Schedule {
+    /// Rows a run logs at most: one every `log_every` steps from step 0, and the closing
+    /// row at the end.
+    pub fn log_rows(&self) -> usize {
+        rows_logged(self.steps, self.log_every)
+    }
+}
+
+fn rows_logged(steps: usize, log_every: usize) -> usize {
+    steps.div_ceil(log_every).saturating_add(1)
+}
+
 fn positive(what: &'static str, v: f64) -> Result<()> {
     if v.is_finite() && v > 0.0 {
         Ok(())
@@ -180,19 +192,32 @@ fn log_budget(config: &SimConfig, schedule: &Schedule, k: usize, n: usize, estim
         .try_fold(0usize, |a, &b| a.checked_add(b))
         .ok_or_else(too_large)?;
     let row_bytes = columns.checked_mul(std::mem::size_of::<f64>()).ok_or_else(too_large)?;
-    let rows = (schedule.steps / schedule.log_every).checked_add(2).ok_or_else(too_large)?;
+    let rows = schedule.log_rows();
     let need = rows.checked_mul(row_bytes);
     if need.is_some_and(|b| b <= config.max_log_bytes) {
         return Ok(());
     }
-    let fit_rows = (config.max_log_bytes / row_bytes).saturating_sub(2).max(1);
-    let every = (schedule.steps as f64 / fit_rows as f64).ceil().max(1.0);
-    let period = every * config.plant_step;
+    let need = format!("{:.3e} bytes ({rows} rows of {row_bytes} B)", rows as f64 * row_bytes as f64);
+    let fit_rows = config.max_log_bytes / row_bytes;
+    if fit_rows < 2 || schedule.steps == 0 {
+        // Every run logs its start and its end: no period is coarse enough.
+        return Err(Error::ResourceLimit {
+            what: "max_log_bytes",
+            reason: format!(
+                "the logs of this run would need {need}, above max_log_bytes = {} B, and no log_period fits: the two rows every run logs (its start and its end) need {} B; raise max_log_bytes",
+                config.max_log_bytes,
+                2 * row_bytes
+            ),
+        });
+    }
+    // The fewest plant steps per row whose rows fit (rows_logged falls as `every` grows).
+    let every = schedule.steps.div_ceil(fit_rows - 1);
+    debug_assert!(rows_logged(schedule.steps, every) <= fit_rows);
+    let period = every as f64 * config.plant_step;
     Err(Error::ResourceLimit {
         what: "log_period",
         reason: format!(
-            "the logs of this run would need {:.3e} bytes ({rows} rows of {row_bytes} B), above max_log_bytes = {} B; decimate: log_period >= {period:e} s ({every} plant steps) keeps them within it, or raise max_log_bytes",
-            rows as f64 * row_bytes as f64,
+            "the logs of this run would need {need}, above max_log_bytes = {} B; decimate: log_period >= {period:e} s ({every} plant steps) keeps them within it, or raise max_log_bytes",
             config.max_log_bytes
         ),
     })
@@ -624,7 +649,7 @@ impl Simulation {
         config.disturbance.validate(n)?;
         controller.check_control_period(config.control_period)?;
         log_budget(config, &schedule, k, n, controller.estimates().len(), controller.diagnostics().len())?;
-        let rows = schedule.steps / schedule.log_every + 2;
+        let rows = schedule.log_rows();
         let z = |m: usize| vec![0.0; m];
         Ok(Simulation {
             config: config.clone(),

@@ -110,6 +110,16 @@ def test_the_log_budget_says_how_much_and_the_period_that_fits(system, hold) -> 
     assert r.outcome == "completed" and r.config["max_log_bytes"] == budget
     with pytest.raises(ValueError):
         coopctl.simulate(coopctl.Plant(system, X0), c, hold, duration=1.0, log_period=period - 1e-3, max_log_bytes=budget)
+    # A budget below the two rows every run logs has no period that fits: it says so,
+    # where it once suggested log_period >= 1 s, itself refused.
+    row = _logs_bytes_per_row(4, 10, len(c.estimates), len(c.diagnostics))
+    with pytest.raises(ValueError, match=rf"^max_log_bytes: .*no log_period fits: the two rows every run logs \(its start and its end\) need {2 * row} B; raise max_log_bytes"):
+        coopctl.simulate(coopctl.Plant(system, X0), c, hold, duration=1.0, max_log_bytes=2 * row - 1)
+    # and at exactly two rows the suggested period is the whole run, which fits
+    with pytest.raises(ValueError, match=r"log_period >= 1e0 s \(1000 plant steps\)"):
+        coopctl.simulate(coopctl.Plant(system, X0), c, hold, duration=1.0, max_log_bytes=2 * row)
+    r = coopctl.simulate(coopctl.Plant(system, X0), c, hold, duration=1.0, log_period=1.0, max_log_bytes=2 * row)
+    assert len(r.t) == 2 and r.outcome == "completed"
 
 
 def test_a_tiny_plant_step_is_refused_at_once(system, hold) -> None:
