@@ -40,6 +40,12 @@ pub struct FreeCoordinates {
     pub free: Vec<usize>,
     /// (6 - k) indices of the dependent ones.
     pub dependent: Vec<usize>,
+    /// Whether the dependent coordinates move with the free ones at the reference pose
+    /// (their rows of the feasible velocities' orthonormal basis exceed 1e-9, roundoff
+    /// where they are truly still). The paper pair's `y` and `yaw` stay 0 by its
+    /// symmetry; a paper arm facing a PUMA sways in `y` as it turns in `yaw`, and a path
+    /// of it must be completed on the manifold, not solved with `y` held.
+    pub dependent_move: bool,
 }
 
 impl FreeCoordinates {
@@ -236,6 +242,7 @@ impl DualArmModel {
             free: FreeCoordinates {
                 free: (0..6).collect(),
                 dependent: vec![],
+                dependent_move: false,
             },
             reference_pose: x0,
             reference_joints: [vec![], vec![]],
@@ -244,6 +251,47 @@ impl DualArmModel {
         model.reference_joints = joints;
         model.free = model.compute_free_coordinates()?;
         Ok(model)
+    }
+
+    /// Whether the dependent object coordinates move with the free ones (see
+    /// [`FreeCoordinates::dependent_move`]).
+    pub fn dependent_coordinates_move(&self) -> bool {
+        self.free.dependent_move
+    }
+
+    /// Checks full object poses (each 6) against the manifold: their free coordinates
+    /// are completed one after another from the reference state (each from the last, so
+    /// a path stays on one branch), and their dependent coordinates must be what the
+    /// closed chain gives there, to 1e-9 (m or rad). `what` names the poses in errors.
+    /// Allocates (set-up).
+    pub fn check_poses_on_manifold(&self, poses: &[&[f64]], what: &str) -> Result<()> {
+        let mut data = DualArmData::new(self);
+        data.q[0] = DVector::from_column_slice(&self.reference_joints[0]);
+        data.q[1] = DVector::from_column_slice(&self.reference_joints[1]);
+        data.x0 = self.reference_pose;
+        for (r, pose) in poses.iter().enumerate() {
+            check_vector("object pose", pose, 6)?;
+            let xi: Vec<f64> = self.free.free.iter().map(|&i| pose[i]).collect();
+            complete(self, &mut data, &xi).map_err(|e| Error::Infeasible {
+                what: "trajectory",
+                detail: format!("{what}[{r}]: the plate cannot take its free coordinates ({}): {e}", self.free.names().join(", ")),
+            })?;
+            for &i in &self.free.dependent {
+                if !((pose[i] - data.x0[i]).abs() <= 1e-9) {
+                    return Err(Error::Infeasible {
+                        what: "trajectory",
+                        detail: format!(
+                            "{what}[{r}]: {} is {}, but at its free coordinates ({}) the closed chain puts it at {} (dependent coordinates follow from the free ones)",
+                            COORDINATE_NAMES[i],
+                            crate::error::Num(pose[i]),
+                            self.free.names().join(", "),
+                            crate::error::Num(data.x0[i])
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 
     /// The same system under gravity `g` m/s^2 along world -z (0 switches it off).
@@ -375,8 +423,9 @@ impl DualArmModel {
                 detail: format!("no subset of object coordinates parametrises the {k} feasible directions (best sigma_min {smin:.3e})"),
             });
         }
-        let dependent = (0..6).filter(|i| !free.contains(i)).collect();
-        Ok(FreeCoordinates { free, dependent })
+        let dependent: Vec<usize> = (0..6).filter(|i| !free.contains(i)).collect();
+        let dependent_move = dependent.iter().any(|&i| basis.row(i).amax() > 1e-9);
+        Ok(FreeCoordinates { free, dependent, dependent_move })
     }
 }
 

@@ -483,6 +483,7 @@ impl Codec for DualArmModel {
         }
         w.usizes(&self.free.free);
         w.usizes(&self.free.dependent);
+        w.usize(self.free.dependent_move as usize);
         w.f64s(self.reference_pose.as_slice());
         for q in &self.reference_joints {
             w.f64s(q);
@@ -499,6 +500,11 @@ impl Codec for DualArmModel {
         let free = FreeCoordinates {
             free: r.usizes()?,
             dependent: r.usizes()?,
+            dependent_move: match r.usize()? {
+                0 => false,
+                1 => true,
+                _ => return Err(corrupt("free coordinates: dependent_move is not a bool")),
+            },
         };
         if free.free.iter().chain(&free.dependent).any(|&i| i >= 6) || free.free.len() + free.dependent.len() != 6 {
             return Err(corrupt("free coordinates: not a partition of the 6 pose coordinates"));

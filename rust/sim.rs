@@ -1079,6 +1079,11 @@ pub struct PathCheck {
     xdd: Vec<f64>,
     data: [crate::kinematics::ArmData; 2],
     jw: [nalgebra::Matrix6xX<f64>; 2],
+    /// For a pair whose dependent coordinates move with the free ones
+    /// ([`DualArmModel::dependent_coordinates_move`]): the closed chain at the last point
+    /// checked, from which the next is completed on the manifold (holding the dependent
+    /// coordinates at their start would leave it). `None` where they stay still.
+    chain: Option<Box<crate::closed_chain::DualArmData>>,
 }
 
 impl PathCheck {
@@ -1093,6 +1098,15 @@ impl PathCheck {
         let q = plant.state.q.as_slice();
         let end = trajectory.end_time().min(duration).max(0.0);
         let intervals = if end > 0.0 { ((end / PATH_CHECK_STEP).ceil() as usize).max(100) } else { 0 };
+        let chain = if model.dependent_coordinates_move() {
+            let mut chain = crate::closed_chain::DualArmData::new(model);
+            chain.q[0].copy_from_slice(&q[..n1]);
+            chain.q[1].copy_from_slice(&q[n1..]);
+            chain.x0 = start;
+            Some(Box::new(chain))
+        } else {
+            None
+        };
         Ok(PathCheck {
             start,
             seeds: [q[..n1].to_vec(), q[n1..].to_vec()],
@@ -1104,6 +1118,7 @@ impl PathCheck {
             xdd: vec![0.0; k],
             data: [crate::kinematics::ArmData::new(&model.arms[0]), crate::kinematics::ArmData::new(&model.arms[1])],
             jw: [nalgebra::Matrix6xX::zeros(n1), nalgebra::Matrix6xX::zeros(model.arms[1].dof())],
+            chain,
         })
     }
 
@@ -1119,9 +1134,18 @@ impl PathCheck {
             for (j, &i) in model.free.free.iter().enumerate() {
                 x0[i] = self.xi[j];
             }
-            let joints = model
-                .joints(&x0, Some([&self.seeds[0], &self.seeds[1]]))
-                .map_err(|e| at_path_point(e, t, &x0))?;
+            let joints = match self.chain.as_deref_mut() {
+                None => model
+                    .joints(&x0, Some([&self.seeds[0], &self.seeds[1]]))
+                    .map_err(|e| at_path_point(e, t, &x0))?,
+                Some(chain) => {
+                    // Newton from the last point keeps the branch; the IK of a pose with
+                    // the dependent coordinates held would not be on the manifold.
+                    crate::closed_chain::complete(model, chain, &self.xi).map_err(|e| at_path_point(e, t, &x0))?;
+                    x0 = chain.x0;
+                    [chain.q[0].as_slice().to_vec(), chain.q[1].as_slice().to_vec()]
+                }
+            };
             for (i, qi) in joints.iter().enumerate() {
                 let arm = &model.arms[i];
                 crate::kinematics::forward_kinematics(arm, &mut self.data[i], qi);

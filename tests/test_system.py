@@ -400,3 +400,39 @@ def test_gravity_is_the_systems_and_each_arm_reads_it_back() -> None:
     # the arm's gravity torque is the one of that g: g(q) scales with it
     q = np.array([0.1, -0.4, 0.9, 0.3, 0.2])
     np.testing.assert_allclose(s.arms[0].gravity(q), coopctl.Arm.paper().gravity(q) * 3.7 / 9.81, rtol=1e-12, atol=1e-15)
+
+
+def test_a_pair_whose_dependent_coordinates_move_follows_a_path_on_the_manifold() -> None:
+    # A paper arm facing a PUMA: y is dependent and sways as yaw turns. The path check
+    # and the pose-based trajectories held y at its start, off the manifold: a yaw path
+    # failed its check at t = 0.01 s, and an exact end pose was refused.
+    paper, puma = coopctl.DualArm.paper(), coopctl.DualArm.paper(arm="puma560")
+    s = coopctl.DualArm.paper(arm2="puma560", home=(paper.home[0], puma.home[1]), reference_pose=paper.reference_pose)
+    assert s.free_coordinates == ["x", "z", "roll", "pitch", "yaw"]
+    x0 = np.array(s.reference_pose)
+    xi_end = x0[s.free_indices] + [0, 0, 0, 0, 0.05]
+    end = s.object_model(xi_end, np.zeros(5)).x0
+    assert abs(end[1] - x0[1]) > 1e-3  # y moves with yaw
+    for path in (coopctl.Trajectory.quintic(x0[s.free_indices], xi_end, 1.0), coopctl.Trajectory.quintic(x0, end, 1.0, system=s)):
+        r = coopctl.simulate(coopctl.Plant(s, x0), coopctl.Controller.computed_torque(s), path, duration=1.2)
+        assert r.outcome == "completed", r.error
+        # computed torque on the exact model tracks, and the plate ends where the
+        # closed chain puts it (an independent completion: object_model)
+        assert np.abs(r.error_history).max() < 1e-4
+        np.testing.assert_allclose(r.x0[-1], end, atol=1e-5)
+    # an end pose off the manifold is refused, naming the coordinate and where it would be
+    bad = end.copy()
+    bad[1] += 0.01
+    with pytest.raises(coopctl.InfeasibleError, match=rf"\[start, end\]\[1\]: y is 0\.016.*closed chain puts it at {end[1]:.6f}"):
+        coopctl.Trajectory.quintic(x0, bad, 1.0, system=s)
+    with pytest.raises(coopctl.InfeasibleError, match=r"points\[2\]: y is"):
+        coopctl.Trajectory.via([x0, end, bad], [0.0, 1.0, 2.0], system=s)
+    # a pickled system keeps the property
+    import pickle
+
+    s2 = pickle.loads(pickle.dumps(s))
+    with pytest.raises(coopctl.InfeasibleError, match=r"closed chain puts it at"):
+        coopctl.Trajectory.quintic(x0, bad, 1.0, system=s2)
+    # and the paper pair, whose y and yaw stay 0, keeps its plain rule
+    with pytest.raises(coopctl.InfeasibleError, match=r"y is not a free coordinate of this system"):
+        coopctl.Trajectory.quintic(paper.reference_pose, np.array(paper.reference_pose) + [0, 0.01, 0, 0, 0, 0], 1.0, system=paper)

@@ -44,7 +44,9 @@ pub struct PyTrajectory {
 impl PyTrajectory {
     /// Rest-to-rest minimum-jerk motion over `duration` s, at rest before and after.
     /// Without `system`, `start` and `end` are free-coordinate vectors (k,); with it, they
-    /// are full object poses x0 (6,) whose dependent coordinates must agree.
+    /// are full object poses x0 (6,) whose dependent coordinates must be the closed
+    /// chain's at their free ones (equal for a pair whose dependent coordinates stay
+    /// still, as the paper pair's `y` and `yaw`).
     #[staticmethod]
     #[pyo3(signature = (start, end, duration, *, system = None))]
     fn quintic(start: &Bound<'_, PyAny>, end: &Bound<'_, PyAny>, duration: &Bound<'_, PyAny>, system: Option<super::SystemArg<'_>>) -> PyResult<Self> {
@@ -53,7 +55,13 @@ impl PyTrajectory {
             Some(s) => {
                 let a = vec_arg(start, "start", 6)?;
                 let b = vec_arg(end, "end", 6)?;
-                Trajectory::quintic_between_poses(&s.model.free, &a, &b, duration)
+                if s.model.dependent_coordinates_move() {
+                    super::guarded("Trajectory.quintic", || s.model.check_poses_on_manifold(&[&a, &b], "[start, end]").py_err())?;
+                    let pick = |x: &[f64]| s.model.free.free.iter().map(|&i| x[i]).collect::<Vec<f64>>();
+                    Trajectory::quintic(&pick(&a), &pick(&b), duration)
+                } else {
+                    Trajectory::quintic_between_poses(&s.model.free, &a, &b, duration)
+                }
             }
             None => {
                 let a = free_vector(start, "start")?;
@@ -213,6 +221,11 @@ fn path_rows(obj: &Bound<'_, PyAny>, what: &'static str, m: usize, system: Optio
         return Err(PyValueError::new_err(format!("{what}: with system, rows are object poses x0 of 6, got {width}")));
     }
     let free = &s.model.free;
+    if s.model.dependent_coordinates_move() {
+        let poses: Vec<&[f64]> = rows.iter().map(|r| r.as_slice()).collect();
+        super::guarded(what, || s.model.check_poses_on_manifold(&poses, what).py_err())?;
+        return Ok(rows.iter().map(|row| free.free.iter().map(|&i| row[i]).collect()).collect());
+    }
     for (r, row) in rows.iter().enumerate() {
         for &i in &free.dependent {
             if (row[i] - rows[0][i]).abs() > 1e-12 {
