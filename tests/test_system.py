@@ -282,6 +282,19 @@ def test_init_writes_a_commented_template_that_loads_and_runs(tmp_path: Path, ca
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
+def test_the_template_header_names_the_keys_a_quintic_path_needs() -> None:
+    """The template's first lines say what is required; quintic, its (default) kind,
+    needs end as well as start, and the reader says so."""
+    from coopctl import cli
+
+    text = cli.shipped_scenarios()["template"].read_text()
+    header = text.split("\n[scenario]")[0]
+    assert "start and end for quintic" in header
+    no_end = "\n".join(line for line in text.splitlines() if not line.startswith("end = "))
+    with pytest.raises(scn.ScenarioError, match=r"\[trajectory\] end: is required for a quintic"):
+        scn.loads(no_end)
+
+
 def test_show_prints_the_shipped_scenarios(capsys: pytest.CaptureFixture[str]) -> None:
     from coopctl import bench_control, cli
 
