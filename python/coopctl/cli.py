@@ -9,7 +9,7 @@ benchmark case).
 
 ``coopctl run [SCENARIO.toml] [--out DIR] [--force] [--no-plots] [--duration T]`` runs a scenario
 (the paper's by default: ``Scenario.paper()``), the controllers on a pool of threads, one
-per core (the simulation releases the GIL), and writes into ``DIR`` (``coopctl-out/`` by default):
+per core and at most one per controller (the simulation releases the GIL), and writes into ``DIR`` (``coopctl-out/`` by default):
 the figures (PNG), ``report.md`` (the scenario's parameters and a metrics table per
 controller) and ``results.npz`` (every log, keys ``<label>/<field>``, including the
 controller's ``<label>/diagnostics`` and ``<label>/diagnostic_names``). It prints the
@@ -345,8 +345,8 @@ def _inconclusive(run: scn.RunResult, shortened: bool) -> bool:
 
 
 def run_scenario(s: scn.Scenario, progress: bool = False) -> scn.ScenarioResult:
-    """Runs every controller of ``s``, one thread each (a bar of finished runs on a
-    terminal with ``progress``). Ctrl-C (KeyboardInterrupt in the main thread) stops
+    """Runs every controller of ``s`` on a pool of min(number of controllers, CPU
+    count) threads (a bar of finished runs on a terminal with ``progress``). Ctrl-C (KeyboardInterrupt in the main thread) stops
     every run within a chunk of plant steps; the partial runs come back with outcome
     "interrupted"."""
     scn.check_controllers(s)

@@ -223,7 +223,8 @@ class SystemSpec:
 
     @property
     def joints(self) -> int:
-        """Joint torques of both arms."""
+        """The number of joints of both arms together (robot 1's plus robot 2's): the
+        length of a joint-torque vector, e.g. of a per-joint disturbance amplitude."""
         return self.arm_joints(1) + self.arm_joints(2)
 
     def kwargs(self) -> dict[str, Any]:
