@@ -24,6 +24,17 @@ import coopctl
 from coopctl import scenario as scn
 
 
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1 (a count of samples, runs or workers)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
 def sample_scenarios(base: scn.Scenario, samples: int, seed: int) -> list[scn.Scenario]:
     """`samples` copies of `base` with random controller-model uncertainty."""
     rng = np.random.default_rng(seed)
@@ -61,8 +72,8 @@ def summarise(results: list[scn.ScenarioResult]) -> dict[str, dict[str, object]]
 
 def main(argv: list[str] | None = None) -> dict[str, dict[str, object]]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--samples", type=int, default=32)
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--samples", type=positive_int, default=32, help="samples (>= 1, default 32)")
+    ap.add_argument("--workers", type=positive_int, default=2, help="threads (>= 1, default 2)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--duration", type=float, default=None, help="override T (s)")
     ap.add_argument("--scenario", default=None, help="a scenario file (default: the paper's)")

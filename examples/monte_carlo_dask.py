@@ -29,6 +29,17 @@ import numpy as np
 from coopctl import scenario as scn
 
 
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1 (a count of samples, runs or workers)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
+    return n
+
+
 def sample_scenarios(base: scn.Scenario, samples: int, seed: int) -> list[scn.Scenario]:
     """`samples` copies of `base` with random controller-model uncertainty."""
     rng = np.random.default_rng(seed)
@@ -97,8 +108,8 @@ def plot(errors: dict[str, np.ndarray], names: list[str], path: Path) -> Path:
 
 def main(argv: list[str] | None = None) -> dict[str, np.ndarray]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--runs", type=int, default=10_000, help="total runs, all controllers together (default 10000)")
-    ap.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
+    ap.add_argument("--runs", type=positive_int, default=10_000, help="total runs, all controllers together (>= 1, default 10000)")
+    ap.add_argument("--workers", type=positive_int, default=2, help="LocalCluster worker processes (>= 1, default 2)")
     ap.add_argument("--scheduler", default=None, help="address of a running dask scheduler instead of a LocalCluster")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--duration", type=float, default=None, help="override T (s); the hold phase starts at 4 s")

@@ -57,3 +57,24 @@ def test_dask_monte_carlo_writes_the_hold_error_distribution(tmp_path) -> None:
         assert e.tobytes() == np.asarray(run.result.metrics["hold_rms_error"]).tobytes()
     else:
         assert np.isnan(e).all()
+
+
+def test_the_examples_refuse_counts_below_one_with_a_usage_error(capsys) -> None:
+    """--samples/--runs/--workers below 1 are argparse errors (exit 2, naming the
+    option), not a report of "-3 samples", an empty figure or a traceback."""
+    import pytest
+
+    for example, args in (
+        (EXAMPLE, ["--samples", "-3"]),
+        (EXAMPLE, ["--samples", "0"]),
+        (EXAMPLE, ["--workers", "0"]),
+        (DASK_EXAMPLE, ["--runs", "-8"]),
+        (DASK_EXAMPLE, ["--runs", "0"]),
+        (DASK_EXAMPLE, ["--workers", "0"]),
+    ):
+        mc = runpy.run_path(str(example))
+        with pytest.raises(SystemExit) as exc:
+            mc["main"]([*args, "--duration", "0.1"])
+        assert exc.value.code == 2, (example.name, args)
+        err = capsys.readouterr().err
+        assert f"argument {args[0]}" in err and "at least 1" in err, err
