@@ -112,8 +112,16 @@ def test_a_raising_python_controller_fails_its_run_and_the_others_are_written(tm
                           capture_output=True, text=True, timeout=300, check=False, env=dict(os.environ, PYTHONPATH=env_path))
     assert proc.returncode == 1, proc.stderr  # a run whose outcome is not the expected one
     assert "Traceback" not in proc.stderr
-    labels = {k.split("/")[0] for k in np.load(tmp_path / "o" / "results.npz").files}
+    data = np.load(tmp_path / "o" / "results.npz")
+    labels = {k.split("/")[0] for k in data.files}
     assert "mine" in labels and len(labels) == len(s.controllers) + 1
+    # How each run ended is in the npz too, not only in the report.
+    assert str(data["mine/outcome"]) == "failed"
+    assert "RuntimeError: bug in my law" in str(data["mine/error"])
+    assert 0.02 <= float(data["mine/failure_time"]) < 0.05
+    for c in s.controllers:
+        assert str(data[f"{c.name}/outcome"]) == "completed" and str(data[f"{c.name}/error"]) == ""
+        assert np.isnan(data[f"{c.name}/failure_time"])
     report = (tmp_path / "o" / "report.md").read_text()
     assert "RuntimeError: bug in my law" in report
 

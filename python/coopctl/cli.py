@@ -12,7 +12,9 @@ benchmark case).
 per core and at most one per controller (the simulation releases the GIL), and writes into ``DIR`` (``coopctl-out/`` by default):
 the figures (PNG), ``report.md`` (the scenario's parameters and a metrics table per
 controller) and ``results.npz`` (every log, keys ``<label>/<field>``, including the
-controller's ``<label>/diagnostics`` and ``<label>/diagnostic_names``). It prints the
+controller's ``<label>/diagnostics`` and ``<label>/diagnostic_names``, and how the run
+ended: ``<label>/outcome``, ``<label>/error`` ("" if none) and ``<label>/failure_time``
+(s, NaN if none)). It prints the
 metrics table. A run that fails (a diverging controller) is reported, not hidden: its
 partial logs are written and plotted and the table says where it failed. The exit status
 is 1 when a run's outcome is not the one its scenario expects (a controller entry may say
@@ -313,6 +315,11 @@ def write_npz(result: scn.ScenarioResult, out: Path) -> Path:
             if columns and name != "diagnostics":
                 arrays[f"{run.label}/columns/{name}"] = np.asarray(columns, dtype=str)
         arrays[f"{run.label}/t0"] = np.asarray(r.t0)
+        # How the run ended, beside its logs: "completed", "failed" or "interrupted", the
+        # error ("" for none) and the failure time (s, NaN for none).
+        arrays[f"{run.label}/outcome"] = np.asarray(r.outcome, dtype=str)
+        arrays[f"{run.label}/error"] = np.asarray(r.error or "", dtype=str)
+        arrays[f"{run.label}/failure_time"] = np.asarray(np.nan if r.failure_time is None else float(r.failure_time))
         for k, v in run.gains.items():
             arrays[f"{run.label}/gains/{k}"] = np.asarray(v)
         arrays[f"{run.label}/diagnostic_names"] = np.asarray(r.diagnostic_names, dtype=str)
