@@ -373,3 +373,38 @@ def test_bench_control_refuses_empty_or_repeated_selections(tmp_path: Path) -> N
                        (["--controllers", ","], "--controllers: names no controller")):
         res = run_cli("bench-control", *args, "--no-plots", "--out", str(tmp_path / "b"))
         assert res.returncode == 2 and what in res.stderr, (args, res.stderr)
+
+
+def test_a_killed_runs_staging_directory_is_removed_by_the_next_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A SIGKILLed run leaves .OUT.tmp-PID-xxxxxxxx beside --out; the next run into the
+    same OUT removes those of dead processes, and nothing else."""
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    child.wait()
+    dead = child.pid
+    stale = tmp_path / f".out.tmp-{dead}-0123abcd"
+    stale.mkdir()
+    (stale / "results.npz").write_bytes(b"partial")
+    keep = [
+        tmp_path / f".out.tmp-{os.getpid()}-0123abcd",  # a live process's (a run in progress)
+        tmp_path / f".other.tmp-{dead}-0123abcd",  # another OUT's
+        tmp_path / f".out.tmp-{dead}-notmine",  # not coopctl's naming
+        tmp_path / f"out.tmp-{dead}-0123abcd",  # not hidden
+    ]
+    for p in keep:
+        p.mkdir()
+    target = tmp_path / "elsewhere"
+    target.mkdir()
+    (target / "precious").write_text("x")
+    link = tmp_path / f".out.tmp-{dead}-fedcba98"
+    link.symlink_to(target)
+    out = tmp_path / "out"
+    assert cli.main(["run", str(quick_file(tmp_path, 0.05)), "--no-plots", "--out", str(out)]) == 0
+    assert not stale.exists()
+    assert str(stale) in capsys.readouterr().err
+    for p in keep:
+        assert p.is_dir(), p
+    assert link.is_symlink() and (target / "precious").exists()
+    assert (out / "results.npz").exists()
+    assert sorted(p.name for p in tmp_path.iterdir() if ".tmp-" in p.name) == sorted(
+        [p.name for p in keep] + [link.name]
+    )

@@ -22,7 +22,9 @@ is 1 when a run's outcome is not the one its scenario expects (a controller entr
 
 ``--out`` is checked before the run: a non-empty directory is refused unless ``--force``
 (which replaces the files an earlier run wrote, never others). Everything is written into a
-temporary sibling directory and renamed into place. Ctrl-C stops the runs within half a
+temporary sibling directory (``.OUT.tmp-PID-xxxxxxxx``) and renamed into place; the
+staging directories of OUT that a killed run left (their PID no longer alive) are
+removed by the next run into the same place. Ctrl-C stops the runs within half a
 second, writes the partial results (outcome ``interrupted``) and exits with status 130;
 during the figures it drops them and writes the rest; during the last writes it lets
 them finish (status 130 either way).
@@ -38,6 +40,7 @@ import argparse
 import contextlib
 import dataclasses
 import os
+import re
 import secrets
 import shutil
 import signal
@@ -452,10 +455,47 @@ def _staging_dir(out_dir: Path) -> Path:
     raise OSError(f"--out: could not create a staging directory in {str(parent)!r}")
 
 
+def _pid_alive(pid: int) -> bool:
+    """Whether a process ``pid`` exists on this machine (one of another user counts)."""
+    if pid <= 0:
+        return True  # not a PID coopctl wrote: leave its directory alone
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, OSError):
+        return True
+    return True
+
+
+def remove_stale_staging(out_dir: Path) -> list[Path]:
+    """Removes the staging directories of ``out_dir`` that a killed ``coopctl run`` left
+    (``.<OUT>.tmp-<PID>-<8 hex digits>`` beside it, see ``_staging_dir``) whose process is
+    no longer alive; returns them. Only directories of exactly that name are touched (no
+    symlinks, nothing of another name or another OUT, none of a live process)."""
+    parent = out_dir.absolute().parent
+    pattern = re.compile(rf"\.{re.escape(out_dir.name)}\.tmp-([0-9]+)-[0-9a-f]{{8}}")
+    removed = []
+    try:
+        entries = list(parent.iterdir())
+    except OSError:
+        return []
+    for p in entries:
+        m = pattern.fullmatch(p.name)
+        if m is None or p.is_symlink() or not p.is_dir() or _pid_alive(int(m.group(1))):
+            continue
+        shutil.rmtree(p, ignore_errors=True)
+        if not p.exists():
+            removed.append(p)
+    return removed
+
+
 def _run(args: argparse.Namespace, out: TextIO) -> int:
     s, shortened = _load(args)
     out_dir = Path(args.out)
     check_out(out_dir, args.force)
+    for p in remove_stale_staging(out_dir):
+        print(f"coopctl: removed {str(p)!r}, the staging directory of an earlier run that was killed", file=sys.stderr)
     # Everything is written into a hidden sibling directory, then renamed into place:
     # a failure or a kill mid-write never leaves a partial or mixed output.
     staging = _staging_dir(out_dir)
