@@ -231,3 +231,64 @@ def test_the_report_and_the_scene_describe_a_callable_or_via_path_as_it_is() -> 
     )
     res = scn.run_scenario(dataclasses.replace(via, controllers=via.controllers[:1]))
     assert "x0 = [0.14, 0, 0.15, 0.2, 0.05, 0]" in plots.scene_figure(res).axes[1].get_title()
+
+
+def one_controller() -> scn.Scenario:
+    """The paper scenario cut to one controller, short."""
+    p = scn.Scenario.paper()
+    return dataclasses.replace(p, duration=0.02, controllers=p.controllers[:1])
+
+
+@pytest.mark.parametrize(
+    ("changes", "exc", "match"),
+    [
+        ({"uncertainty": None}, TypeError, r"Scenario: uncertainty: must be an Uncertainty, got NoneType"),
+        ({"initial_error": None}, TypeError, r"Scenario: initial_error: must be a list of 6 numbers"),
+        ({"initial_error": (0.0, 0.0, 0.0, 0.0)}, ValueError, r"Scenario: initial_error: must be a list of 6 numbers"),
+        ({"initial_error": (0.005,)}, ValueError, r"Scenario: initial_error: must be a list of 6 numbers"),
+        ({"initial_error": (0.0, 0.0, float("nan"), 0.0, 0.0, 0.0)}, ValueError, r"initial_error\[2\]: must be a finite number"),
+        ({"initial_error": (0.0, 0.0, "1", 0.0, 0.0, 0.0)}, TypeError, r"initial_error\[2\]: must be a finite number"),
+        ({"duration": 0.0}, ValueError, r"Scenario: duration: must be positive"),
+        ({"plant_step": "1e-3"}, TypeError, r"Scenario: plant_step: must be a number"),
+        ({"gravity": -9.81}, ValueError, r"Scenario: gravity: is the magnitude of g"),
+        ({"max_log_bytes": 0}, ValueError, r"Scenario: max_log_bytes: must be a positive number of bytes"),
+        ({"controllers": (None,)}, TypeError, r"Scenario: controllers\[0\]: must be a ControllerSpec"),
+        ({"trajectory": None}, TypeError, r"Scenario: trajectory: must be a TrajectorySpec"),
+        ({"name": 3}, TypeError, r"Scenario: name: must be a string"),
+    ],
+)
+def test_scenario_fields_set_in_python_are_checked_by_the_readers_rules(changes: dict, exc: type, match: str) -> None:
+    with pytest.raises(exc, match=match):
+        dataclasses.replace(one_controller(), **changes)
+
+
+def test_scenario_fields_are_normalised_and_uncertainty_is_checked() -> None:
+    s = dataclasses.replace(one_controller(), initial_error=np.array([0.001, 0, 0, 0, 0, 0]), duration=1, controllers=[scn.ControllerSpec(kind="pd")])
+    assert s.initial_error == (0.001, 0.0, 0.0, 0.0, 0.0, 0.0) and type(s.initial_error[1]) is float
+    assert s.duration == 1.0 and isinstance(s.controllers, tuple)
+    assert scn.loads(s.to_toml()) == s
+    with pytest.raises(ValueError, match=r"Uncertainty: payload_mass: must be positive, got -1.0"):
+        scn.Uncertainty(payload_mass=-1)
+    with pytest.raises(TypeError, match=r"Uncertainty: link_inertia: must be a number"):
+        scn.Uncertainty(link_inertia="1")
+    # The file reader's messages are unchanged: file, section and key.
+    with pytest.raises(scn.ScenarioError, match=r"<string>: \[initial\] error\[1\]: must be a finite number"):
+        scn.loads(s.to_toml().replace("error = [0.001, 0.0,", 'error = [0.001, "x",'))
+
+
+@pytest.mark.parametrize("bad", ["paper", None, 1, {"name": "x"}, Path("examples/paper.toml")])
+def test_run_batch_names_an_item_that_is_not_a_scenario(bad: object) -> None:
+    with pytest.raises(TypeError, match=r"run_batch: scenarios\[1\]: expected a Scenario, got"):
+        scn.run_batch([one_controller(), bad])  # type: ignore[list-item]
+
+
+@pytest.mark.parametrize("bad", [one_controller(), "paper", {"a": 1}, 3])
+def test_run_batch_wants_an_iterable_of_scenarios(bad: object) -> None:
+    with pytest.raises(TypeError, match=r"run_batch: scenarios: expected an iterable of Scenario"):
+        scn.run_batch(bad)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("bad", [2, "threads", True, ThreadPoolExecutor, object()])
+def test_run_batch_names_a_bad_executor(bad: object) -> None:
+    with pytest.raises(TypeError, match=r"run_batch: executor: expected None or an?"):
+        scn.run_batch([one_controller()], bad)  # type: ignore[arg-type]

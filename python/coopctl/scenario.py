@@ -55,6 +55,7 @@ from __future__ import annotations
 import dataclasses
 import importlib
 import math
+import numbers
 import os
 import re
 import sys
@@ -109,6 +110,119 @@ def _file_key(label: str) -> str:
 class ScenarioError(_CoopctlError, ValueError):
     """A scenario file or value that is invalid; the message names the key. Both a
     ``coopctl.CoopctlError`` and a ``ValueError``."""
+
+
+class _Invalid(Exception):
+    """A value breaking one of the rules below: ``reason``, at ``at`` (an index suffix
+    such as ``"[2]"``); ``type_error`` for a value of the wrong type. The TOML reader
+    turns it into a ``ScenarioError`` naming file, section and key; the dataclasses'
+    ``__post_init__`` into a ``TypeError`` or ``ScenarioError`` naming the field."""
+
+    def __init__(self, reason: str, at: str = "", type_error: bool = False) -> None:
+        super().__init__(reason)
+        self.reason, self.at, self.type_error = reason, at, type_error
+
+
+def _rule_number(v: Any) -> float:
+    """A finite real number (not a bool)."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise _Invalid(f"must be a number, got {v!r}", type_error=True)
+    if not math.isfinite(v):
+        raise _Invalid(f"must be finite, got {v!r}")
+    return float(v)
+
+
+def _rule_positive(v: Any) -> float:
+    x = _rule_number(v)
+    if x <= 0.0:
+        raise _Invalid(f"must be positive, got {x!r}")
+    return x
+
+
+def _rule_gravity(v: Any) -> float:
+    """The magnitude of g along world -z (a signed -9.81 would turn the world upside down)."""
+    x = _rule_number(v)
+    if x < 0.0:
+        raise _Invalid(f"is the magnitude of g along world -z in m/s^2 (9.81 on Earth), >= 0, got {x!r}")
+    return x
+
+
+def _rule_byte_count(v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+        raise _Invalid(f"must be a positive number of bytes, got {v!r}", type_error=True)
+    n = int(v)
+    if not 0 < n < 2**63:
+        raise _Invalid(f"must be a positive number of bytes, got {v!r}")
+    return n
+
+
+def _rule_string(v: Any) -> str:
+    if not isinstance(v, str):
+        raise _Invalid(f"must be a string, got {v!r}", type_error=True)
+    return v
+
+
+def _rule_pose(v: Any) -> Pose:
+    """6 finite numbers [x, y, z, roll, pitch, yaw] (a list, tuple or 1-D array)."""
+    what = f"must be a list of 6 numbers [x, y, z, roll, pitch, yaw], got {v!r}"
+    if isinstance(v, np.ndarray):
+        if v.ndim != 1:
+            raise _Invalid(what)
+        v = v.tolist()
+    if not isinstance(v, (list, tuple)):
+        raise _Invalid(what, type_error=True)
+    if len(v) != 6:
+        raise _Invalid(what)
+    out = []
+    for i, x in enumerate(v):
+        if isinstance(x, bool) or not isinstance(x, numbers.Real):
+            raise _Invalid(f"must be a finite number, got {x!r}", at=f"[{i}]", type_error=True)
+        if not math.isfinite(x):
+            raise _Invalid(f"must be a finite number, got {x!r}", at=f"[{i}]")
+        out.append(float(x))
+    return tuple(out)  # type: ignore[return-value]
+
+
+def _check_fields(owner: object, rules: Mapping[str, Callable[[Any], Any]], optional: Sequence[str] = ()) -> None:
+    """Applies ``rules`` to the fields of a frozen dataclass ``owner`` (``None`` allowed
+    for those in ``optional``), storing the normalised values; a broken rule raises a
+    ``TypeError`` or a ``ScenarioError`` (a ``ValueError``) naming the class and field."""
+    cls = type(owner).__name__
+    for name, rule in rules.items():
+        v = getattr(owner, name)
+        if v is None and name in optional:
+            continue
+        try:
+            object.__setattr__(owner, name, rule(v))
+        except _Invalid as exc:
+            msg = f"{cls}: {name}{exc.at}: {exc.reason}"
+            raise (TypeError(msg) if exc.type_error else ScenarioError(msg)) from None
+
+
+def _a(name: str) -> str:
+    return f"an {name}" if name[0] in "AEIOU" else f"a {name}"
+
+
+def _rule_instance(cls: type) -> Callable[[Any], Any]:
+    def rule(v: Any) -> Any:
+        if not isinstance(v, cls):
+            raise _Invalid(f"must be {_a(cls.__name__)}, got {type(v).__name__} {v!r}", type_error=True)
+        return v
+
+    return rule
+
+
+def _rule_tuple_of(cls: type) -> Callable[[Any], Any]:
+    """A tuple (or list) of ``cls`` instances, stored as a tuple."""
+    def rule(v: Any) -> tuple[Any, ...]:
+        if not isinstance(v, (tuple, list)):
+            raise _Invalid(f"must be a tuple of {cls.__name__}, got {type(v).__name__} {v!r}", type_error=True)
+        for i, x in enumerate(v):
+            if not isinstance(x, cls):
+                raise _Invalid(f"must be {_a(cls.__name__)}, got {type(x).__name__} {x!r}", at=f"[{i}]", type_error=True)
+        return tuple(v)
+
+    return rule
 
 
 @dataclass(frozen=True)
@@ -288,6 +402,11 @@ class Uncertainty:
     link_mass: float = 1.0
     link_inertia: float | None = None
 
+    def __post_init__(self) -> None:
+        # The rules of the [uncertainty] table: positive factors.
+        _check_fields(self, {k: _rule_positive for k in ("payload_mass", "payload_inertia", "link_mass", "link_inertia")},
+                      optional=("payload_inertia", "link_inertia"))
+
 
 @dataclass(frozen=True)
 class DisturbanceSpec:
@@ -401,6 +520,34 @@ class Scenario:
     #: Bytes each run's native log may take (``simulate``'s ``max_log_bytes``); ``None``:
     #: the core's default, 2 GiB.
     max_log_bytes: int | None = None
+
+    def __post_init__(self) -> None:
+        # The TOML reader's rules (one home each: the _rule_* functions), for scenarios
+        # made or changed in Python (the constructor, dataclasses.replace).
+        _check_fields(
+            self,
+            {
+                "trajectory": _rule_instance(TrajectorySpec),
+                "controllers": _rule_tuple_of(ControllerSpec),
+                "name": _rule_string,
+                "description": _rule_string,
+                "system": _rule_string,
+                "system_spec": _rule_instance(SystemSpec),
+                "gravity": _rule_gravity,
+                "initial_error": _rule_pose,
+                "duration": _rule_positive,
+                "plant_step": _rule_positive,
+                "control_period": _rule_positive,
+                "log_period": _rule_positive,
+                "disturbance": _rule_number,
+                "uncertainty": _rule_instance(Uncertainty),
+                "disturbance_terms": _rule_tuple_of(DisturbanceSpec),
+                "measurement_noise": _rule_instance(MeasurementNoiseSpec),
+                "settling_tolerance": _rule_positive,
+                "max_log_bytes": _rule_byte_count,
+            },
+            optional=("max_log_bytes",),
+        )
 
     def build_disturbance(self) -> coopctl.Disturbance | None:
         """The run's ``coopctl.Disturbance`` (None without any term)."""
@@ -565,21 +712,20 @@ class _Reader:
             self.fail("", name, "must be a table [" + name + "]")
         return t
 
+    def rule(self, rule: Callable[[Any], Any], v: Any, section: str, key: str) -> Any:
+        """``rule(v)`` (a ``_rule_*`` function), its failure named by file, section and key."""
+        try:
+            return rule(v)
+        except _Invalid as exc:
+            self.fail(section, key + exc.at, exc.reason)
+
     def number(self, t: Mapping[str, Any], section: str, key: str, default: float) -> float:
-        v = t.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            self.fail(section, key, f"must be a number, got {v!r}")
-        if not math.isfinite(v):
-            self.fail(section, key, f"must be finite, got {v!r}")
-        return float(v)
+        return self.rule(_rule_number, t.get(key, default), section, key)  # type: ignore[no-any-return]
 
     def positive(self, t: Mapping[str, Any], section: str, key: str, default: Any) -> Any:
         if key not in t:
             return default
-        v = self.number(t, section, key, 0.0)
-        if v <= 0.0:
-            self.fail(section, key, f"must be positive, got {v!r}")
-        return v
+        return self.rule(_rule_positive, t[key], section, key)
 
     def nonnegative(self, t: Mapping[str, Any], section: str, key: str) -> float:
         v = self.number(t, section, key, 0.0)
@@ -590,18 +736,12 @@ class _Reader:
     def gravity(self, sc: Mapping[str, Any]) -> float:
         """``[scenario] gravity``: the magnitude of g along world -z (a signed -9.81 would
         turn the world upside down)."""
-        v = self.number(sc, "scenario", "gravity", 9.81)
-        if v < 0.0:
-            self.fail("scenario", "gravity", f"is the magnitude of g along world -z in m/s^2 (9.81 on Earth), >= 0, got {v!r}")
-        return v
+        return self.rule(_rule_gravity, sc.get("gravity", 9.81), "scenario", "gravity")  # type: ignore[no-any-return]
 
     def byte_count(self, t: Mapping[str, Any], section: str, key: str) -> int | None:
         if key not in t:
             return None
-        v = t[key]
-        if isinstance(v, bool) or not isinstance(v, int) or not 0 < v < 2**63:
-            self.fail(section, key, f"must be a positive number of bytes, got {v!r}")
-        return int(v)
+        return self.rule(_rule_byte_count, t[key], section, key)  # type: ignore[no-any-return]
 
     def seed(self, t: Mapping[str, Any], section: str, key: str) -> int:
         v = t.get(key, 0)
@@ -872,21 +1012,10 @@ class _Reader:
         )
 
     def string(self, t: Mapping[str, Any], section: str, key: str, default: str) -> str:
-        v = t.get(key, default)
-        if not isinstance(v, str):
-            self.fail(section, key, f"must be a string, got {v!r}")
-        return v
+        return self.rule(_rule_string, t.get(key, default), section, key)  # type: ignore[no-any-return]
 
     def pose(self, t: Mapping[str, Any], section: str, key: str) -> Pose:
-        v = t[key]
-        if not isinstance(v, list) or len(v) != 6:
-            self.fail(section, key, f"must be a list of 6 numbers [x, y, z, roll, pitch, yaw], got {v!r}")
-        out = []
-        for i, x in enumerate(v):
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-                self.fail(section, f"{key}[{i}]", f"must be a finite number, got {x!r}")
-            out.append(float(x))
-        return tuple(out)  # type: ignore[return-value]
+        return self.rule(_rule_pose, t[key], section, key)  # type: ignore[no-any-return]
 
     def controllers(self, v: Any) -> tuple[ControllerSpec, ...]:
         if v is None:
@@ -1293,6 +1422,41 @@ def run_scenario(scenario: Scenario, executor: Executor | None = None) -> Scenar
     return run_batch([scenario], executor)[0]
 
 
+def _batch_items(scenarios: Any) -> list[Scenario]:
+    """``run_batch``'s ``scenarios`` as a list, every item a ``Scenario`` (else a
+    ``TypeError`` naming ``scenarios[i]``)."""
+    if isinstance(scenarios, (Scenario, str, bytes, os.PathLike, Mapping)) or not isinstance(scenarios, Iterable):
+        raise TypeError(
+            f"run_batch: scenarios: expected an iterable of Scenario (e.g. a list), got {type(scenarios).__name__} {scenarios!r}"
+        )
+    items = list(scenarios)
+    for i, s in enumerate(items):
+        if not isinstance(s, Scenario):
+            hint = (
+                "; a name or path is not read for you: use coopctl.Scenario.paper() or coopctl.scenario.load(path)"
+                if isinstance(s, (str, os.PathLike))
+                else ""
+            )
+            raise TypeError(f"run_batch: scenarios[{i}]: expected a Scenario, got {type(s).__name__} {s!r}{hint}")
+    return items
+
+
+def _check_executor(executor: Any) -> None:
+    """``run_batch``'s ``executor``: ``None`` or an executor instance with ``submit``."""
+    if executor is None:
+        return
+    if isinstance(executor, type):
+        raise TypeError(
+            f"run_batch: executor: expected None or an executor instance, got the class {executor.__name__} itself "
+            f"(create one: {executor.__name__}(max_workers=...))"
+        )
+    if not callable(getattr(executor, "submit", None)):
+        raise TypeError(
+            "run_batch: executor: expected None or a concurrent.futures.Executor (ThreadPoolExecutor, "
+            f"ProcessPoolExecutor, a dask client.get_executor()) with submit(), got {type(executor).__name__} {executor!r}"
+        )
+
+
 def run_batch(
     scenarios: Iterable[Scenario], executor: Executor | None = None, progress: Any = None
 ) -> list[ScenarioResult]:
@@ -1304,7 +1468,8 @@ def run_batch(
     finished runs on a terminal; a callable is called as ``progress(done, total)``."""
     from coopctl._progress import reporter
 
-    items = list(scenarios)
+    items = _batch_items(scenarios)
+    _check_executor(executor)
     for s in items:
         check_controllers(s)
     jobs = [(s, c) for s in items for c in s.controllers]
