@@ -520,10 +520,20 @@ class Scenario:
     #: Bytes each run's native log may take (``simulate``'s ``max_log_bytes``); ``None``:
     #: the core's default, 2 GiB.
     max_log_bytes: int | None = None
+    #: The directory the scenario was read from (``load``: the file's, absolute;
+    #: ``loads(text, directory=...)``; ``None``: none). Its ``module:attribute`` names
+    #: (``kind = "python"`` controllers, a callable trajectory) are looked for there
+    #: after ``sys.path`` and the current directory, in whichever process runs it (it is
+    #: pickled with the scenario to ``ProcessPoolExecutor`` or dask workers). Where the
+    #: scenario came from, not what it simulates: ``to_toml`` does not write it and
+    #: equality ignores it (``loads(s.to_toml()) == s``).
+    directory: str | None = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         # The TOML reader's rules (one home each: the _rule_* functions), for scenarios
         # made or changed in Python (the constructor, dataclasses.replace).
+        if isinstance(self.directory, os.PathLike):
+            object.__setattr__(self, "directory", os.fspath(self.directory))
         _check_fields(
             self,
             {
@@ -545,8 +555,9 @@ class Scenario:
                 "measurement_noise": _rule_instance(MeasurementNoiseSpec),
                 "settling_tolerance": _rule_positive,
                 "max_log_bytes": _rule_byte_count,
+                "directory": _rule_string,
             },
-            optional=("max_log_bytes",),
+            optional=("max_log_bytes", "directory"),
         )
 
     def build_disturbance(self) -> coopctl.Disturbance | None:
@@ -605,18 +616,17 @@ def load(path: str | Path) -> Scenario:
         raise ScenarioError(f"scenario {str(p)!r} is not a file")
     try:
         text = p.read_text(encoding="utf-8")
-        where = str(p.absolute().parent)
-        if where not in _SCENARIO_DIRS:
-            _SCENARIO_DIRS.append(where)
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{str(p)}: not a text (UTF-8) file: {exc}") from None
     except OSError as exc:
         raise ScenarioError(f"{str(p)}: cannot be read: {exc.strerror or exc}") from None
-    return loads(text, source=str(p))
+    return loads(text, source=str(p), directory=str(p.absolute().parent))
 
 
-def loads(text: str, source: str = "<string>") -> Scenario:
-    """Parses scenario TOML (see the module docs for the layout)."""
+def loads(text: str, source: str = "<string>", directory: str | os.PathLike[str] | None = None) -> Scenario:
+    """Parses scenario TOML (see the module docs for the layout); ``directory`` becomes
+    the scenario's ``directory``, where its ``module:attribute`` names are looked for
+    (``load`` passes the file's)."""
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -689,6 +699,7 @@ def loads(text: str, source: str = "<string>") -> Scenario:
             link_inertia=r.positive(unc, "uncertainty", "link_inertia", None),
         ),
         controllers=controllers,
+        directory=None if directory is None else os.fspath(directory),
     )
 
 
@@ -1266,22 +1277,16 @@ def build_system(scenario: Scenario) -> coopctl.DualArm:
     return system if scenario.gravity == system.gravity else system.with_gravity(scenario.gravity)
 
 
-#: Directories of the scenario files ``load`` read in this process, in order: where a
-#: scenario's ``module:attribute`` names are looked for after ``sys.path`` and the
-#: current directory (a scenario and its controller module side by side work from
-#: anywhere).
-_SCENARIO_DIRS: list[str] = []
-
-
-def load_callable(target: str) -> Any:
+def load_callable(target: str, directory: str | None = None) -> Any:
     """The object ``"module:attribute"`` names (dots in the attribute walk into it). The
-    current directory, then the directories of the scenario files loaded, are searched
-    after ``sys.path``."""
+    current directory, then ``directory`` (a scenario's: ``Scenario.directory``), are
+    searched after ``sys.path``; where the module is found there, they are added to
+    ``sys.path`` for its imports (and later lookups in this process)."""
     module_name, _, attr = target.partition(":")
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:
-        extra = [d for d in dict.fromkeys([os.getcwd(), *_SCENARIO_DIRS]) if d not in sys.path]
+        extra = [d for d in dict.fromkeys([os.getcwd(), *([directory] if directory else [])]) if d not in sys.path]
         if exc.name != module_name.split(".")[0] or not extra:
             raise
         sys.path.extend(extra)
@@ -1297,7 +1302,7 @@ def build_python_controller(scenario: Scenario, spec: ControllerSpec, belief: co
     where = f"scenario {scenario.name!r}: controller {spec.name!r} (python)"
     assert spec.callable is not None
     try:
-        obj = load_callable(spec.callable)
+        obj = load_callable(spec.callable, scenario.directory)
     except (ImportError, AttributeError) as exc:
         raise ScenarioError(f"{where}: callable = {spec.callable!r} cannot be loaded: {exc}") from None
     if isinstance(obj, type):
@@ -1355,7 +1360,7 @@ def build_trajectory(scenario: Scenario, system: coopctl.DualArm) -> coopctl.Tra
         assert t.callable is not None
         where = f"scenario {scenario.name!r}: [trajectory] callable"
         try:
-            f = load_callable(t.callable)
+            f = load_callable(t.callable, scenario.directory)
         except (ImportError, AttributeError) as exc:
             raise ScenarioError(f"{where} = {t.callable!r} cannot be loaded: {exc}") from None
         if not callable(f):
