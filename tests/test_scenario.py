@@ -292,3 +292,22 @@ def test_run_batch_wants_an_iterable_of_scenarios(bad: object) -> None:
 def test_run_batch_names_a_bad_executor(bad: object) -> None:
     with pytest.raises(TypeError, match=r"run_batch: executor: expected None or an?"):
         scn.run_batch([one_controller()], bad)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize(
+    ("changes", "exc"),
+    [
+        ({"initial_error": (0.0, 0.0, 5.0, 0.0, 0.0, 0.0)}, coopctl.UnreachableError),  # the plant cannot start there
+        ({"controllers": (scn.ControllerSpec(kind="pd", gains={"nope": 1.0}),)}, scn.ScenarioError),  # the controller
+        ({"system_spec": scn.SystemSpec(plate_mass=-1.0)}, scn.ScenarioError),  # the system
+    ],
+)
+def test_a_set_up_error_in_a_batch_names_its_scenario_and_controller(changes: dict, exc: type) -> None:
+    """Errors building the system, the controller or the plant say which run of the
+    batch they came from, as errors inside simulate do; the type is kept."""
+    good = one_controller()
+    bad = dataclasses.replace(good, name="bad7", **changes)
+    with pytest.raises(exc) as info:
+        scn.run_batch([good, bad])
+    assert type(info.value) is exc
+    assert f"in scenario 'bad7', controller '{bad.controllers[0].name}'" in info.value.__notes__

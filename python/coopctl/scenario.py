@@ -1380,6 +1380,12 @@ def path_pose(scenario: Scenario, system: coopctl.DualArm, trajectory: coopctl.T
     return pose
 
 
+def _note_run(exc: BaseException, scenario: Scenario, spec: ControllerSpec) -> None:
+    """Notes on ``exc`` which run of a batch it came from (the core's errors name only
+    the argument); the exception and its type are kept."""
+    exc.add_note(f"in scenario {scenario.name!r}, controller {spec.name!r}")
+
+
 def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None) -> RunResult:
     """Simulates one controller of the scenario on a fresh plant; ``cancel`` (a
     ``threading.Event``) stops it early with outcome "interrupted". A Python controller
@@ -1388,9 +1394,13 @@ def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None)
     not take the batch, or ``coopctl run``'s other runs, with it. (``coopctl.simulate``
     itself re-raises it, with that run as ``exc.result``.)"""
     t0 = time.perf_counter()
-    system = build_system(scenario)
-    controller = build_controller(scenario, spec, system)
-    plant = coopctl.Plant(system, scenario.start_pose)
+    try:
+        system = build_system(scenario)
+        controller = build_controller(scenario, spec, system)
+        plant = coopctl.Plant(system, scenario.start_pose)
+    except Exception as exc:
+        _note_run(exc, scenario, spec)
+        raise
     try:
         result = coopctl.simulate(
             plant,
@@ -1409,8 +1419,7 @@ def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None)
     except (Exception, SystemExit) as exc:  # sys.exit() in a controller fails its run, not the batch
         partial = getattr(exc, "result", None)
         if spec.kind != "python" or not isinstance(partial, coopctl.SimResult) or partial.outcome != "failed":
-            # Which run of a batch it was (the set-up errors name only the argument).
-            exc.add_note(f"in scenario {scenario.name!r}, controller {spec.name!r}")
+            _note_run(exc, scenario, spec)
             raise
         result = partial
     try:
