@@ -2,6 +2,7 @@
 progress=True is quiet when stderr is not a terminal."""
 
 import dataclasses
+import sys
 
 import numpy as np
 import pytest
@@ -67,3 +68,91 @@ def test_run_batch_progress_counts_runs(capsys) -> None:
     assert ticks == [(i, n) for i in range(1, n + 1)]
     scn.run_batch([base], progress=True)  # not a TTY under pytest: nothing printed
     assert capsys.readouterr().err == ""
+
+
+GATED = """
+import threading
+
+import coopctl
+
+released = threading.Event()
+seen = []
+
+
+class Gated:
+    \"\"\"PD that, at its first sample, waits (up to 5 s) for the test to release it.\"\"\"
+
+    def __init__(self, system):
+        self.pd = coopctl.Controller.pd(system)
+
+    def __call__(self, t, m, r):
+        if not seen:
+            seen.append(released.wait(5.0))
+        return self.pd.compute_from(m, r, 1e-3)
+"""
+
+
+def gated_batch(tmp_path, name: str) -> tuple[list[scn.Scenario], object]:
+    """[a run that waits to be released, a quick PD run] and the waiting run's module."""
+    (tmp_path / f"{name}.py").write_text(GATED)
+    p = dataclasses.replace(scn.Scenario.paper(), duration=0.05, directory=str(tmp_path))
+    gated = dataclasses.replace(p, name="gated", controllers=(scn.ControllerSpec(kind="python", callable=f"{name}:Gated"),))
+    quick = dataclasses.replace(p, name="quick", controllers=(scn.ControllerSpec(kind="pd"),))
+    scn.load_callable(f"{name}:Gated", str(tmp_path))  # the module the run will use
+    return [gated, quick], sys.modules[name]
+
+
+def test_run_batch_progress_counts_runs_as_they_finish(tmp_path) -> None:
+    """The quick second run is counted when it finishes, before the first (which waits
+    for that count): not an in-order prefix of the batch. Results stay in input order."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    batch, module = gated_batch(tmp_path, "gated_progress_law")
+    ticks: list[tuple[int, int]] = []
+
+    def progress(done: int, total: int) -> None:
+        ticks.append((done, total))
+        module.released.set()  # type: ignore[attr-defined]
+
+    with ThreadPoolExecutor(2) as pool:
+        results = scn.run_batch(batch, pool, progress=progress)
+    assert module.seen == [True]  # type: ignore[attr-defined]  # released by the first count, not timed out
+    assert ticks == [(1, 2), (2, 2)]
+    assert [r.scenario.name for r in results] == ["gated", "quick"]
+    assert [r.runs[0].label for r in results] == ["python", "pd"]
+
+
+def test_a_progress_callback_raising_at_the_end_keeps_the_batch() -> None:
+    """As simulate's exception carries exc.result, run_batch's carries exc.results: a
+    callback that raises on its last call loses none of the finished runs."""
+    base = dataclasses.replace(scn.Scenario.paper(), duration=0.02)
+    n = 2 * len(base.controllers)
+
+    def broken(done: int, total: int) -> None:
+        if done == total:
+            raise RuntimeError("my progress bar broke")
+
+    with pytest.raises(RuntimeError, match="my progress bar broke") as info:
+        scn.run_batch([base, base], progress=broken)
+    results = info.value.results
+    assert len(results) == n and all(isinstance(r, scn.RunResult) for r in results)
+    assert [r.result.outcome for r in results] == ["completed"] * n
+    assert "raised by the progress callback of run_batch" in info.value.__notes__
+
+
+def test_the_progress_bar_is_closed_when_the_batch_raises(monkeypatch) -> None:
+    from coopctl import _progress
+
+    closed: list[bool] = []
+
+    class Bar:
+        def __call__(self, done: int, total: int) -> None:
+            raise RuntimeError("tqdm broke")
+
+        def close(self) -> None:
+            closed.append(True)
+
+    monkeypatch.setattr(_progress, "reporter", lambda progress, total, desc: Bar())
+    with pytest.raises(RuntimeError, match="tqdm broke"):
+        scn.run_batch([dataclasses.replace(scn.Scenario.paper(), duration=0.02)], progress=True)
+    assert closed == [True]

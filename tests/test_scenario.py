@@ -311,3 +311,64 @@ def test_a_set_up_error_in_a_batch_names_its_scenario_and_controller(changes: di
         scn.run_batch([good, bad])
     assert type(info.value) is exc
     assert f"in scenario 'bad7', controller '{bad.controllers[0].name}'" in info.value.__notes__
+
+
+def long_runs(n: int) -> list[scn.Scenario]:
+    """n PD runs that would take many seconds each (few log rows)."""
+    p = dataclasses.replace(one_controller(), duration=4000.0, log_period=1.0, controllers=(scn.ControllerSpec(kind="pd"),))
+    return [dataclasses.replace(p, name=f"long{i}") for i in range(n)]
+
+
+def test_run_batch_cancel_stops_the_runs_and_returns_them() -> None:
+    import threading
+    import time
+
+    ev = threading.Event()
+    ev.set()
+    for executor in (None, ThreadPoolExecutor(2)):
+        t0 = time.perf_counter()
+        results = scn.run_batch(long_runs(3), executor, cancel=ev)
+        assert time.perf_counter() - t0 < 10.0
+        assert [r.runs[0].result.outcome for r in results] == ["interrupted"] * 3
+        if executor is not None:
+            executor.shutdown()
+    with pytest.raises(TypeError, match=r"run_batch: cancel: expected None or an object with is_set\(\)"):
+        scn.run_batch([one_controller()], cancel=True)
+
+
+def test_ctrl_c_stops_a_thread_batch_promptly_and_keeps_its_runs() -> None:
+    """KeyboardInterrupt in the calling thread stops the runs in flight (worker threads
+    never see SIGINT) and the exception carries what was done: the interrupted runs in
+    flight, None for those never started."""
+    import os
+    import signal
+    import threading
+    import time
+
+    timer = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+    t0 = time.perf_counter()
+    with ThreadPoolExecutor(2) as pool:
+        timer.start()
+        with pytest.raises(KeyboardInterrupt) as info:
+            scn.run_batch(long_runs(4), pool)
+    elapsed = time.perf_counter() - t0  # the pool's shutdown included: nothing left running
+    timer.join()
+    assert elapsed < 5.0, elapsed
+    results = info.value.results
+    assert len(results) == 4
+    done = [r for r in results if r is not None]
+    assert len(done) == 2 and all(r.result.outcome == "interrupted" and len(r.result) > 0 for r in done)
+    assert results[2:] == [None, None]
+
+
+def test_a_failing_run_keeps_the_finished_runs_of_the_batch() -> None:
+    good = one_controller()
+    bad = dataclasses.replace(good, name="bad", initial_error=(0.0, 0.0, 5.0, 0.0, 0.0, 0.0))
+    for executor in (None, ThreadPoolExecutor(1)):
+        with pytest.raises(coopctl.UnreachableError) as info:
+            scn.run_batch([good, bad, good], executor)
+        results = info.value.results
+        assert len(results) == 3 and results[1] is None
+        assert isinstance(results[0], scn.RunResult) and results[0].result.outcome == "completed"
+        if executor is not None:
+            executor.shutdown()

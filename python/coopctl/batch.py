@@ -15,13 +15,16 @@ from typing import Any, Iterable
 from coopctl.scenario import Scenario, ScenarioResult, run_batch
 
 
-def dask_map(scenarios: Iterable[Scenario], client: Any = None, progress: Any = None) -> list[ScenarioResult]:
-    """``run_batch(scenarios, client.get_executor(), progress)`` on a dask cluster:
-    ``client`` defaults to the current one (``distributed.get_client()``)."""
+def dask_map(
+    scenarios: Iterable[Scenario], client: Any = None, progress: Any = None, cancel: Any = None
+) -> list[ScenarioResult]:
+    """``run_batch(scenarios, client.get_executor(), progress, cancel)`` on a dask
+    cluster: ``client`` defaults to the current one (``distributed.get_client()``);
+    ``cancel`` must pickle to the workers (see ``run_batch``)."""
     try:
         import distributed
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError("coopctl.batch.dask_map needs dask.distributed (pip install 'coopctl[dask]')") from e
     if client is None:
         client = distributed.get_client()
-    return run_batch(scenarios, client.get_executor(), progress=progress)
+    return run_batch(scenarios, client.get_executor(), progress=progress, cancel=cancel)

@@ -59,10 +59,11 @@ import numbers
 import os
 import re
 import sys
+import threading
 import time
 import tomllib
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import Executor
+from concurrent.futures import Executor, Future, ThreadPoolExecutor, as_completed, wait
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -1431,9 +1432,10 @@ def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None)
     )
 
 
-def run_scenario(scenario: Scenario, executor: Executor | None = None) -> ScenarioResult:
-    """Runs every controller of the scenario (in ``executor`` if given)."""
-    return run_batch([scenario], executor)[0]
+def run_scenario(scenario: Scenario, executor: Executor | None = None, cancel: Any = None) -> ScenarioResult:
+    """Runs every controller of the scenario (in ``executor`` if given; ``cancel`` as
+    ``run_batch`` takes it)."""
+    return run_batch([scenario], executor, cancel=cancel)[0]
 
 
 def _batch_items(scenarios: Any) -> list[Scenario]:
@@ -1471,38 +1473,97 @@ def _check_executor(executor: Any) -> None:
         )
 
 
+class _EitherSet:
+    """``cancel`` for the runs of a thread batch: set when the caller's ``cancel`` is or
+    when ``run_batch`` stops the batch (Ctrl-C, an error, a raising progress callback)."""
+
+    def __init__(self, theirs: Any, ours: threading.Event) -> None:
+        self._theirs, self._ours = theirs, ours
+
+    def is_set(self) -> bool:
+        return self._ours.is_set() or (self._theirs is not None and bool(self._theirs.is_set()))
+
+
 def run_batch(
-    scenarios: Iterable[Scenario], executor: Executor | None = None, progress: Any = None
+    scenarios: Iterable[Scenario], executor: Executor | None = None, progress: Any = None, cancel: Any = None
 ) -> list[ScenarioResult]:
-    """Runs every controller of every scenario, serially or mapped over a
-    ``concurrent.futures`` executor: threads (``simulate`` releases the GIL), a
+    """Runs every controller of every scenario, serially or on a ``concurrent.futures``
+    executor (every run one ``submit``): threads (``simulate`` releases the GIL), a
     ``ProcessPoolExecutor`` (scenarios and results pickle) or a dask cluster's
     ``client.get_executor()`` (see ``coopctl.batch.dask_map``). Results come back in the
-    order given. Controller kinds are checked first. ``progress=True`` shows a bar of
-    finished runs on a terminal; a callable is called as ``progress(done, total)``."""
+    order given. Controller kinds are checked first.
+
+    ``progress=True`` shows a bar of finished runs on a terminal; a callable is called as
+    ``progress(done, total)`` each time a run finishes, in the order they finish.
+
+    ``cancel`` (an object with ``is_set()``, e.g. a ``threading.Event``; it must pickle
+    for other processes, e.g. a ``multiprocessing.Manager().Event()``) is passed to every
+    run as ``simulate``'s ``cancel``: once set, runs stop with outcome "interrupted" and
+    the batch returns them. With a ``ThreadPoolExecutor``, Ctrl-C (KeyboardInterrupt in
+    the calling thread) stops the runs in flight the same way within a chunk of plant
+    steps.
+
+    When the batch stops on an exception (a run's error, a raising progress callback,
+    Ctrl-C), runs not yet started are cancelled; with threads the runs in flight are
+    stopped (outcome "interrupted") and waited for, with other executors those not
+    finished are left. The exception is re-raised with ``exc.results``: one entry per run,
+    scenario by scenario in the order given, each scenario's controllers in order, the
+    ``RunResult`` of each run that finished and ``None`` for the others."""
     from coopctl._progress import reporter
 
     items = _batch_items(scenarios)
     _check_executor(executor)
+    if cancel is not None and not callable(getattr(cancel, "is_set", None)):
+        raise TypeError(f"run_batch: cancel: expected None or an object with is_set() (a threading.Event), got {type(cancel).__name__} {cancel!r}")
     for s in items:
         check_controllers(s)
     jobs = [(s, c) for s in items for c in s.controllers]
+    runs: list[RunResult | None] = [None] * len(jobs)
     report = reporter(progress, len(jobs), "runs")
-    results = (run_controller(s, c) for s, c in jobs) if executor is None else (
-        executor.map(run_controller, *zip(*jobs)) if jobs else iter(())
-    )
-    runs = []
-    for run in results:
-        runs.append(run)
-        if report is not None:
-            report(len(runs), len(jobs))
-    close = getattr(report, "close", None)
-    if close is not None:
-        close()
+    threads = isinstance(executor, ThreadPoolExecutor)
+    stop = threading.Event()
+    run_cancel = _EitherSet(cancel, stop) if threads else cancel
+
+    def progressed(done: int) -> None:
+        if report is None:
+            return
+        try:
+            report(done, len(jobs))
+        except BaseException as exc:
+            exc.add_note("raised by the progress callback of run_batch")
+            raise
+
+    futures: list[Future[RunResult]] = []
+    try:
+        if executor is None:
+            for k, (s, c) in enumerate(jobs):
+                runs[k] = run_controller(s, c, cancel)
+                progressed(k + 1)
+        else:
+            futures = [executor.submit(run_controller, s, c, run_cancel) for s, c in jobs]
+            index = {f: k for k, f in enumerate(futures)}
+            for done, f in enumerate(as_completed(futures), start=1):
+                runs[index[f]] = f.result()
+                progressed(done)
+    except BaseException as exc:
+        stop.set()
+        for f in futures:
+            f.cancel()
+        if threads:
+            wait(futures)  # the runs in flight see ``stop`` within a chunk
+        for k, f in enumerate(futures):
+            if runs[k] is None and f.done() and not f.cancelled() and f.exception() is None:
+                runs[k] = f.result()
+        exc.results = runs  # type: ignore[attr-defined]
+        raise
+    finally:
+        close = getattr(report, "close", None)
+        if close is not None:
+            close()
     out = []
     i = 0
     for s in items:
         n = len(s.controllers)
-        out.append(ScenarioResult(scenario=s, runs=tuple(runs[i : i + n])))
+        out.append(ScenarioResult(scenario=s, runs=tuple(runs[i : i + n])))  # type: ignore[arg-type]
         i += n
     return out
