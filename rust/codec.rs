@@ -839,6 +839,12 @@ impl Codec for Error {
                 w.usize(*step);
                 w.str(detail);
             }
+            Error::ControllerFailed { t, step, detail } => {
+                w.str("ControllerFailed");
+                w.f64(*t);
+                w.usize(*step);
+                w.str(detail);
+            }
             Error::ResourceLimit { what, reason } => {
                 w.str("ResourceLimit");
                 w.str(what);
@@ -923,6 +929,11 @@ impl Codec for Error {
                 reason: r.string()?,
             },
             "Diverged" => Error::Diverged {
+                t: r.f64()?,
+                step: r.usize()?,
+                detail: r.string()?,
+            },
+            "ControllerFailed" => Error::ControllerFailed {
                 t: r.f64()?,
                 step: r.usize()?,
                 detail: r.string()?,

@@ -90,6 +90,10 @@ pub enum Error {
     /// A simulation produced a non-finite state or left its admissible set.
     #[error("simulation stopped at t = {t:.6} s (step {step}): {detail}")]
     Diverged { t: f64, step: usize, detail: String },
+    /// A controller failed at a sample of a run (a Python controller raised, or returned
+    /// torques the run cannot read): the law's fault, not the plant diverging.
+    #[error("the controller failed at t = {t:.6} s (step {step}): {detail}")]
+    ControllerFailed { t: f64, step: usize, detail: String },
     /// A request would exceed a stated resource budget (memory of the logs, number of
     /// steps, samples); the message says how much it needs and how to stay within it.
     #[error("{what}: {reason}")]

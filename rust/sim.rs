@@ -728,6 +728,15 @@ impl Simulation {
                 // a non-finite value (NaN) as a divergence.
                 let (t, error) = match error {
                     Error::Diverged { t: te, step, detail } => (te, Error::Diverged { t: te, step, detail }),
+                    // A Python controller's exception or unreadable return (`pylaw`).
+                    Error::InvalidArgument { what: "controller", reason } => (
+                        t,
+                        Error::ControllerFailed {
+                            t,
+                            step: i,
+                            detail: reason,
+                        },
+                    ),
                     e @ (Error::NonFinite { .. } | Error::InvalidArgument { .. } | Error::Shape { .. }) => (
                         t,
                         Error::Diverged {
@@ -955,6 +964,14 @@ impl Simulation {
     /// not the run failing.
     pub fn forget_failure(&mut self) {
         self.failure = None;
+    }
+
+    /// Records that the run failed before its next step with `detail` (the controller's
+    /// own failure, e.g. a Python controller's `reset()` raising before step 0):
+    /// [`Simulation::finish`] reports it as failed there.
+    pub fn fail_controller(&mut self, detail: String) {
+        let t = self.step as f64 * self.config.plant_step;
+        self.failure = Some((t, self.step, Error::ControllerFailed { t, step: self.step, detail }));
     }
 
     /// Closes the run: a completed one logs its last row at `t = T` (with the torque

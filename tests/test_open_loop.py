@@ -600,3 +600,59 @@ def test_a_second_run_goes_on_along_the_path_as_the_readme_says(system: coopctl.
     assert first.outcome == second.outcome == "completed" and second.t0 == pytest.approx(0.4)
     np.testing.assert_allclose(second.xi_d[0], whole.xi_d[40], atol=1e-12)
     np.testing.assert_allclose(second.x0[-1], whole.x0[-1], atol=1e-9)
+
+
+class _RaisesAt:
+    """A PD law through compute_from that raises at t >= t_fail (or in reset)."""
+
+    def __init__(self, system, t_fail=0.02, in_reset=False):
+        self.pd = coopctl.Controller.pd(system)
+        self.t_fail, self.in_reset = t_fail, in_reset
+
+    def reset(self):
+        if self.in_reset:
+            raise RuntimeError("reset boom")
+
+    def __call__(self, t, m, r):
+        if t >= self.t_fail:
+            raise RuntimeError("sample boom")
+        return self.pd.compute_from(m, r, 1e-3)
+
+
+def test_a_python_controller_failing_is_a_controller_error_not_a_divergence() -> None:
+    # raise_if_failed of such a run raised DivergenceError, which the README keeps for
+    # runs that went non-finite: a Monte Carlo counting divergences counted law bugs.
+    s = coopctl.DualArm.paper()
+    x0 = np.array(s.reference_pose)
+    hold = coopctl.Trajectory.hold(x0[s.free_indices])
+    with pytest.raises(RuntimeError, match="sample boom") as info:
+        coopctl.simulate(coopctl.Plant(s, x0), _RaisesAt(s), hold, duration=0.1)
+    r = info.value.result
+    assert r.outcome == "failed" and abs(r.failure_time - 0.02) < 1e-12
+    with pytest.raises(coopctl.ControllerError, match=r"^the controller failed at t = 0\.020000 s \(step 20\): the Python controller raised RuntimeError: sample boom"):
+        r.raise_if_failed()
+    assert not issubclass(coopctl.ControllerError, coopctl.DivergenceError)
+    assert issubclass(coopctl.ControllerError, coopctl.CoopctlError)
+    # and a pickled result keeps the kind
+    import pickle
+
+    with pytest.raises(coopctl.ControllerError):
+        pickle.loads(pickle.dumps(r)).raise_if_failed()
+
+
+def test_a_reset_that_raises_fails_its_run_with_the_result_attached() -> None:
+    # reset() raised before any result existed: no exc.result, and a batch or
+    # `coopctl run` lost every other run with it.
+    s = coopctl.DualArm.paper()
+    x0 = np.array(s.reference_pose)
+    hold = coopctl.Trajectory.hold(x0[s.free_indices])
+    with pytest.raises(RuntimeError, match="reset boom") as info:
+        coopctl.simulate(coopctl.Plant(s, x0), _RaisesAt(s, in_reset=True), hold, duration=0.1)
+    r = info.value.result
+    assert r.outcome == "failed" and r.failure_time == 0.0 and r.steps == 0
+    assert "reset() raised RuntimeError: reset boom" in r.error
+    with pytest.raises(coopctl.ControllerError):
+        r.raise_if_failed()
+    # reset=False does not call it, and the run completes
+    ok = coopctl.simulate(coopctl.Plant(s, x0), _RaisesAt(s, t_fail=1.0, in_reset=True), hold, duration=0.1, reset=False)
+    assert ok.outcome == "completed"

@@ -156,3 +156,30 @@ def test_the_progress_bar_is_closed_when_the_batch_raises(monkeypatch) -> None:
     with pytest.raises(RuntimeError, match="tqdm broke"):
         scn.run_batch([dataclasses.replace(scn.Scenario.paper(), duration=0.02)], progress=True)
     assert closed == [True]
+
+
+BAD_RESET = """
+import coopctl
+
+
+class BadReset:
+    def __init__(self, system):
+        self.pd = coopctl.Controller.pd(system)
+
+    def reset(self):
+        raise RuntimeError("reset boom")
+
+    def __call__(self, t, m, r):
+        return self.pd.compute_from(m, r, 1e-3)
+"""
+
+
+def test_a_controller_whose_reset_raises_fails_its_run_and_the_batch_goes_on(tmp_path) -> None:
+    (tmp_path / "bad_reset_law.py").write_text(BAD_RESET)
+    p = dataclasses.replace(scn.Scenario.paper(), duration=0.05, directory=str(tmp_path))
+    bad = dataclasses.replace(p, name="bad", controllers=(scn.ControllerSpec(kind="python", callable="bad_reset_law:BadReset"),))
+    quick = dataclasses.replace(p, name="quick", controllers=(scn.ControllerSpec(kind="pd"),))
+    results = scn.run_batch([bad, quick, bad])
+    outcomes = [r.runs[0].result.outcome for r in results]
+    assert outcomes == ["failed", "completed", "failed"]
+    assert "reset() raised RuntimeError: reset boom" in results[0].runs[0].result.error

@@ -37,6 +37,12 @@ create_exception!(coopctl, UnsupportedError, CoopctlError, "No closed form for t
 create_exception!(coopctl, DivergenceError, CoopctlError, "A simulation diverged.");
 create_exception!(
     coopctl,
+    ControllerError,
+    CoopctlError,
+    "A controller failed during a run (a Python controller raised, or returned torques the run cannot read)."
+);
+create_exception!(
+    coopctl,
     BusyError,
     CoopctlError,
     "An object is in use by another thread (e.g. a controller or plant inside a running simulation)."
@@ -66,6 +72,7 @@ pub fn to_py(e: Error) -> PyErr {
         Error::Infeasible { .. } => InfeasibleError::new_err(msg),
         Error::Unsupported { .. } => UnsupportedError::new_err(msg),
         Error::Diverged { .. } => DivergenceError::new_err(msg),
+        Error::ControllerFailed { .. } => ControllerError::new_err(msg),
         Error::ResourceLimit { .. } => PyValueError::new_err(msg),
         Error::Busy { .. } => BusyError::new_err(msg),
         Error::Internal { .. } => InternalError::new_err(msg),
@@ -559,6 +566,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InfeasibleError", py.get_type::<InfeasibleError>())?;
     m.add("UnsupportedError", py.get_type::<UnsupportedError>())?;
     m.add("DivergenceError", py.get_type::<DivergenceError>())?;
+    m.add("ControllerError", py.get_type::<ControllerError>())?;
     m.add("BusyError", py.get_type::<BusyError>())?;
     m.add("InternalError", py.get_type::<InternalError>())?;
     m.add_function(wrap_pyfunction!(_test_panic, m)?)?;

@@ -708,27 +708,37 @@ fn simulate_callable(
     // Before reset(): a run on the same object in another thread keeps its state.
     let _claim = super::pylaw::Claim::take(function)?;
     let mut guard = plant.get().lock()?;
-    if reset {
+    let reset_method = if reset {
         // A missing `reset` is a stateless law; any other failure to read it is the
         // controller's own error, and a `reset` that is not callable a mistake to name.
         match function.getattr("reset") {
-            Ok(r) if r.is_callable() => {
-                r.call0()?;
-            }
+            Ok(r) if r.is_callable() => Some(r),
             Ok(r) => {
                 return Err(PyTypeError::new_err(format!(
                     "controller.reset: expected a method reset() (simulate calls it before the run unless reset=False), got {}",
                     r.get_type().name()?
                 )))
             }
-            Err(e) if e.is_instance_of::<pyo3::exceptions::PyAttributeError>(py) => {}
+            Err(e) if e.is_instance_of::<pyo3::exceptions::PyAttributeError>(py) => None,
             Err(e) => return Err(e),
         }
-    }
+    } else {
+        None
+    };
     let p: &mut crate::plant::Plant = &mut guard;
     let n1 = p.model.arms[0].dof();
     let mut law = CallableLaw::new(function.clone().unbind(), p.model.free.free.clone(), n1);
     let mut sim = Simulation::new(p, &law, traj, config).py_err()?;
+    // After the set-up checks, so that a reset() that raises fails this run (with
+    // exc.result, as a raising sample does) and nothing else.
+    if let Some(r) = reset_method {
+        if let Err(e) = r.call0() {
+            let kind = e.get_type(py).name().map(|n| n.to_string()).unwrap_or_else(|_| "an exception".into());
+            let text = e.value(py).str().map(|s| s.to_string()).unwrap_or_default();
+            sim.fail_controller(format!("the Python controller's reset() raised {kind}{}", if text.is_empty() { String::new() } else { format!(": {text}") }));
+            return Err(raised_in_run(py, e, sim.finish(p, &law, traj), n1, "the Python controller's reset()"));
+        }
+    }
     if let Some(stop) = check_path_in_parts(py, p, traj, config.duration, cancel)? {
         let r = stopped(py, stop, sim.finish(p, &law, traj), n1)?;
         return finish_result(py, r, n1);
