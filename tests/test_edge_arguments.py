@@ -266,3 +266,20 @@ def test_a_scenario_with_a_numpy_seed_writes_and_runs() -> None:
                             measurement_noise=scn.MeasurementNoiseSpec(position=1e-5, velocity=1e-4, seed=np.int64(5)))
     assert scn.loads(s.to_toml()).measurement_noise.seed == 5
     assert scn.run_batch([s])[0].runs[0].result.outcome == "completed"
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda: coopctl.Link(mass=-1.6, com=[0, 0, 0], inertia=np.eye(3) * 0.01), r"^Link: mass: must be positive and finite, got -1.6"),
+        (lambda: coopctl.Link(mass=1.0, com=[0, 0, 0], inertia=-np.eye(3) * 0.01), r"^Link: inertia: must be positive definite"),
+        (lambda: coopctl.Link(mass=1.0, com=[0, 0, 0], inertia=np.diag([0.01, 0.01, 0.05])), r"^Link: inertia: .*triangle"),
+        (lambda: coopctl.Link(mass=1.0, com=[0, 0, 0], inertia=[[0.01, 0.002, 0], [0, 0.01, 0], [0, 0, 0.01]]), r"^Link: inertia: must be symmetric"),
+        (lambda: coopctl.DH(d=math.nan, a=0.1, alpha=0.0), r"^DH: d: must be finite, got NaN"),
+        (lambda: coopctl.DH(d=0.0, a=0.1, alpha=0.0, offset=math.inf), r"^DH: offset: must be finite, got inf"),
+    ],
+)
+def test_links_and_dh_rows_are_checked_where_they_are_made(make, message) -> None:
+    # They were accepted, and only the Arm built from them refused them.
+    with pytest.raises(ValueError, match=message):
+        make()

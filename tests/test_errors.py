@@ -146,10 +146,11 @@ def test_the_helpers_build_a_valid_arm() -> None:
     ],
 )
 def test_bad_link_is_a_value_error_naming_field_and_link(link: int, fields: dict[str, object], field: str) -> None:
+    # Refused where the link is made (the line that makes it says which), as a Payload is.
     with pytest.raises(ValueError) as info:
         coopctl.Arm(dh=paper_dh(), links=paper_links(link, **fields))
     text = error_text(info.value)
-    assert f"{field} of link {link}" in text, text
+    assert text.startswith(f"Link: {field}: "), text
 
 
 def test_triangle_inequality_message_says_why() -> None:
@@ -174,7 +175,7 @@ def test_non_positive_definite_message_says_why() -> None:
 def test_non_finite_dh_value_names_field_and_link(override: dict[str, float], field: str, link: int) -> None:
     with pytest.raises(ValueError) as info:
         coopctl.Arm(dh=paper_dh(**override), links=paper_links())
-    assert f"{field} of link {link}" in error_text(info.value)
+    assert error_text(info.value).startswith(f"DH: {field}: must be finite"), error_text(info.value)
 
 
 @pytest.mark.parametrize("count", [0, 4, 6])

@@ -389,9 +389,8 @@ def test_a_negative_gravity_in_a_scenario_is_refused_at_load() -> None:
 def test_absurd_masses_are_refused_naming_the_field() -> None:
     arm = coopctl.Arm.paper()
     links = list(arm.links)
-    links[2] = coopctl.Link(mass=1e300, com=links[2].com, inertia=links[2].inertia)
-    with pytest.raises(ValueError, match="mass of link"):
-        coopctl.Arm(dh=arm.dh, links=links)
+    with pytest.raises(ValueError, match=r"^Link: mass: 1e300 kg is above 1e30 kg"):
+        coopctl.Link(mass=1e300, com=links[2].com, inertia=links[2].inertia)
     with pytest.raises(ValueError, match="mass"):
         coopctl.Payload(mass=1e300, com=[0, 0, 0], inertia=np.eye(3))
     # The largest accepted values stay finite through the dynamics.

@@ -346,11 +346,26 @@ class SystemSpec:
         """The keyword arguments of ``coopctl.DualArm.paper``."""
         kw: dict[str, Any] = {}
 
+        def numbered(name: str, i: int, make: Callable[[], Any]) -> Any:
+            # A DH row or link refuses itself as "Link: <field>: <reason>"; the reader
+            # names the table row from the arm's form, "<arm>: <field> of link <i>: ...".
+            try:
+                return make()
+            except ValueError as e:
+                kind, _, rest = str(e).partition(": ")
+                field, _, reason = rest.partition(": ")
+                if kind not in ("DH", "Link") or not reason:
+                    raise
+                raise ValueError(f"{name}: {field} of link {i}: {reason}") from None
+
         def own(dh: tuple[DhSpec, ...], links: tuple[LinkSpec, ...], name: str) -> coopctl.Arm:
             limited = all(r.lower is not None and r.upper is not None for r in dh)
             return coopctl.Arm(
-                dh=[coopctl.DH(d=r.d, a=r.a, alpha=r.alpha, offset=r.offset) for r in dh],
-                links=[coopctl.Link(mass=lk.mass, com=list(lk.com), inertia=[list(r) for r in lk.inertia]) for lk in links],
+                dh=[numbered(name, i, lambda r=r: coopctl.DH(d=r.d, a=r.a, alpha=r.alpha, offset=r.offset)) for i, r in enumerate(dh, start=1)],
+                links=[
+                    numbered(name, i, lambda lk=lk: coopctl.Link(mass=lk.mass, com=list(lk.com), inertia=[list(r) for r in lk.inertia]))
+                    for i, lk in enumerate(links, start=1)
+                ],
                 limits=[(r.lower, r.upper) for r in dh] if limited else None,
                 name=name,
             )

@@ -25,12 +25,19 @@ impl PyDh {
     #[pyo3(signature = (*, d, a, alpha, offset = None))]
     #[pyo3(text_signature = "(*, d, a, alpha, offset=0.0)")]
     fn new(d: &Bound<'_, PyAny>, a: &Bound<'_, PyAny>, alpha: &Bound<'_, PyAny>, offset: Option<Bound<'_, PyAny>>) -> PyResult<Self> {
-        Ok(PyDh {
+        let row = PyDh {
             d: super::real_arg(d, "d")?,
             a: super::real_arg(a, "a")?,
             alpha: super::real_arg(alpha, "alpha")?,
             offset: super::opt_real(offset.as_ref(), "offset")?.unwrap_or(0.0),
-        })
+        };
+        // The rule `Arm` applies, at the row that breaks it rather than at the arm.
+        for (field, v) in [("d", row.d), ("a", row.a), ("alpha", row.alpha), ("offset", row.offset)] {
+            if !v.is_finite() {
+                return Err(pyo3::exceptions::PyValueError::new_err(format!("DH: {field}: must be finite, got {v}")));
+            }
+        }
+        Ok(row)
     }
 
     fn __repr__(&self) -> String {
@@ -55,13 +62,15 @@ impl PyLink {
         let mass = super::real_arg(mass, "mass")?;
         let c = vec_arg(com, "com", 3)?;
         let i = super::array_arg(inertia, "inertia", &[3, 3])?;
-        Ok(PyLink {
-            link: Link {
-                mass,
-                com: Vec3::from_row_slice(&c),
-                inertia: Mat3::from_row_slice(&i),
-            },
-        })
+        let link = Link {
+            mass,
+            com: Vec3::from_row_slice(&c),
+            inertia: Mat3::from_row_slice(&i),
+        };
+        // The checks `Arm` and `Payload` apply (one home), where the link is made.
+        crate::model::arm::check_rigid_body(link.mass, &link.com, &link.inertia)
+            .map_err(|(field, reason)| pyo3::exceptions::PyValueError::new_err(format!("Link: {field}: {reason}")))?;
+        Ok(PyLink { link })
     }
 
     #[getter]
