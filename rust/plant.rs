@@ -146,9 +146,15 @@ impl Plant {
                 return Err(Error::Infeasible {
                     what: "object velocity",
                     detail: format!(
-                        "{} cannot follow it (tool twist residual {resid:.3e}); feasible directions are the free coordinates {:?}",
+                        "{} cannot follow it (tool twist residual {resid:.3e}); feasible directions are the free coordinates ({}){}",
                         arm.name,
-                        model.free.names()
+                        model.free.names().join(", "),
+                        if model.free.dependent_move {
+                            // Zeros in the dependent slots are not feasible for such a pair.
+                            " and the dependent rates follow from them: for free rates xi_dot, x0_dot is system.object_model(xi, xi_dot).velocity[-6:]"
+                        } else {
+                            ""
+                        }
                     ),
                 });
             }

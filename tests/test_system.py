@@ -449,3 +449,18 @@ def test_a_pair_whose_dependent_coordinates_move_follows_a_path_on_the_manifold(
     # and the paper pair, whose y and yaw stay 0, keeps its plain rule
     with pytest.raises(coopctl.InfeasibleError, match=r"y is not a free coordinate of this system"):
         coopctl.Trajectory.quintic(paper.reference_pose, np.array(paper.reference_pose) + [0, 0.01, 0, 0, 0, 0], 1.0, system=paper)
+
+
+def test_a_start_velocity_of_a_swaying_pair_is_completed_as_the_message_says() -> None:
+    paper, puma = coopctl.DualArm.paper(), coopctl.DualArm.paper(arm="puma560")
+    s = coopctl.DualArm.paper(arm2="puma560", home=(paper.home[0], puma.home[1]), reference_pose=paper.reference_pose)
+    x0 = np.array(s.reference_pose)
+    xi, xi_dot = x0[s.free_indices], np.array([0.0, 0.0, 0.0, 0.0, 0.2])
+    naive = np.zeros(6)
+    naive[s.free_indices] = xi_dot  # y's rate left at 0
+    with pytest.raises(coopctl.InfeasibleError, match=r"free coordinates \(x, z, roll, pitch, yaw\) and the dependent rates follow from them: .*object_model\(xi, xi_dot\)\.velocity\[-6:\]"):
+        coopctl.Plant(s, x0, naive)
+    v = s.object_model(xi, xi_dot).velocity[-6:]
+    assert abs(v[1]) > 1e-3  # y does sway
+    p = coopctl.Plant(s, x0, v)
+    np.testing.assert_allclose(p.state["x0_dot"], v, atol=1e-12)
