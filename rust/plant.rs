@@ -244,14 +244,16 @@ impl Plant {
             step: steps,
             detail: e.to_string(),
         })?;
-        if check_finite("state", self.new_q.as_slice()).is_err() || check_finite("state", self.new_qd.as_slice()).is_err() {
+        // One pass over the rates: `!(|v| <= max)` also catches NaN and infinities.
+        let runaway = self.new_qd.iter().position(|v| !(v.abs() <= MAX_JOINT_RATE));
+        if check_finite("state", self.new_q.as_slice()).is_err() || runaway.is_some_and(|j| !self.new_qd[j].is_finite()) {
             return Err(Error::Diverged {
                 t,
                 step: steps,
                 detail: "the state became non-finite".into(),
             });
         }
-        if let Some(j) = self.new_qd.iter().position(|v| v.abs() > MAX_JOINT_RATE) {
+        if let Some(j) = runaway {
             return Err(Error::Diverged {
                 t,
                 step: steps,
