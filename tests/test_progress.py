@@ -98,8 +98,8 @@ def gated_batch(tmp_path, name: str) -> tuple[list[scn.Scenario], object]:
     p = dataclasses.replace(scn.Scenario.paper(), duration=0.05, directory=str(tmp_path))
     gated = dataclasses.replace(p, name="gated", controllers=(scn.ControllerSpec(kind="python", callable=f"{name}:Gated"),))
     quick = dataclasses.replace(p, name="quick", controllers=(scn.ControllerSpec(kind="pd"),))
-    scn.load_callable(f"{name}:Gated", str(tmp_path))  # the module the run will use
-    return [gated, quick], sys.modules[name]
+    law = scn.load_callable(f"{name}:Gated", str(tmp_path))  # the module the run will use
+    return [gated, quick], sys.modules[law.__module__]
 
 
 def test_run_batch_progress_counts_runs_as_they_finish(tmp_path) -> None:

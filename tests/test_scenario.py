@@ -4,6 +4,7 @@ shipped paper scenario, and batches over threads giving the serial results."""
 from __future__ import annotations
 
 import dataclasses
+import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -372,3 +373,82 @@ def test_a_failing_run_keeps_the_finished_runs_of_the_batch() -> None:
         assert isinstance(results[0], scn.RunResult) and results[0].result.outcome == "completed"
         if executor is not None:
             executor.shutdown()
+
+
+def test_two_scenarios_with_same_named_modules_each_run_their_own(tmp_path, monkeypatch) -> None:
+    # One sys.modules["mylaw"] (and the directory left on sys.path) ran the first
+    # directory's module for both: silently another scenario's controller.
+    import dataclasses
+
+    law = """
+import coopctl
+
+
+class Law:
+    def __init__(self, system, who):
+        self.who = who
+        self.pd = coopctl.Controller.pd(system)
+        self.gains = {{"who": who, "here": {here!r}}}
+
+    def __call__(self, t, m, r):
+        return self.pd.compute_from(m, r, 1e-3)
+"""
+    scenarios = []
+    for here in ("A", "B"):
+        d = tmp_path / here
+        d.mkdir()
+        (d / "samename_law_for_test.py").write_text(law.format(here=here))
+        base = dataclasses.replace(scn.Scenario.paper(), duration=0.02, directory=str(d), name=f"s{here}")
+        scenarios.append(dataclasses.replace(base, controllers=(scn.ControllerSpec(kind="python", callable="samename_law_for_test:Law", gains={"who": here}),)))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    path_before = list(sys.path)
+    for order in (scenarios, scenarios[::-1]):
+        for r in scn.run_batch(order):
+            got = scn.load_callable("samename_law_for_test:Law", r.scenario.directory)
+            assert got.__module__ != "samename_law_for_test"
+            assert r.runs[0].result.outcome == "completed"
+        objs = [scn.load_callable("samename_law_for_test:Law", s.directory) for s in order]
+        assert objs[0] is not objs[1]
+        assert [o(coopctl.DualArm.paper(), "x").gains["here"] for o in objs] == [s.name[1] for s in order]
+    assert sys.path == path_before and "samename_law_for_test" not in sys.modules
+    with pytest.raises(ModuleNotFoundError, match=r"No module named 'samename_law_for_test' \(looked on sys.path, in "):
+        scn.load_callable("samename_law_for_test:Law", None)
+
+
+@pytest.mark.parametrize(
+    "make, error, message",
+    [
+        (lambda t: dataclasses.replace(t, kind="Quintic"), scn.ScenarioError, r"^TrajectorySpec: kind: must be one of quintic, hold, via, sampled, callable, got 'Quintic'"),
+        (lambda t: dataclasses.replace(t, end=None), scn.ScenarioError, r"^TrajectorySpec: end: is required for a quintic trajectory"),
+        (lambda t: dataclasses.replace(t, kind="sampled"), scn.ScenarioError, r"^TrajectorySpec: t: is required for a sampled trajectory"),
+        (lambda t: dataclasses.replace(t, kind="callable"), scn.ScenarioError, r"^TrajectorySpec: callable: is required for a callable trajectory"),
+        (lambda t: dataclasses.replace(t, start=None), TypeError, r"^TrajectorySpec: start: must be a list of 6 numbers"),
+        (lambda t: dataclasses.replace(t, start=(0.1, 0, 0.2, 0, 0)), scn.ScenarioError, r"^TrajectorySpec: start: must be a list of 6 numbers"),
+        (lambda t: dataclasses.replace(t, duration=10**400), scn.ScenarioError, r"^TrajectorySpec: duration: must be finite"),
+    ],
+)
+def test_a_trajectory_spec_checks_its_kind_and_what_the_kind_needs(make, error, message) -> None:
+    # An unknown kind silently ran a quintic; missing fields failed late (AssertionError,
+    # IndexError, a NaN pose); a 401-digit duration was an OverflowError.
+    with pytest.raises(error, match=message):
+        make(scn.Scenario.paper().trajectory)
+
+
+def test_a_controller_spec_checks_expect_and_a_python_kinds_callable() -> None:
+    with pytest.raises(scn.ScenarioError, match=r"^ControllerSpec: expect: must be one of completes, fails, got 'bogus'"):
+        scn.ControllerSpec(kind="pd", expect="bogus")
+    with pytest.raises(scn.ScenarioError, match=r"^ControllerSpec: callable: is required for kind = 'python'"):
+        scn.ControllerSpec(kind="python")
+    with pytest.raises(TypeError, match=r"^ControllerSpec: callable: must be a string"):
+        scn.ControllerSpec(kind="python", callable=len)
+    with pytest.raises(scn.ScenarioError, match=r"gravity: must be finite"):
+        dataclasses.replace(scn.Scenario.paper(), gravity=10**400)
+
+
+def test_a_huge_integer_in_a_scenario_file_is_a_one_line_error() -> None:
+    text = scn.Scenario.paper().to_toml().replace("duration = 5.0", "duration = 1" + "0" * 400, 1)
+    assert "duration = 1000" in text
+    with pytest.raises(scn.ScenarioError, match=r"\[simulation\] duration"):
+        scn.loads(text)

@@ -124,11 +124,19 @@ class _Invalid(Exception):
         self.reason, self.at, self.type_error = reason, at, type_error
 
 
+def _finite(x: Any) -> bool:
+    """``math.isfinite``, False for an int too large for a float (not an OverflowError)."""
+    try:
+        return math.isfinite(x)
+    except OverflowError:
+        return False
+
+
 def _rule_number(v: Any) -> float:
     """A finite real number (not a bool)."""
     if isinstance(v, bool) or not isinstance(v, numbers.Real):
         raise _Invalid(f"must be a number, got {v!r}", type_error=True)
-    if not math.isfinite(v):
+    if not _finite(v):
         raise _Invalid(f"must be finite, got {v!r}")
     return float(v)
 
@@ -178,7 +186,7 @@ def _rule_pose(v: Any) -> Pose:
     for i, x in enumerate(v):
         if isinstance(x, bool) or not isinstance(x, numbers.Real):
             raise _Invalid(f"must be a finite number, got {x!r}", at=f"[{i}]", type_error=True)
-        if not math.isfinite(x):
+        if not _finite(x):
             raise _Invalid(f"must be a finite number, got {x!r}", at=f"[{i}]")
         out.append(float(x))
     return tuple(out)  # type: ignore[return-value]
@@ -251,6 +259,20 @@ class TrajectorySpec:
     #: and its sampling step (s).
     callable: str | None = None
     dt: float = 0.01
+
+    def __post_init__(self) -> None:
+        # An unknown kind ran a quintic, and a missing field failed late (AssertionError,
+        # IndexError): the kind and what it needs are checked here, as the reader does.
+        if self.kind not in TRAJECTORY_KINDS:
+            raise ScenarioError(f"TrajectorySpec: kind: must be one of {', '.join(TRAJECTORY_KINDS)}, got {self.kind!r}")
+        _check_fields(self, {"start": _rule_pose, "end": _rule_pose, "duration": _rule_positive, "dt": _rule_positive}, optional=("end",))
+        needs = {"quintic": ("end",), "via": ("points", "times"), "sampled": ("t", "xi"), "callable": ("callable",)}
+        for name in needs.get(self.kind, ()):
+            v = getattr(self, name)
+            if v is None or (isinstance(v, (tuple, list)) and len(v) == 0):
+                raise ScenarioError(f"TrajectorySpec: {name}: is required for a {self.kind} trajectory")
+        if self.callable is not None and not isinstance(self.callable, str):
+            raise TypeError(f"TrajectorySpec: callable: must be a string 'module:attribute', got {self.callable!r}")
 
 
 @dataclass(frozen=True)
@@ -498,6 +520,12 @@ class ControllerSpec:
         if self.kind not in known:
             hint = f" (did you mean {self.kind.lower()!r}?)" if self.kind.lower() in known else ""
             raise ScenarioError(f"ControllerSpec: kind: unknown controller kind {self.kind!r}{hint} (known: {', '.join(known)})")
+        if self.expect not in EXPECTATIONS:
+            raise ScenarioError(f"ControllerSpec: expect: must be one of {', '.join(EXPECTATIONS)}, got {self.expect!r}")
+        if self.callable is not None and not isinstance(self.callable, str):
+            raise TypeError(f"ControllerSpec: callable: must be a string 'module:attribute', got {self.callable!r}")
+        if self.kind == PYTHON_KIND and not self.callable:
+            raise ScenarioError("ControllerSpec: callable: is required for kind = 'python' ('module:attribute')")
 
     @property
     def name(self) -> str:
@@ -783,7 +811,7 @@ class _Reader:
                 self.fail(section, key, f"must be one number or {joints} (one per joint torque), got {len(v)} values")
             out = []
             for i, x in enumerate(v):
-                if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+                if isinstance(x, bool) or not isinstance(x, (int, float)) or not _finite(x):
                     self.fail(section, f"{key}[{i}]", f"must be a finite number, got {x!r}")
                 out.append(float(x))
             return tuple(out)
@@ -833,7 +861,7 @@ class _Reader:
             self.fail(section, key, f"must be a list of {n or 'one or more'} numbers, got {v!r}")
         out = []
         for i, x in enumerate(v):
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+            if isinstance(x, bool) or not isinstance(x, (int, float)) or not _finite(x):
                 self.fail(section, f"{key}[{i}]", f"must be a finite number, got {x!r}")
             out.append(float(x))
         return tuple(out)
@@ -1085,7 +1113,7 @@ class _Reader:
                 if kind == PYTHON_KIND:
                     self.fail(sec, "squeeze", "applies to the built-in laws only")
                 sq = c["squeeze"]
-                if isinstance(sq, bool) or not isinstance(sq, (int, float)) or not math.isfinite(sq):
+                if isinstance(sq, bool) or not isinstance(sq, (int, float)) or not _finite(sq):
                     self.fail(sec, "squeeze", f"must be a finite number of N, got {sq!r}")
                 squeeze = float(sq)
             label = self.string(c, sec, "label", "")
@@ -1293,20 +1321,66 @@ def build_system(scenario: Scenario) -> coopctl.DualArm:
     return system if scenario.gravity == system.gravity else system.with_gravity(scenario.gravity)
 
 
+#: Modules found only in a scenario's directory (or the current one), by (directory,
+#: top-level name): each directory's own copy, so that two scenarios with a ``mylaw.py``
+#: each run their own (one ``sys.modules["mylaw"]`` ran the first one found for both).
+_DIRECTORY_MODULES: dict[tuple[str, str], Any] = {}
+_DIRECTORY_LOCK = threading.Lock()
+
+
+def _import_from_directory(directory: str, module_name: str) -> Any:
+    """``module_name`` imported from ``directory`` alone, or None if it is not there. The
+    top-level module or package is loaded under a private name (kept per directory); its
+    own imports of modules beside it see ``directory`` on ``sys.path`` while it loads."""
+    import hashlib
+    import importlib.machinery
+    import importlib.util
+
+    top, _, rest = module_name.partition(".")
+    where = os.path.abspath(directory)
+    with _DIRECTORY_LOCK:
+        module = _DIRECTORY_MODULES.get((where, top))
+        if module is None:
+            found = importlib.machinery.PathFinder.find_spec(top, [where])
+            if found is None or found.origin is None:
+                return None
+            private = f"_coopctl_scenario_{hashlib.sha1(where.encode()).hexdigest()[:12]}_{top}"
+            spec = importlib.util.spec_from_file_location(private, found.origin, submodule_search_locations=found.submodule_search_locations)
+            if spec is None or spec.loader is None:
+                return None
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[private] = module
+            sys.path.insert(0, where)
+            try:
+                spec.loader.exec_module(module)
+            except BaseException:
+                del sys.modules[private]
+                raise
+            finally:
+                sys.path.remove(where)
+            _DIRECTORY_MODULES[(where, top)] = module
+    return importlib.import_module(f"{module.__name__}.{rest}") if rest else module
+
+
 def load_callable(target: str, directory: str | None = None) -> Any:
-    """The object ``"module:attribute"`` names (dots in the attribute walk into it). The
-    current directory, then ``directory`` (a scenario's: ``Scenario.directory``), are
-    searched after ``sys.path``; where the module is found there, they are added to
-    ``sys.path`` for its imports (and later lookups in this process)."""
+    """The object ``"module:attribute"`` names (dots in the attribute walk into it). A
+    module not on ``sys.path`` is looked for in the current directory, then in
+    ``directory`` (a scenario's: ``Scenario.directory``), each directory's copy its own:
+    two scenarios with a same-named module beside each run each their own."""
     module_name, _, attr = target.partition(":")
     try:
         module = importlib.import_module(module_name)
     except ModuleNotFoundError as exc:
-        extra = [d for d in dict.fromkeys([os.getcwd(), *([directory] if directory else [])]) if d not in sys.path]
-        if exc.name != module_name.split(".")[0] or not extra:
+        top = module_name.split(".")[0]
+        if exc.name != top:
             raise
-        sys.path.extend(extra)
-        module = importlib.import_module(module_name)
+        places = list(dict.fromkeys([*([directory] if directory else []), os.getcwd()]))
+        # The scenario's own directory first: its module beside it is the one it means.
+        module = next((m for d in places if (m := _import_from_directory(d, module_name)) is not None), None)
+        if module is None:
+            raise ModuleNotFoundError(
+                f"No module named {top!r} (looked on sys.path, in {', '.join(repr(os.path.abspath(d)) for d in places)})", name=top
+            ) from None
     obj: Any = module
     for part in attr.split("."):
         obj = getattr(obj, part)
