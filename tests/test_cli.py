@@ -408,3 +408,52 @@ def test_a_killed_runs_staging_directory_is_removed_by_the_next_run(tmp_path: Pa
     assert sorted(p.name for p in tmp_path.iterdir() if ".tmp-" in p.name) == sorted(
         [p.name for p in keep] + [link.name]
     )
+
+
+def test_out_may_be_the_empty_current_directory_or_a_symlink_to_an_empty_one(tmp_path: Path, monkeypatch) -> None:
+    # Both ran every run and then failed to publish (rmdir of "." and of a symlink),
+    # writing nothing.
+    quick = quick_file(tmp_path, 0.05)
+    here = tmp_path / "here"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    assert cli.main(["run", str(quick), "--no-plots", "--quiet", "--out", "."]) == 0
+    assert (here / "results.npz").is_file() and (here / "report.md").is_file()
+    target = tmp_path / "target"
+    target.mkdir()
+    link = tmp_path / "link"
+    link.symlink_to(target)
+    assert cli.main(["run", str(quick), "--no-plots", "--quiet", "--out", str(link)]) == 0
+    assert link.is_symlink() and (target / "results.npz").is_file()
+    assert not [p for p in tmp_path.iterdir() if ".tmp-" in p.name]
+
+
+GAINS_LAW = """
+import coopctl
+
+
+class Law:
+    def __init__(self, system):
+        self.pd = coopctl.Controller.pd(system)
+        self.gains = {"kp": 1.0, "filter": None, "nested": {"a": 1}}
+
+    def __call__(self, t, m, r):
+        return self.pd.compute_from(m, r, 1e-3)
+"""
+
+
+def test_a_python_controllers_gains_of_any_kind_do_not_lose_the_run(tmp_path: Path) -> None:
+    # A None or a dict among the gains made `coopctl run` fail after every run
+    # (float(None) in the report), writing nothing.
+    (tmp_path / "gains_any_law.py").write_text(GAINS_LAW)
+    s = dataclasses.replace(scn.load(ROOT / "examples" / "pd_quick.toml"), duration=0.05,
+                            controllers=(scn.ControllerSpec(kind="python", callable="gains_any_law:Law"),))
+    path = tmp_path / "g.toml"
+    path.write_text(s.to_toml())
+    assert cli.main(["run", str(path), "--no-plots", "--quiet", "--out", str(tmp_path / "o")]) == 0
+    report = (tmp_path / "o" / "report.md").read_text()
+    assert "None" in report and "{'a': 1}" in report
+    import numpy as np
+
+    with np.load(tmp_path / "o" / "results.npz") as d:  # no pickle needed
+        assert str(d["python/gains/filter"]) == "None" and float(d["python/gains/kp"]) == 1.0

@@ -183,3 +183,25 @@ def test_a_controller_whose_reset_raises_fails_its_run_and_the_batch_goes_on(tmp
     outcomes = [r.runs[0].result.outcome for r in results]
     assert outcomes == ["failed", "completed", "failed"]
     assert "reset() raised RuntimeError: reset boom" in results[0].runs[0].result.error
+
+
+def test_a_serial_batch_interrupted_keeps_the_interrupted_run_in_exc_results() -> None:
+    # exc.results held None for the run Ctrl-C stopped (its partial result was only on
+    # exc.result, a bare SimResult), against the README's "interrupted ones included".
+    import signal
+    import threading
+
+    p = dataclasses.replace(scn.Scenario.paper(), duration=3000.0, log_period=1.0, controllers=(scn.ControllerSpec(kind="pd"),))
+    timer = threading.Timer(0.5, lambda: signal.pthread_kill(threading.main_thread().ident, signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt) as info:
+            scn.run_batch([p, p])
+    finally:
+        timer.cancel()
+    results = info.value.results
+    assert len(results) == 2 and results[1] is None
+    first = results[0]
+    assert isinstance(first, scn.RunResult) and first.result.outcome == "interrupted"
+    assert 0 < first.result.t[-1] < 3000.0
+    assert any("in scenario 'paper', controller 'pd'" in n for n in info.value.__notes__)

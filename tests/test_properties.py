@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -92,6 +92,8 @@ def test_a_run_logs_every_log_period_and_at_its_end(steps: int, log_every: int, 
 
 @settings(max_examples=25, deadline=None)
 @given(budget=st.integers(min_value=0, max_value=40_000), rows=st.integers(min_value=1, max_value=50))
+@example(budget=1040, rows=1)  # exactly the two rows of a one-step run
+@example(budget=1039, rows=1)
 def test_the_log_budget_admits_exactly_the_runs_that_fit(budget: int, rows: int) -> None:
     s = coopctl.DualArm.paper()
     hold = coopctl.Trajectory.hold(X0[s.free_indices])
@@ -100,7 +102,7 @@ def test_the_log_budget_admits_exactly_the_runs_that_fit(budget: int, rows: int)
     # t, the 4 scalar series, x0, x0_dot, q, qd, xi_d, tau, tau_applied, tau_bar, estimates,
     # diagnostics.
     width = 1 + 4 + 6 + 6 + 10 + 10 + 4 + 10 + 10 + 4 + len(ctl.estimates) + len(ctl.diagnostics)
-    reserved = rows + 2  # steps / log_every rows, plus the closing row and one spare
+    reserved = rows + 1  # a row every log period from step 0, and the closing row: what is logged
     fits = reserved * width * 8 <= budget
     try:
         r = coopctl.simulate(coopctl.Plant(s, X0), ctl, hold, duration=rows * 1e-3, log_period=1e-3, max_log_bytes=budget)

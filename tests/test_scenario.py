@@ -452,3 +452,21 @@ def test_a_huge_integer_in_a_scenario_file_is_a_one_line_error() -> None:
     assert "duration = 1000" in text
     with pytest.raises(scn.ScenarioError, match=r"\[simulation\] duration"):
         scn.loads(text)
+
+
+def test_to_toml_escapes_every_control_character_so_loads_reads_it_back() -> None:
+    for name in ("a\rb", "nul\x00here", "del\x7f", 'tab\tquote"back\\slash\nline'):
+        s = dataclasses.replace(scn.Scenario.paper(), name=name, description=name)
+        back = scn.loads(s.to_toml())
+        assert back.name == name and back.description == name
+        assert back == s
+
+
+def test_a_dask_client_itself_is_refused_with_what_to_pass() -> None:
+    class Client:  # the shape of distributed.Client: submit and get_executor
+        def submit(self, *a, **k): ...
+
+        def get_executor(self): ...
+
+    with pytest.raises(TypeError, match=r"a dask Client is not an executor; pass client\.get_executor\(\)"):
+        scn.run_batch([scn.Scenario.paper()], Client())

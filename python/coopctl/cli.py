@@ -303,7 +303,12 @@ def _gain_text(v: Any) -> str:
     """A gain as the report shows it: numbers to 6 digits, a choice or a flag as it is."""
     if isinstance(v, (str, bool, np.bool_)):
         return str(v)
-    return _vec(v, "{:.6g}") if np.ndim(v) else f"{float(v):.6g}"
+    try:
+        return _vec(v, "{:.6g}") if np.ndim(v) else f"{float(v):.6g}"
+    except (TypeError, ValueError):
+        # A Python controller's gains may hold anything (None, a dict, an object): the
+        # report shows it as Python does rather than lose every run's files.
+        return repr(v)
 
 
 def write_npz(result: scn.ScenarioResult, out: Path) -> Path:
@@ -324,7 +329,13 @@ def write_npz(result: scn.ScenarioResult, out: Path) -> Path:
         arrays[f"{run.label}/error"] = np.asarray(r.error or "", dtype=str)
         arrays[f"{run.label}/failure_time"] = np.asarray(np.nan if r.failure_time is None else float(r.failure_time))
         for k, v in run.gains.items():
-            arrays[f"{run.label}/gains/{k}"] = np.asarray(v)
+            try:
+                a = np.asarray(v)
+            except ValueError:  # ragged
+                a = np.asarray(None)
+            # Not numbers or text (a Python controller's None, dict, object): its repr, so
+            # that np.load needs no pickle.
+            arrays[f"{run.label}/gains/{k}"] = a if a.dtype != object else np.asarray(repr(v), dtype=str)
         arrays[f"{run.label}/diagnostic_names"] = np.asarray(r.diagnostic_names, dtype=str)
         for k, v in r.metrics.items():
             arrays[f"{run.label}/metrics/{k}"] = np.asarray(v)
@@ -425,9 +436,12 @@ def publish(staging: Path, out_dir: Path) -> None:
     """Moves the finished output from ``staging`` to ``out_dir``: a rename when
     ``out_dir`` is absent or empty, else (``--force``) the earlier run's files are
     removed and the new ones renamed in, each file atomically."""
-    if out_dir.is_dir() and not any(out_dir.iterdir()):
-        out_dir.rmdir()
-    if not out_dir.exists():
+    if out_dir.is_dir() and not out_dir.is_symlink() and not any(out_dir.iterdir()):
+        try:
+            out_dir.rmdir()
+        except OSError:
+            pass  # the current directory ("."), a mount point: fill it instead
+    if not out_dir.exists() and not out_dir.is_symlink():
         os.replace(staging, out_dir)
         return
     for p in out_dir.iterdir():
@@ -443,8 +457,9 @@ def _staging_dir(out_dir: Path) -> Path:
     the umask, unlike ``tempfile.mkdtemp`` (always 0700): the renamed output is readable
     by whoever the user's other files are."""
     parent = out_dir.absolute().parent
+    name = out_dir.absolute().name  # "." has none of its own
     for _ in range(100):
-        path = parent / f".{out_dir.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}"
+        path = parent / f".{name}.tmp-{os.getpid()}-{secrets.token_hex(4)}"
         try:
             path.mkdir()
         except FileExistsError:
@@ -474,7 +489,7 @@ def remove_stale_staging(out_dir: Path) -> list[Path]:
     no longer alive; returns them. Only directories of exactly that name are touched (no
     symlinks, nothing of another name or another OUT, none of a live process)."""
     parent = out_dir.absolute().parent
-    pattern = re.compile(rf"\.{re.escape(out_dir.name)}\.tmp-([0-9]+)-[0-9a-f]{{8}}")
+    pattern = re.compile(rf"\.{re.escape(out_dir.absolute().name)}\.tmp-([0-9]+)-[0-9a-f]{{8}}")
     removed = []
     try:
         entries = list(parent.iterdir())

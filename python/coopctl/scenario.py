@@ -1151,7 +1151,19 @@ def _value(v: Any) -> str:
     if isinstance(v, (int, float)):
         return repr(float(v)) if isinstance(v, float) else str(v)
     if isinstance(v, str):
-        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+        # A TOML basic string: backslash, quote and every control character escaped
+        # (a raw \r or \x7f made output that loads could not read back).
+        out = []
+        for ch in v:
+            if ch in ('"', "\\"):
+                out.append("\\" + ch)
+            elif ch == "\n":
+                out.append("\\n")
+            elif ord(ch) < 0x20 or ord(ch) == 0x7F:
+                out.append(f"\\u{ord(ch):04X}")
+            else:
+                out.append(ch)
+        return '"' + "".join(out) + '"'
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_value(x) for x in v) + "]"
     raise ScenarioError(f"cannot write {v!r} to TOML")
@@ -1506,6 +1518,13 @@ def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None)
             max_log_bytes=scenario.max_log_bytes,
             cancel=cancel,
         )
+    except KeyboardInterrupt as exc:
+        # The run up to Ctrl-C, as a RunResult, for run_batch's exc.results.
+        partial = getattr(exc, "result", None)
+        if isinstance(partial, coopctl.SimResult):
+            exc.run_result = RunResult(spec=spec, result=partial, wall_time=time.perf_counter() - t0, gains={})  # type: ignore[attr-defined]
+        _note_run(exc, scenario, spec)
+        raise
     except (Exception, SystemExit) as exc:  # sys.exit() in a controller fails its run, not the batch
         partial = getattr(exc, "result", None)
         if spec.kind != "python" or not isinstance(partial, coopctl.SimResult) or partial.outcome != "failed":
@@ -1555,6 +1574,10 @@ def _check_executor(executor: Any) -> None:
             f"run_batch: executor: expected None or an executor instance, got the class {executor.__name__} itself "
             f"(create one: {executor.__name__}(max_workers=...))"
         )
+    if type(executor).__name__ == "Client" and callable(getattr(executor, "get_executor", None)):
+        # A dask Client's own submit returns dask futures, which concurrent.futures
+        # cannot wait on.
+        raise TypeError("run_batch: executor: a dask Client is not an executor; pass client.get_executor() or use coopctl.batch.dask_map(batch, client)")
     if not callable(getattr(executor, "submit", None)):
         raise TypeError(
             "run_batch: executor: expected None or a concurrent.futures.Executor (ThreadPoolExecutor, "
@@ -1626,7 +1649,11 @@ def run_batch(
     try:
         if executor is None:
             for k, (s, c) in enumerate(jobs):
-                runs[k] = run_controller(s, c, cancel)
+                try:
+                    runs[k] = run_controller(s, c, cancel)
+                except KeyboardInterrupt as exc:
+                    runs[k] = getattr(exc, "run_result", None)  # the interrupted run, kept
+                    raise
                 progressed(k + 1)
         else:
             futures = [executor.submit(run_controller, s, c, run_cancel) for s, c in jobs]
