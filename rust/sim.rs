@@ -1068,8 +1068,11 @@ pub const PATH_SINGULAR_RATIO: f64 = 1e-4;
 /// end_time)]` (on a grid of at most [`PATH_CHECK_STEP`], at least 100 intervals of a
 /// moving path, plus the end) is reachable by both arms on the branch the plant is on
 /// (inverse kinematics from the previous grid point's joints) and not singular
-/// ([`PATH_SINGULAR_RATIO`]). The dependent object coordinates are those of the plant's
-/// current pose. Errors name the arm, the time on the path and the pose:
+/// ([`PATH_SINGULAR_RATIO`]), nor at gimbal lock. The dependent object coordinates are
+/// those of the plant's current pose, or, for a pair whose dependent coordinates move
+/// ([`DualArmModel::dependent_coordinates_move`]), where the closed chain puts them
+/// (completed by Newton from the previous point, within the joint limits). Errors name
+/// the arm, the time on the path and the pose:
 /// [`Error::Unreachable`], [`Error::OrientationUnattainable`], [`Error::JointLimits`],
 /// [`Error::Singular`], or [`Error::Infeasible`] when the numeric solver finds no pose.
 /// [`PathCheck`] runs the same check a part at a time.
@@ -1157,12 +1160,31 @@ impl PathCheck {
                     .map_err(|e| at_path_point(e, t, &x0))?,
                 Some(chain) => {
                     // Newton from the last point keeps the branch; the IK of a pose with
-                    // the dependent coordinates held would not be on the manifold.
+                    // the dependent coordinates held would not be on the manifold. On
+                    // failure the pose named is the last point's with these free
+                    // coordinates (nearer the truth than the start's dependent ones).
+                    x0 = chain.x0;
+                    for (j, &i) in model.free.free.iter().enumerate() {
+                        x0[i] = self.xi[j];
+                    }
                     crate::closed_chain::complete(model, chain, &self.xi).map_err(|e| at_path_point(e, t, &x0))?;
                     x0 = chain.x0;
+                    for (i, arm) in model.arms.iter().enumerate() {
+                        if let Some(e) = beyond_joint_limits(arm, chain.q[i].as_slice()) {
+                            return Err(at_path_point(e, t, &x0));
+                        }
+                    }
                     [chain.q[0].as_slice().to_vec(), chain.q[1].as_slice().to_vec()]
                 }
             };
+            // The controllers' object coordinates are roll-pitch-yaw: a path through
+            // gimbal lock cannot be followed in them.
+            if let Err(Error::Singular { during, detail }) = crate::spatial::check_rpy_rates(x0[4], x0[4].cos(), "the trajectory check") {
+                return Err(Error::Singular {
+                    during,
+                    detail: format!("at t = {t:.4} s of the path ({}): {detail}", pose_text(&x0)),
+                });
+            }
             for (i, qi) in joints.iter().enumerate() {
                 let arm = &model.arms[i];
                 crate::kinematics::forward_kinematics(arm, &mut self.data[i], qi);
@@ -1217,6 +1239,17 @@ fn clearly_regular(j: &nalgebra::Matrix6xX<f64>) -> bool {
     }
     // The unused rows and columns beyond n stay the identity's.
     g.cholesky().is_some()
+}
+
+/// The first joint of `q` outside `arm`'s limits, as an error (the plant's joints do
+/// not wrap: a limit is where the closed chain's completion must stay).
+fn beyond_joint_limits(arm: &crate::model::ArmModel, q: &[f64]) -> Option<Error> {
+    let limits = arm.limits.as_ref()?;
+    let (j, (v, lim)) = q.iter().zip(limits).enumerate().find(|(_, (v, lim))| !(**v >= lim.lower && **v <= lim.upper))?;
+    Some(Error::Infeasible {
+        what: "trajectory",
+        detail: format!("{}: joint {} at {} rad leaves its limits [{}, {}]", arm.name, j + 1, Num(*v), Num(lim.lower), Num(lim.upper)),
+    })
 }
 
 fn pose_text(x0: &Vector6<f64>) -> String {

@@ -283,3 +283,12 @@ def test_links_and_dh_rows_are_checked_where_they_are_made(make, message) -> Non
     # They were accepted, and only the Arm built from them refused them.
     with pytest.raises(ValueError, match=message):
         make()
+
+
+def test_a_bool_array_among_number_rows_is_refused_where_it_sits() -> None:
+    xi = np.array([0.12, 0.2, 0.15, 0.0])
+    flags = np.array([1, 0, 0, 1], dtype=bool)
+    with pytest.raises(TypeError, match=r"^points\[1\]: expected a real number, got a bool"):
+        coopctl.Trajectory.via([xi, flags], [0.0, 1.0])
+    with pytest.raises(TypeError, match=r"^inertia\[1\]: expected a real number, got a bool"):
+        coopctl.Link(mass=1.0, com=[0, 0, 0], inertia=[np.r_[0.01, 0, 0], np.array([0, 1, 0], bool), np.r_[0, 0, 0.01]])

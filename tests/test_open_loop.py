@@ -656,3 +656,15 @@ def test_a_reset_that_raises_fails_its_run_with_the_result_attached() -> None:
     # reset=False does not call it, and the run completes
     ok = coopctl.simulate(coopctl.Plant(s, x0), _RaisesAt(s, t_fail=1.0, in_reset=True), hold, duration=0.1, reset=False)
     assert ok.outcome == "completed"
+
+
+def test_ctrl_c_inside_reset_interrupts_the_run_rather_than_failing_it() -> None:
+    class Interrupted(_RaisesAt):
+        def reset(self):
+            raise KeyboardInterrupt
+
+    s = coopctl.DualArm.paper()
+    x0 = np.array(s.reference_pose)
+    with pytest.raises(KeyboardInterrupt) as info:
+        coopctl.simulate(coopctl.Plant(s, x0), Interrupted(s), coopctl.Trajectory.hold(x0[s.free_indices]), duration=0.1)
+    assert info.value.result.outcome == "interrupted" and info.value.result.steps == 0

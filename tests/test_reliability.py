@@ -836,7 +836,10 @@ def test_a_disturbance_beyond_the_torque_bound_fails_the_run_naming_it(system, h
 
 
 def test_absurd_numbers_print_in_scientific_notation_in_messages_and_reprs(system, hold) -> None:
-    assert repr(coopctl.DH(d=1e300, a=0.1, alpha=0)) == "DH(d=1e300, a=0.1, alpha=0, offset=0)"
+    assert repr(coopctl.DH(d=0.1, a=1e-300, alpha=5e-324, offset=1e5)) == "DH(d=0.1, a=1e-300, alpha=5e-324, offset=100000)"
+    # and a length the dynamics overflow on is refused where the row is made
+    with pytest.raises(ValueError, match=r"^DH: d: 1e300 m is beyond 1e6 m"):
+        coopctl.DH(d=1e300, a=0.1, alpha=0)
     with pytest.raises(ValueError) as info:
         coopctl.simulate(coopctl.Plant(system, X0), coopctl.Controller.pd(system), hold, duration=5e-324)
     assert "duration = 5e-324 s" in str(info.value) and len(str(info.value)) < 120

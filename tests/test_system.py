@@ -464,3 +464,54 @@ def test_a_start_velocity_of_a_swaying_pair_is_completed_as_the_message_says() -
     assert abs(v[1]) > 1e-3  # y does sway
     p = coopctl.Plant(s, x0, v)
     np.testing.assert_allclose(p.state["x0_dot"], v, atol=1e-12)
+
+
+def _swaying_pair(**arm_kwargs: object) -> coopctl.DualArm:
+    paper, puma = coopctl.DualArm.paper(), coopctl.DualArm.paper(arm="puma560")
+    return coopctl.DualArm.paper(home=(paper.home[0], puma.home[1]), reference_pose=paper.reference_pose, arm2="puma560", **arm_kwargs)
+
+
+def test_the_scene_of_a_swaying_pairs_via_path_ends_on_the_closed_chain(tmp_path: Path) -> None:
+    # The end panel filled y from the start: an off-chain pose the arms could not take,
+    # and `coopctl run` lost every run's files on it.
+    s = _swaying_pair()
+    assert s.dependent_coordinates_move and not coopctl.DualArm.paper().dependent_coordinates_move
+    x0 = np.array(s.reference_pose)
+    xi_end = x0[s.free_indices] + [0.02, -0.03, 0.1, 0.1, 0.3]
+    end = s.object_model(xi_end, np.zeros(5)).x0
+    paper, puma = coopctl.DualArm.paper(), coopctl.DualArm.paper(arm="puma560")
+    spec = scn.SystemSpec(arm2="puma560", home1=tuple(paper.home[0]), home2=tuple(puma.home[1]), reference_pose=tuple(x0))
+    base = dataclasses.replace(scn.Scenario.paper(), system_spec=spec, duration=2.5, disturbance=0.0, uncertainty=scn.Uncertainty(), initial_error=(0.0,) * 6,
+                               controllers=(scn.ControllerSpec(kind="computed_torque"),))
+    via = dataclasses.replace(base, trajectory=scn.TrajectorySpec(start=tuple(x0), kind="via", points=(tuple(x0), tuple(end)), times=(0.0, 2.0)))
+    system = scn.build_system(via)
+    np.testing.assert_allclose(scn.path_pose(via, system, scn.build_trajectory(via, system), 2.0), end, atol=1e-9)
+    result = scn.run_scenario(via)
+    assert result.runs[0].result.outcome == "completed"
+    np.testing.assert_allclose(result.runs[0].result.x0[-1], end, atol=1e-4)
+    from coopctl import plots
+
+    paths = plots.write_figures(result, tmp_path)
+    assert any(p.name == "scene.png" for p in paths)
+
+
+def test_a_swaying_pairs_path_check_keeps_the_joint_limits() -> None:
+    # Newton's completion knew no limits: a run ended at q1[0] = 1.0 against 0.5.
+    a = coopctl.Arm.paper()
+    limited = coopctl.Arm(dh=a.dh, links=a.links, limits=[(-0.5, 0.5)] + [(-6.28, 6.28)] * 4)
+    s = _swaying_pair(arm=limited)
+    x0 = np.array(s.reference_pose)
+    xi0 = x0[s.free_indices]
+    xi1 = xi0.copy()
+    xi1[4] = 1.0
+    with pytest.raises(coopctl.InfeasibleError, match=r"at t = [0-9.]+ s of the path \(x0 = .*\): .*joint 1 at 0\.5[0-9]* rad leaves its limits \[-0\.5, 0\.5\]"):
+        coopctl.simulate(coopctl.Plant(s, x0), coopctl.Controller.adaptive(s), coopctl.Trajectory.quintic(xi0, xi1, 2.0), duration=2.5)
+
+
+def test_a_path_into_gimbal_lock_is_refused_before_the_first_step() -> None:
+    s = coopctl.DualArm.paper(arm="puma560")
+    x0 = np.array(s.reference_pose)
+    end = x0.copy()
+    end[4] = np.pi / 2
+    with pytest.raises(coopctl.SingularityError, match=r"trajectory check: at t = 1\.0000 s of the path .*roll-pitch-yaw rates are undefined"):
+        coopctl.simulate(coopctl.Plant(s, x0), coopctl.Controller.pd(s), coopctl.Trajectory.quintic(x0, end, 1.0), duration=1.5)

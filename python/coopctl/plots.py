@@ -23,6 +23,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from coopctl import CoopctlError
 from coopctl.scenario import RunResult, ScenarioResult
 
 #: Formats ``write_figures`` writes.
@@ -548,7 +549,14 @@ def write_figures(result: ScenarioResult, out_dir: str | Path, fmt: str = "png")
     paths = []
     runs = result.runs
     name = result.scenario.name
-    paths.append(_save(scene_figure(result), out / f"scene.{fmt}"))
+    try:
+        paths.append(_save(scene_figure(result), out / f"scene.{fmt}"))
+    except (CoopctlError, ValueError) as exc:
+        # A pose the arms cannot be drawn at must not cost the runs' other figures.
+        import sys
+
+        plt.close("all")
+        print(f"coopctl: the scene figure is not drawn: {exc}", file=sys.stderr)
     for run in runs:
         slug = _slug(run.label)
         for coord in run.result.free_coordinates:

@@ -1474,12 +1474,19 @@ def build_trajectory(scenario: Scenario, system: coopctl.DualArm) -> coopctl.Tra
 
 def path_pose(scenario: Scenario, system: coopctl.DualArm, trajectory: coopctl.Trajectory, t: float) -> np.ndarray:
     """The object pose (6,) on the scenario's path at time ``t`` (s): the free
-    coordinates sampled from ``trajectory``, the dependent ones the ``[trajectory]
-    start``'s (as the run's path check takes them)."""
+    coordinates sampled from ``trajectory``, the dependent ones where the closed chain
+    puts them there (``DualArm.object_model``; for a pair whose dependent coordinates stay
+    still, the ``[trajectory] start``'s, as before)."""
     pose = np.asarray(scenario.trajectory.start, dtype=float).copy()
     xi, _, _ = trajectory.sample(t)
     pose[system.free_indices] = xi
-    return pose
+    if not system.dependent_coordinates_move:
+        return pose
+    try:
+        completed = np.asarray(system.object_model(xi, np.zeros(len(xi))).x0, dtype=float)
+    except coopctl.CoopctlError:
+        return pose  # off the reference's branch: the free coordinates are still right
+    return completed
 
 
 def _note_run(exc: BaseException, scenario: Scenario, spec: ControllerSpec) -> None:

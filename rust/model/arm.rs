@@ -82,16 +82,12 @@ impl ArmModel {
             ));
         }
         for (i, j) in spec.joints.iter().enumerate() {
-            for (field, v) in [("offset", j.offset), ("d", j.d), ("a", j.a), ("alpha", j.alpha)] {
-                if !v.is_finite() {
-                    return Err(Error::InvalidLink {
-                        model: name.clone(),
-                        link: i + 1,
-                        field,
-                        reason: format!("must be finite, got {v}"),
-                    });
-                }
-            }
+            check_dh_row(j.d, j.a, j.alpha, j.offset).map_err(|(field, reason)| Error::InvalidLink {
+                model: name.clone(),
+                link: i + 1,
+                field,
+                reason,
+            })?;
         }
         for (i, l) in spec.links.iter().enumerate() {
             validate_link(&name, i + 1, l)?;
@@ -236,6 +232,23 @@ pub const MAX_BODY_MASS: f64 = 1e30;
 pub const MAX_BODY_LENGTH: f64 = 1e6;
 /// Largest gravity magnitude, m/s^2 (10^5 g).
 pub const MAX_GRAVITY: f64 = 1e6;
+
+/// The checks of one DH row: finite values, and lengths `d`, `a` within
+/// [`MAX_BODY_LENGTH`] (a 1e300 m link overflows the dynamics, as a centre of mass that
+/// far would). On failure: the field name and the reason.
+pub fn check_dh_row(d: f64, a: f64, alpha: f64, offset: f64) -> std::result::Result<(), (&'static str, String)> {
+    for (field, v) in [("offset", offset), ("d", d), ("a", a), ("alpha", alpha)] {
+        if !v.is_finite() {
+            return Err((field, format!("must be finite, got {v}")));
+        }
+    }
+    for (field, v) in [("d", d), ("a", a)] {
+        if v.abs() > MAX_BODY_LENGTH {
+            return Err((field, format!("{v:e} m is beyond {MAX_BODY_LENGTH:e} m, where the dynamics overflow double precision")));
+        }
+    }
+    Ok(())
+}
 
 /// The physical-consistency checks of one rigid body shared by arm links and payloads:
 /// positive finite mass, finite centre of mass, an inertia about the centre of mass that

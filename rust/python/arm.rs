@@ -31,12 +31,9 @@ impl PyDh {
             alpha: super::real_arg(alpha, "alpha")?,
             offset: super::opt_real(offset.as_ref(), "offset")?.unwrap_or(0.0),
         };
-        // The rule `Arm` applies, at the row that breaks it rather than at the arm.
-        for (field, v) in [("d", row.d), ("a", row.a), ("alpha", row.alpha), ("offset", row.offset)] {
-            if !v.is_finite() {
-                return Err(pyo3::exceptions::PyValueError::new_err(format!("DH: {field}: must be finite, got {v}")));
-            }
-        }
+        // The rule `Arm` applies (one home), at the row that breaks it.
+        crate::model::arm::check_dh_row(row.d, row.a, row.alpha, row.offset)
+            .map_err(|(field, reason)| pyo3::exceptions::PyValueError::new_err(format!("DH: {field}: {reason}")))?;
         Ok(row)
     }
 

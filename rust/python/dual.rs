@@ -231,6 +231,15 @@ impl PyDualArm {
         self.model.free.free.clone()
     }
 
+    /// Whether the dependent object coordinates move with the free ones (at the
+    /// reference pose): False for the paper pair (its y and yaw stay 0), True for a paper
+    /// arm facing a PUMA (y sways with yaw). Paths and poses of such a pair are completed
+    /// on the closed chain, not held at their dependent coordinates.
+    #[getter]
+    fn dependent_coordinates_move(&self) -> bool {
+        self.model.dependent_coordinates_move()
+    }
+
     /// Feasible reference pose the free coordinates were computed at, (6,).
     #[getter]
     fn reference_pose<'py>(&self, py: Python<'py>) -> Arr1<'py> {

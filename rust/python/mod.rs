@@ -323,6 +323,13 @@ fn bool_entry(obj: &Bound<'_, PyAny>, depth: usize) -> PyResult<Option<String>> 
         if item.is_instance_of::<PyBool>() || numpy_bool {
             return Ok(Some(format!("[{i}]")));
         }
+        // A bool array among number rows: numpy casts it too.
+        if !item.is_instance_of::<PyBool>()
+            && item.getattr("ndim").and_then(|n| n.extract::<usize>()).unwrap_or(0) >= 1
+            && item.getattr("dtype").and_then(|d| d.getattr("kind")).and_then(|k| k.extract::<String>()).is_ok_and(|k| k == "b")
+        {
+            return Ok(Some(format!("[{i}]")));
+        }
         if let Some(inner) = bool_entry(&item, depth + 1)? {
             return Ok(Some(format!("[{i}]{inner}")));
         }

@@ -86,7 +86,8 @@ impl PyTrajectory {
     /// `times[i]` (s, strictly increasing; at rest before the first and after the last),
     /// with velocity and acceleration continuous through every via-point (quintic
     /// segments, C4). `points` is (m, k) free-coordinate rows, or with `system` (m, 6)
-    /// full object poses whose dependent coordinates must agree.
+    /// full object poses whose dependent coordinates are the closed chain's at their
+    /// free ones (equal, for a pair whose dependent coordinates stay still).
     #[staticmethod]
     #[pyo3(signature = (points, times, *, system = None))]
     fn via(points: &Bound<'_, PyAny>, times: &Bound<'_, PyAny>, system: Option<PyRef<'_, PyDualArm>>) -> PyResult<Self> {
@@ -199,7 +200,8 @@ impl PyTrajectory {
 }
 
 /// Rows of a path: (m, k) free coordinates, or with `system` (m, 6) poses whose
-/// dependent coordinates agree with the first row's.
+/// dependent coordinates agree with the first row's (a pair whose dependent coordinates
+/// stay still) or with the closed chain at their free ones (one whose move).
 fn path_rows(obj: &Bound<'_, PyAny>, what: &'static str, m: usize, system: Option<&PyDualArm>) -> PyResult<Vec<Vec<f64>>> {
     // The width from numpy's own reading (an np.matrix's row is 2-D, an empty array has
     // no row 0): a shape that is not 2-D is left to array_arg's message.
@@ -733,6 +735,10 @@ fn simulate_callable(
     // exc.result, as a raising sample does) and nothing else.
     if let Some(r) = reset_method {
         if let Err(e) = r.call0() {
+            if e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) {
+                // Ctrl-C while reset() ran: the run is interrupted before its first step.
+                return finish_result(py, (sim.finish(p, &law, traj), Some(e)), n1);
+            }
             let kind = e.get_type(py).name().map(|n| n.to_string()).unwrap_or_else(|_| "an exception".into());
             let text = e.value(py).str().map(|s| s.to_string()).unwrap_or_default();
             sim.fail_controller(format!("the Python controller's reset() raised {kind}{}", if text.is_empty() { String::new() } else { format!(": {text}") }));
