@@ -205,3 +205,12 @@ def test_a_serial_batch_interrupted_keeps_the_interrupted_run_in_exc_results() -
     assert isinstance(first, scn.RunResult) and first.result.outcome == "interrupted"
     assert 0 < first.result.t[-1] < 3000.0
     assert any("in scenario 'paper', controller 'pd'" in n for n in info.value.__notes__)
+
+
+def test_a_cancel_that_cannot_reach_other_processes_is_refused_naming_it() -> None:
+    import threading
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1) as pool:
+        with pytest.raises(TypeError, match=r"^run_batch: cancel: must pickle to reach runs in other processes .*Manager\(\)\.Event\(\)"):
+            scn.run_batch([scn.Scenario.paper()], pool, cancel=threading.Event())

@@ -63,7 +63,7 @@ import threading
 import time
 import tomllib
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import Executor, Future, ThreadPoolExecutor, as_completed, wait
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor, as_completed, wait
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -1634,6 +1634,17 @@ def run_batch(
     _check_executor(executor)
     if cancel is not None and not callable(getattr(cancel, "is_set", None)):
         raise TypeError(f"run_batch: cancel: expected None or an object with is_set() (a threading.Event), got {type(cancel).__name__} {cancel!r}")
+    if cancel is not None and isinstance(executor, ProcessPoolExecutor):
+        # (dask serialises its own way: its distributed.Event reaches its workers.)
+        import pickle
+
+        try:
+            pickle.dumps(cancel)
+        except Exception as exc:
+            raise TypeError(
+                f"run_batch: cancel: must pickle to reach runs in other processes ({type(cancel).__name__}: {exc}); "
+                "use a multiprocessing.Manager().Event() (or a dask distributed.Event)"
+            ) from None
     for s in items:
         check_controllers(s)
     jobs = [(s, c) for s in items for c in s.controllers]
@@ -1673,7 +1684,10 @@ def run_batch(
         for f in futures:
             f.cancel()
         if threads:
-            wait(futures)  # the runs in flight see ``stop`` within a chunk
+            try:
+                wait(futures)  # the runs in flight see ``stop`` within a chunk
+            except KeyboardInterrupt:
+                pass  # a second Ctrl-C: stop waiting, and keep what has finished
         for k, f in enumerate(futures):
             if runs[k] is None and f.done() and not f.cancelled() and f.exception() is None:
                 runs[k] = f.result()
