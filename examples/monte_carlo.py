@@ -24,15 +24,45 @@ import coopctl
 from coopctl import scenario as scn
 
 
-def positive_int(text: str) -> int:
-    """An argparse type: an integer >= 1 (a count of samples, runs or workers)."""
+def positive_duration(text: str) -> float:
+    """An argparse type: a finite duration > 0 in s."""
     try:
-        n = int(text)
+        t = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
-    return n
+        raise argparse.ArgumentTypeError(f"expected a duration in s, got {text!r}") from None
+    if not (t > 0.0 and t < float("inf")):
+        raise argparse.ArgumentTypeError(f"must be a positive finite duration in s, got {text}")
+    return t
+
+
+def int_at_least(minimum: int, what: str):
+    """An argparse type: an integer >= ``minimum`` (``what`` it counts, for the message)."""
+
+    def parse(text: str) -> int:
+        try:
+            n = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {minimum} ({what}), got {text!r}") from None
+        if n < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum} ({what}), got {n}")
+        return n
+
+    return parse
+
+
+#: A count of samples, runs or workers; a random seed (numpy's generators take no other).
+positive_int = int_at_least(1, "a count")
+seed_int = int_at_least(0, "a seed")
+
+
+def base_scenario(ap: argparse.ArgumentParser, args: argparse.Namespace) -> scn.Scenario:
+    """``--scenario`` (or the paper's) with ``--duration``; a missing file or a bad
+    scenario is a usage error (exit 2), not a traceback."""
+    try:
+        base = scn.load(args.scenario) if args.scenario else scn.Scenario.paper()
+        return dataclasses.replace(base, duration=args.duration) if args.duration is not None else base
+    except (OSError, ValueError) as exc:
+        ap.error(str(exc))
 
 
 def sample_scenarios(base: scn.Scenario, samples: int, seed: int) -> list[scn.Scenario]:
@@ -74,13 +104,11 @@ def main(argv: list[str] | None = None) -> dict[str, dict[str, object]]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--samples", type=positive_int, default=32, help="samples (>= 1, default 32)")
     ap.add_argument("--workers", type=positive_int, default=2, help="threads (>= 1, default 2)")
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--duration", type=float, default=None, help="override T (s)")
+    ap.add_argument("--seed", type=seed_int, default=1)
+    ap.add_argument("--duration", type=positive_duration, default=None, help="override T (s)")
     ap.add_argument("--scenario", default=None, help="a scenario file (default: the paper's)")
     args = ap.parse_args(argv)
-    base = scn.load(args.scenario) if args.scenario else scn.Scenario.paper()
-    if args.duration is not None:
-        base = dataclasses.replace(base, duration=args.duration)
+    base = base_scenario(ap, args)
     batch = sample_scenarios(base, args.samples, args.seed)
     start = time.perf_counter()
     with ThreadPoolExecutor(max_workers=args.workers) as pool:

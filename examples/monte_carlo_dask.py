@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import runpy
 import time
 from pathlib import Path
 
@@ -29,15 +30,9 @@ import numpy as np
 from coopctl import scenario as scn
 
 
-def positive_int(text: str) -> int:
-    """An argparse type: an integer >= 1 (a count of samples, runs or workers)."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {n}")
-    return n
+# The argument types both examples take, from monte_carlo.py beside this file.
+_SHARED = runpy.run_path(str(Path(__file__).with_name("monte_carlo.py")))
+positive_duration, positive_int, seed_int = _SHARED["positive_duration"], _SHARED["positive_int"], _SHARED["seed_int"]
 
 
 def sample_scenarios(base: scn.Scenario, samples: int, seed: int) -> list[scn.Scenario]:
@@ -111,8 +106,8 @@ def main(argv: list[str] | None = None) -> dict[str, np.ndarray]:
     ap.add_argument("--runs", type=positive_int, default=10_000, help="total runs, all controllers together (>= 1, default 10000)")
     ap.add_argument("--workers", type=positive_int, default=2, help="LocalCluster worker processes (>= 1, default 2)")
     ap.add_argument("--scheduler", default=None, help="address of a running dask scheduler instead of a LocalCluster")
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--duration", type=float, default=None, help="override T (s); the hold phase starts at 4 s")
+    ap.add_argument("--seed", type=seed_int, default=1)
+    ap.add_argument("--duration", type=positive_duration, default=None, help="override T (s); the hold phase starts at 4 s")
     ap.add_argument("--scenario", default=None, help="a scenario file (default: the paper's)")
     ap.add_argument("--out", default="monte-carlo-out", help="output directory")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -121,9 +116,7 @@ def main(argv: list[str] | None = None) -> dict[str, np.ndarray]:
 
     from coopctl.batch import dask_map
 
-    base = scn.load(args.scenario) if args.scenario else scn.Scenario.paper()
-    if args.duration is not None:
-        base = dataclasses.replace(base, duration=args.duration)
+    base = _SHARED["base_scenario"](ap, args)
     path_end = scn.build_trajectory(base, scn.build_system(base)).end_time
     if not base.duration > path_end:
         # Without a hold phase every run's hold error is NaN, which would read as failed.

@@ -78,3 +78,22 @@ def test_the_examples_refuse_counts_below_one_with_a_usage_error(capsys) -> None
         assert exc.value.code == 2, (example.name, args)
         err = capsys.readouterr().err
         assert f"argument {args[0]}" in err and "at least 1" in err, err
+
+
+def test_the_examples_refuse_bad_durations_seeds_and_scenarios_with_a_usage_error(capsys, tmp_path) -> None:
+    """--duration nan / -1, --seed -1 and a missing --scenario file ended in tracebacks."""
+    import pytest
+
+    for example in (EXAMPLE, DASK_EXAMPLE):
+        mc = runpy.run_path(str(example))
+        for args, says in (
+            (["--duration", "nan"], "argument --duration"),
+            (["--duration", "-1"], "argument --duration"),
+            (["--seed", "-1"], "argument --seed"),
+            (["--scenario", str(tmp_path / "missing.toml"), "--duration", "0.1"], "missing.toml"),
+        ):
+            with pytest.raises(SystemExit) as exc:
+                mc["main"](args)
+            assert exc.value.code == 2, (example.name, args)
+            err = capsys.readouterr().err
+            assert says in err, err

@@ -470,3 +470,11 @@ def test_a_dask_client_itself_is_refused_with_what_to_pass() -> None:
 
     with pytest.raises(TypeError, match=r"a dask Client is not an executor; pass client\.get_executor\(\)"):
         scn.run_batch([scn.Scenario.paper()], Client())
+
+
+def test_a_scenarios_directory_is_kept_absolute_and_must_be_a_path(tmp_path, monkeypatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    s = scn.loads(scn.Scenario.paper().to_toml(), directory="B")
+    assert s.directory == str(tmp_path / "B")  # not resolved against a later cwd
+    with pytest.raises(TypeError, match=r"^Scenario: directory: must be a path"):
+        dataclasses.replace(scn.Scenario.paper(), directory=5)

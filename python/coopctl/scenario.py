@@ -576,8 +576,11 @@ class Scenario:
     def __post_init__(self) -> None:
         # The TOML reader's rules (one home each: the _rule_* functions), for scenarios
         # made or changed in Python (the constructor, dataclasses.replace).
-        if isinstance(self.directory, os.PathLike):
-            object.__setattr__(self, "directory", os.fspath(self.directory))
+        if self.directory is not None:
+            if not isinstance(self.directory, (str, os.PathLike)):
+                raise TypeError(f"Scenario: directory: must be a path (str or os.PathLike) or None, got {type(self.directory).__name__} {self.directory!r}")
+            # Absolute: a relative one would resolve against whatever the cwd is at run time.
+            object.__setattr__(self, "directory", os.path.abspath(os.fspath(self.directory)))
         _check_fields(
             self,
             {
@@ -743,7 +746,7 @@ def loads(text: str, source: str = "<string>", directory: str | os.PathLike[str]
             link_inertia=r.positive(unc, "uncertainty", "link_inertia", None),
         ),
         controllers=controllers,
-        directory=None if directory is None else os.fspath(directory),
+        directory=directory,
     )
 
 
