@@ -1167,7 +1167,16 @@ impl PathCheck {
                     for (j, &i) in model.free.free.iter().enumerate() {
                         x0[i] = self.xi[j];
                     }
-                    crate::closed_chain::complete(model, chain, &self.xi).map_err(|e| at_path_point(e, t, &x0))?;
+                    if let Err(e) = crate::closed_chain::complete(model, chain, &self.xi) {
+                        // Newton says only that it did not converge: the arms' own inverse
+                        // kinematics at that pose says why where it can (out of reach, an
+                        // orientation a 5-DOF arm cannot take), naming the arm.
+                        let why = match model.joints(&x0, Some([chain.q[0].as_slice(), chain.q[1].as_slice()])) {
+                            Err(specific @ (Error::Unreachable { .. } | Error::BeyondReach { .. } | Error::JointLimits { .. } | Error::Infeasible { .. })) => specific,
+                            _ => e,
+                        };
+                        return Err(at_path_point(why, t, &x0));
+                    }
                     x0 = chain.x0;
                     for (i, arm) in model.arms.iter().enumerate() {
                         if let Some(e) = beyond_joint_limits(arm, chain.q[i].as_slice()) {

@@ -515,3 +515,12 @@ def test_a_path_into_gimbal_lock_is_refused_before_the_first_step() -> None:
     end[4] = np.pi / 2
     with pytest.raises(coopctl.SingularityError, match=r"trajectory check: at t = 1\.0000 s of the path .*roll-pitch-yaw rates are undefined"):
         coopctl.simulate(coopctl.Plant(s, x0), coopctl.Controller.pd(s), coopctl.Trajectory.quintic(x0, end, 1.0), duration=1.5)
+
+
+def test_a_swaying_pairs_path_out_of_reach_names_the_arm_and_its_reach() -> None:
+    # Newton's "did not converge" said neither which arm nor why.
+    s = _swaying_pair()
+    x0 = np.array(s.reference_pose)
+    xi0 = x0[s.free_indices]
+    with pytest.raises(coopctl.UnreachableError, match=r"^robot1 at t = [0-9.]+ s of the path \(x0 = .*\): pose out of reach: .*the arm reaches"):
+        coopctl.simulate(coopctl.Plant(s, x0), coopctl.Controller.pd(s), coopctl.Trajectory.quintic(xi0, xi0 + [0, 0.6, 0, 0, 0], 1.0), duration=1.0)
