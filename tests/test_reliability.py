@@ -416,11 +416,12 @@ def test_labels_that_name_the_same_files_are_refused() -> None:
     text = (ROOT / "examples" / "pd_quick.toml").read_text()
     s = scn.loads(text)
     a, b = s.controllers[0], s.controllers[1]
-    clash = dataclasses.replace(s, controllers=(dataclasses.replace(a, label="PD"), dataclasses.replace(b, label="pd")))
-    with pytest.raises(coopctl.ScenarioError, match="same output files"):
-        scn.run_scenario(clash)
+    # Refused where the scenario is made (as the reader refuses it), before any run.
+    with pytest.raises(coopctl.ScenarioError, match=r"^Scenario: controllers\[1\]: label 'pd' is used twice"):
+        dataclasses.replace(s, controllers=(dataclasses.replace(a, label="PD"), dataclasses.replace(b, label="pd")))
+    ok = dataclasses.replace(s, controllers=(dataclasses.replace(a, label="PD"), dataclasses.replace(b, label="other")))
     with pytest.raises(coopctl.ScenarioError, match="label"):
-        scn.loads(clash.to_toml())
+        scn.loads(ok.to_toml().replace('label = "other"', 'label = "pd"'))
 
 
 # --- interrupts ----------------------------------------------------------------------------

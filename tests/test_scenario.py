@@ -478,3 +478,16 @@ def test_a_scenarios_directory_is_kept_absolute_and_must_be_a_path(tmp_path, mon
     assert s.directory == str(tmp_path / "B")  # not resolved against a later cwd
     with pytest.raises(TypeError, match=r"^Scenario: directory: must be a path"):
         dataclasses.replace(scn.Scenario.paper(), directory=5)
+
+
+def test_a_scenario_made_in_python_keeps_the_readers_rules_across_fields() -> None:
+    # Accepted, then written by to_toml into a file loads refused, or run and failed late.
+    p = scn.Scenario.paper()
+    for change, message in (
+        (dict(controllers=()), r"^Scenario: controllers: at least one controller is required"),
+        (dict(system="puma"), r"^Scenario: system: unknown system 'puma'"),
+        (dict(duration=0.0007, plant_step=5e-4), r"^Scenario: duration: 0\.0007 s must be an integer multiple of plant_step = 0\.0005 s"),
+        (dict(control_period=1e-4), r"^Scenario: control_period: the plant step [0-9.]+ s is longer than control_period = 0\.0001 s"),
+    ):
+        with pytest.raises(scn.ScenarioError, match=message):
+            dataclasses.replace(p, **change)

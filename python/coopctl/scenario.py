@@ -208,6 +208,18 @@ def _check_fields(owner: object, rules: Mapping[str, Callable[[Any], Any]], opti
             raise (TypeError(msg) if exc.type_error else ScenarioError(msg)) from None
 
 
+def _step_problem(v: float, step: float, key: str) -> str | None:
+    """The core's rule (``SimConfig::schedule``) for ``key`` = ``v`` s against the plant
+    step: None if it holds, else why not (the reader and ``Scenario`` say where)."""
+    r = v / step
+    n = round(r)
+    if n < 1:
+        return f"the plant step {step:g} s is longer than {key} = {v:g} s; it must divide it"
+    if abs(r - n) > 1e-6 * n:
+        return f"{v:g} s must be an integer multiple of plant_step = {step:g} s (ratio {r:.6g})"
+    return None
+
+
 def _a(name: str) -> str:
     return f"an {name}" if name[0] in "AEIOU" else f"a {name}"
 
@@ -606,6 +618,24 @@ class Scenario:
             },
             optional=("max_log_bytes", "directory"),
         )
+        # The reader's rules across fields, for scenarios made in Python too.
+        if self.system not in SYSTEMS:
+            raise ScenarioError(f"Scenario: system: unknown system {self.system!r} (known: {', '.join(SYSTEMS)})")
+        if not self.controllers:
+            raise ScenarioError("Scenario: controllers: at least one controller is required")
+        seen: set[str] = set()
+        for i, c in enumerate(self.controllers):
+            key = _file_key(c.name)
+            if key in seen:
+                raise ScenarioError(
+                    f"Scenario: controllers[{i}]: label {c.name!r} is used twice (labels are compared as file names, "
+                    f"ignoring case and punctuation: {key!r}); give each controller its own label"
+                )
+            seen.add(key)
+        for key in ("duration", "control_period", "log_period"):
+            problem = _step_problem(getattr(self, key), self.plant_step, key)
+            if problem is not None:
+                raise ScenarioError(f"Scenario: {key}: {problem}")
 
     def build_disturbance(self) -> coopctl.Disturbance | None:
         """The run's ``coopctl.Disturbance`` (None without any term)."""
@@ -991,14 +1021,12 @@ class _Reader:
     def multiple_of_step(self, sim: Mapping[str, Any], key: str, default: float, step: float, step_given: bool) -> None:
         """The core's rule (``SimConfig::schedule``), checked where the file is known."""
         v = self.positive(sim, "simulation", key, default)
-        r = v / step
-        n = round(r)
-        given = "" if key in sim else f" (the default {key})"
-        if n < 1:
-            where = "plant_step" if step_given else key
-            self.fail("simulation", where, f"the plant step {step:g} s is longer than {key} = {v:g} s{given}; it must divide it")
-        if abs(r - n) > 1e-6 * n:
-            self.fail("simulation", key, f"{v:g} s{given} must be an integer multiple of plant_step = {step:g} s (ratio {r:.6g})")
+        problem = _step_problem(v, step, key)
+        if problem is not None:
+            given = "" if key in sim else f" (the default {key})"
+            # A step longer than the period is the step's fault, if the file gave one.
+            where = "plant_step" if step_given and round(v / step) < 1 else key
+            self.fail("simulation", where, problem + given)
 
     def check_start(self, spec: SystemSpec, traj: TrajectorySpec, error: Pose | None) -> None:
         """The plant's start pose (path start plus [initial] error) must be one the arms
@@ -1314,15 +1342,7 @@ def check_controllers(scenario: Scenario) -> None:
                 f"scenario {scenario.name!r}: controllers #{i + 1} ({c.name!r}): controller kind {c.kind!r} "
                 f"is not available in this build of coopctl (available: {', '.join(have)})"
             )
-    seen: dict[str, str] = {}
-    for i, c in enumerate(scenario.controllers):
-        key = _file_key(c.name)
-        if key in seen:
-            raise ScenarioError(
-                f"scenario {scenario.name!r}: controllers #{i + 1}: label {c.name!r} names the same output files "
-                f"({key!r}) as {seen[key]!r}; give each controller its own label"
-            )
-        seen[key] = c.name
+    # (Two labels naming the same files: refused by Scenario itself.)
 
 
 def build_system(scenario: Scenario) -> coopctl.DualArm:
