@@ -540,9 +540,11 @@ fn rot_from_sin_cos((sr, cr): (f64, f64), (sp, cp): (f64, f64), (sy, cy): (f64, 
     )
 }
 
-/// Roll, pitch, yaw of a rotation, pitch in `[-pi/2, pi/2]`.
+/// Roll, pitch, yaw of a rotation, pitch in `[-pi/2, pi/2]`. Pitch by `atan2` of `-r20`
+/// over the norm of the column's first two entries (`cos pitch`): `asin(-r20)` loses
+/// half the digits near pitch = +-pi/2, where its derivative grows without bound.
 pub fn rpy_from_rot(r: &Mat3) -> Vec3 {
-    let pitch = (-r[(2, 0)]).clamp(-1.0, 1.0).asin();
+    let pitch = (-r[(2, 0)]).atan2(r[(0, 0)].hypot(r[(1, 0)]));
     let roll = r[(2, 1)].atan2(r[(2, 2)]);
     let yaw = r[(1, 0)].atan2(r[(0, 0)]);
     Vec3::new(roll, pitch, yaw)
@@ -774,6 +776,17 @@ mod tests {
             let e = rpy_rate_matrix_inverse(&Vec3::new(0.1, p, 0.2), "object velocity").unwrap_err();
             assert!(matches!(e, crate::error::Error::Singular { during: "object velocity", .. }), "{e}");
             assert!(e.to_string().contains("roll-pitch-yaw rates are undefined at pitch = +-pi/2"), "{e}");
+        }
+    }
+
+    /// `rpy_from_rot` inverts `rot_from_rpy` to roundoff at every pitch, gimbal lock's
+    /// neighbourhood included (`asin` kept only 8 digits of pitch at pi/2).
+    #[test]
+    fn rpy_from_rot_recovers_the_pitch_near_gimbal_lock() {
+        let half_pi = std::f64::consts::FRAC_PI_2;
+        for p in [0.0, 0.3, -1.2, half_pi - 1e-3, half_pi - 1e-6, half_pi - 1e-9, half_pi, -half_pi + 1e-7] {
+            let back = rpy_from_rot(&rot_from_rpy(&Vec3::new(0.2, p, -0.4)));
+            assert!((back.y - p).abs() < 4e-16, "pitch {p}: {:e}", back.y - p);
         }
     }
 }

@@ -491,3 +491,13 @@ def test_a_scenario_made_in_python_keeps_the_readers_rules_across_fields() -> No
     ):
         with pytest.raises(scn.ScenarioError, match=message):
             dataclasses.replace(p, **change)
+
+
+def test_scenarios_hash_and_compare_with_numpy_gains() -> None:
+    # hash() raised (the gains dict), and an array among the gains made == raise.
+    p = scn.Scenario.paper()
+    assert hash(p) == hash(scn.loads(p.to_toml()))
+    a = scn.ControllerSpec(kind="pd", gains={"kp": np.array([100.0, 100.0, 100.0, 100.0]), "kd": np.float64(20.0)})
+    b = scn.ControllerSpec(kind="pd", gains={"kp": [100.0, 100.0, 100.0, 100.0], "kd": 20.0})
+    assert a == b and hash(a) == hash(b) and type(a.gains["kd"]) is float
+    assert len({p, scn.loads(p.to_toml())}) == 1

@@ -220,6 +220,15 @@ def _step_problem(v: float, step: float, key: str) -> str | None:
     return None
 
 
+def _plain(v: Any) -> Any:
+    """A gain value with numpy scalars and arrays as Python numbers and lists."""
+    if isinstance(v, np.generic):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    return v
+
+
 def _a(name: str) -> str:
     return f"an {name}" if name[0] in "AEIOU" else f"a {name}"
 
@@ -528,6 +537,11 @@ class ControllerSpec:
     callable: str | None = None
 
     def __post_init__(self) -> None:
+        if not isinstance(self.gains, Mapping):
+            raise TypeError(f"ControllerSpec: gains: must be a mapping of keyword arguments, got {type(self.gains).__name__}")
+        # numpy values as Python ones: an array in the gains made == raise numpy's
+        # "truth value is ambiguous".
+        object.__setattr__(self, "gains", {k: _plain(v) for k, v in self.gains.items()})
         known = (*CONTROLLER_KINDS, PYTHON_KIND)
         if self.kind not in known:
             hint = f" (did you mean {self.kind.lower()!r}?)" if self.kind.lower() in known else ""
@@ -538,6 +552,11 @@ class ControllerSpec:
             raise TypeError(f"ControllerSpec: callable: must be a string 'module:attribute', got {self.callable!r}")
         if self.kind == PYTHON_KIND and not self.callable:
             raise ScenarioError("ControllerSpec: callable: is required for kind = 'python' ('module:attribute')")
+
+    def __hash__(self) -> int:
+        # The gains are a dict: hashed by their items' reprs (equal specs, equal hashes).
+        gains = tuple(sorted((k, repr(v)) for k, v in self.gains.items()))
+        return hash((self.kind, self.label, gains, self.expect, self.squeeze, self.callable))
 
     @property
     def name(self) -> str:
