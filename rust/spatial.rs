@@ -544,7 +544,8 @@ fn rot_from_sin_cos((sr, cr): (f64, f64), (sp, cp): (f64, f64), (sy, cy): (f64, 
 /// over the norm of the column's first two entries (`cos pitch`): `asin(-r20)` loses
 /// half the digits near pitch = +-pi/2, where its derivative grows without bound.
 pub fn rpy_from_rot(r: &Mat3) -> Vec3 {
-    let pitch = (-r[(2, 0)]).atan2(r[(0, 0)].hypot(r[(1, 0)]));
+    // (Entries of a rotation are at most 1: no hypot needed against overflow.)
+    let pitch = (-r[(2, 0)]).atan2((r[(0, 0)] * r[(0, 0)] + r[(1, 0)] * r[(1, 0)]).sqrt());
     let roll = r[(2, 1)].atan2(r[(2, 2)]);
     let yaw = r[(1, 0)].atan2(r[(0, 0)]);
     Vec3::new(roll, pitch, yaw)
