@@ -728,15 +728,9 @@ impl Simulation {
                 // a non-finite value (NaN) as a divergence.
                 let (t, error) = match error {
                     Error::Diverged { t: te, step, detail } => (te, Error::Diverged { t: te, step, detail }),
-                    // A Python controller's exception or unreadable return (`pylaw`).
-                    Error::InvalidArgument { what: "controller", reason } => (
-                        t,
-                        Error::ControllerFailed {
-                            t,
-                            step: i,
-                            detail: reason,
-                        },
-                    ),
+                    // A Python controller's exception or unreadable return (`pylaw`),
+                    // at this step of the run.
+                    Error::ControllerFailed { detail, .. } => (t, Error::ControllerFailed { t, step: i, detail }),
                     e @ (Error::NonFinite { .. } | Error::InvalidArgument { .. } | Error::Shape { .. }) => (
                         t,
                         Error::Diverged {

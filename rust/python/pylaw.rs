@@ -407,7 +407,8 @@ impl Controller for CallableLaw {
                     if text.is_empty() { format!("the Python controller raised {kind}") } else { format!("the Python controller raised {kind}: {text}") }
                 });
                 self.raised = Some(e);
-                Err(Error::InvalidArgument { what: "controller", reason })
+                // The run's loop sets the step; the sample's time is the measurement's.
+                Err(Error::ControllerFailed { t: meas.t, step: 0, detail: reason })
             }
         }
     }
