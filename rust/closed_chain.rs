@@ -265,10 +265,8 @@ impl DualArmModel {
     /// closed chain gives there, to 1e-9 (m or rad). `what` names the poses in errors.
     /// Allocates (set-up).
     pub fn check_poses_on_manifold(&self, poses: &[&[f64]], what: &str) -> Result<()> {
+        // A new workspace starts at the reference pose and joints.
         let mut data = DualArmData::new(self);
-        data.q[0] = DVector::from_column_slice(&self.reference_joints[0]);
-        data.q[1] = DVector::from_column_slice(&self.reference_joints[1]);
-        data.x0 = self.reference_pose;
         for (r, pose) in poses.iter().enumerate() {
             check_vector("object pose", pose, 6)?;
             let xi: Vec<f64> = self.free.free.iter().map(|&i| pose[i]).collect();
@@ -369,10 +367,8 @@ impl DualArmModel {
     /// pose gives the feasible object velocities; the k coordinates whose rows of that
     /// basis are best conditioned (largest smallest singular value) are free.
     fn compute_free_coordinates(&self) -> Result<FreeCoordinates> {
+        // A new workspace starts at the reference pose and joints.
         let mut data = DualArmData::new(self);
-        data.q[0] = DVector::from_column_slice(&self.reference_joints[0]);
-        data.q[1] = DVector::from_column_slice(&self.reference_joints[1]);
-        data.x0 = self.reference_pose;
         system_jacobian(self, &mut data);
         let basis = feasible_object_velocities(&data)?;
         let k = basis.ncols();

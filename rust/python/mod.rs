@@ -316,18 +316,9 @@ fn bool_entry(obj: &Bound<'_, PyAny>, depth: usize) -> PyResult<Option<String>> 
     }
     for (i, item) in obj.try_iter()?.enumerate() {
         let item = item?;
-        let numpy_bool = !item.is_instance_of::<PyBool>()
-            && item.hasattr("dtype")?
-            && item.getattr("ndim").and_then(|n| n.extract::<usize>()).unwrap_or(1) == 0
-            && item.getattr("dtype")?.getattr("kind")?.extract::<String>()? == "b";
-        if item.is_instance_of::<PyBool>() || numpy_bool {
-            return Ok(Some(format!("[{i}]")));
-        }
-        // A bool array among number rows: numpy casts it too.
-        if !item.is_instance_of::<PyBool>()
-            && item.getattr("ndim").and_then(|n| n.extract::<usize>()).unwrap_or(0) >= 1
-            && item.getattr("dtype").and_then(|d| d.getattr("kind")).and_then(|k| k.extract::<String>()).is_ok_and(|k| k == "b")
-        {
+        // A numpy bool, scalar or array (a row among number rows): numpy casts it too.
+        let numpy_bool = || item.getattr("dtype").and_then(|d| d.getattr("kind")).and_then(|k| k.extract::<String>()).is_ok_and(|k| k == "b");
+        if item.is_instance_of::<PyBool>() || numpy_bool() {
             return Ok(Some(format!("[{i}]")));
         }
         if let Some(inner) = bool_entry(&item, depth + 1)? {

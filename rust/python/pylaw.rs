@@ -378,6 +378,14 @@ impl CallableLaw {
     }
 }
 
+/// "`who` raised <type>: <message>" (no colon for an empty message): how a run's error
+/// names a Python exception (what a batch's failed run reports).
+pub fn raised_text(py: Python<'_>, e: &PyErr, who: &str) -> String {
+    let kind = e.get_type(py).name().map(|n| n.to_string()).unwrap_or_else(|_| "an exception".into());
+    let text = e.value(py).str().map(|s| s.to_string()).unwrap_or_default();
+    if text.is_empty() { format!("{who} raised {kind}") } else { format!("{who} raised {kind}: {text}") }
+}
+
 impl Controller for CallableLaw {
     fn name(&self) -> &'static str {
         "python"
@@ -401,11 +409,7 @@ impl Controller for CallableLaw {
             Ok(()) => Ok(()),
             Err(e) => {
                 // The run's error names the exception (what a batch's failed run reports).
-                let reason = Python::attach(|py| {
-                    let kind = e.get_type(py).name().map(|n| n.to_string()).unwrap_or_else(|_| "an exception".into());
-                    let text = e.value(py).str().map(|s| s.to_string()).unwrap_or_default();
-                    if text.is_empty() { format!("the Python controller raised {kind}") } else { format!("the Python controller raised {kind}: {text}") }
-                });
+                let reason = Python::attach(|py| raised_text(py, &e, "the Python controller"));
                 self.raised = Some(e);
                 // The run's loop sets the step; the sample's time is the measurement's.
                 Err(Error::ControllerFailed { t: meas.t, step: 0, detail: reason })

@@ -739,9 +739,7 @@ fn simulate_callable(
                 // Ctrl-C while reset() ran: the run is interrupted before its first step.
                 return finish_result(py, (sim.finish(p, &law, traj), Some(e)), n1);
             }
-            let kind = e.get_type(py).name().map(|n| n.to_string()).unwrap_or_else(|_| "an exception".into());
-            let text = e.value(py).str().map(|s| s.to_string()).unwrap_or_default();
-            sim.fail_controller(format!("the Python controller's reset() raised {kind}{}", if text.is_empty() { String::new() } else { format!(": {text}") }));
+            sim.fail_controller(super::pylaw::raised_text(py, &e, "the Python controller's reset()"));
             return Err(raised_in_run(py, e, sim.finish(p, &law, traj), n1, "the Python controller's reset()"));
         }
     }
