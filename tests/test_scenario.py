@@ -4,6 +4,7 @@ shipped paper scenario, and batches over threads giving the serial results."""
 from __future__ import annotations
 
 import dataclasses
+import math
 import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -445,6 +446,23 @@ def test_a_controller_spec_checks_expect_and_a_python_kinds_callable() -> None:
         scn.ControllerSpec(kind="python", callable=len)
     with pytest.raises(scn.ScenarioError, match=r"gravity: must be finite"):
         dataclasses.replace(scn.Scenario.paper(), gravity=10**400)
+
+
+def test_a_scenarios_gravity_is_bounded_where_it_is_made_by_the_cores_own_bound() -> None:
+    # Scenario(gravity=2e6) was accepted and refused only by the core when a run built its
+    # system. The bound the scenario applies is the one the core applies: the core takes
+    # MAX_GRAVITY itself and refuses the next float up, and so does the scenario.
+    bound = coopctl._core.MAX_GRAVITY
+    coopctl.DualArm.paper().with_gravity(bound)
+    with pytest.raises(ValueError):
+        coopctl.DualArm.paper().with_gravity(math.nextafter(bound, math.inf))
+    assert dataclasses.replace(scn.Scenario.paper(), gravity=bound).gravity == bound
+    with pytest.raises(scn.ScenarioError, match=r"gravity: is the magnitude of g .* from 0 to 1e\+06, got 2000000.0"):
+        dataclasses.replace(scn.Scenario.paper(), gravity=2e6)
+    text = scn.Scenario.paper().to_toml().replace("gravity = 9.81", "gravity = 2e6", 1)
+    assert "gravity = 2e6" in text
+    with pytest.raises(scn.ScenarioError, match=r"\[scenario\] gravity"):
+        scn.loads(text)
 
 
 def test_a_huge_integer_in_a_scenario_file_is_a_one_line_error() -> None:

@@ -50,6 +50,11 @@ def _callable_edge(function: Callable[..., Any], calls: int) -> float: ...
 __all__ += ["_test_panic", "_callable_edge"]
 class InternalError(CoopctlError): ...
 
+#: Largest gravity magnitude a system takes, m/s^2 (the model's bound).
+MAX_GRAVITY: float
+
+__all__ += ["MAX_GRAVITY"]
+
 @final
 class DH:
     d: float

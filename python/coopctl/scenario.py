@@ -72,6 +72,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 import coopctl
+from coopctl._core import MAX_GRAVITY as _MAX_GRAVITY
 from coopctl._core import CoopctlError as _CoopctlError
 
 #: Controller kinds a scenario may name (the constructors of ``coopctl.Controller``).
@@ -151,8 +152,8 @@ def _rule_positive(v: Any) -> float:
 def _rule_gravity(v: Any) -> float:
     """The magnitude of g along world -z (a signed -9.81 would turn the world upside down)."""
     x = _rule_number(v)
-    if x < 0.0:
-        raise _Invalid(f"is the magnitude of g along world -z in m/s^2 (9.81 on Earth), >= 0, got {x!r}")
+    if not 0.0 <= x <= _MAX_GRAVITY:
+        raise _Invalid(f"is the magnitude of g along world -z in m/s^2 (9.81 on Earth), from 0 to {_MAX_GRAVITY:g}, got {x!r}")
     return x
 
 

@@ -567,6 +567,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("ControllerError", py.get_type::<ControllerError>())?;
     m.add("BusyError", py.get_type::<BusyError>())?;
     m.add("InternalError", py.get_type::<InternalError>())?;
+    // The bound's one home is the model; Python's scenario checks read it from here.
+    m.add("MAX_GRAVITY", crate::model::arm::MAX_GRAVITY)?;
     m.add_function(wrap_pyfunction!(_test_panic, m)?)?;
     m.add_class::<arm::PyDh>()?;
     m.add_class::<arm::PyLink>()?;
