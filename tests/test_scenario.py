@@ -363,6 +363,55 @@ def test_ctrl_c_stops_a_thread_batch_promptly_and_keeps_its_runs() -> None:
     assert results[2:] == [None, None]
 
 
+def test_an_executor_shut_down_mid_batch_ends_the_batch_naming_the_cancelled_run() -> None:
+    """shutdown(cancel_futures=True) from another thread cancels the queued runs without
+    waking their waiters: as_completed waited for them forever (a hang). The batch ends
+    with CancelledError naming the first cancelled run, and exc.results keeps the run in
+    flight, finished, and None for the cancelled ones."""
+    import threading
+    from concurrent.futures import CancelledError
+
+    class Cancel:
+        """A cancel flag that also says when a run has asked it (a run is in flight)."""
+
+        def __init__(self) -> None:
+            self.asked = threading.Event()
+            self.flag = threading.Event()
+
+        def is_set(self) -> bool:
+            self.asked.set()
+            return self.flag.is_set()
+
+        def set(self) -> None:
+            self.flag.set()
+
+    pool = ThreadPoolExecutor(1)
+    cancel = Cancel()
+    box: dict = {}
+
+    def batch() -> None:
+        try:
+            box["results"] = scn.run_batch(long_runs(3), pool, cancel=cancel)
+        except BaseException as exc:
+            box["exc"] = exc
+
+    worker = threading.Thread(target=batch, daemon=True)
+    worker.start()
+    # long_runs take 4000 s: the first is in flight, the other two queued.
+    assert cancel.asked.wait(20.0)
+    pool.shutdown(wait=False, cancel_futures=True)
+    worker.join(20.0)
+    hung = worker.is_alive()
+    cancel.set()  # let the run in flight end either way
+    worker.join(20.0)
+    assert not hung, "run_batch hung on runs its executor cancelled"
+    exc = box["exc"]
+    assert isinstance(exc, CancelledError)
+    assert str(exc).startswith("run_batch: run 2 of 3 (scenario 'long1', controller 'pd') was cancelled by the executor before it ran")
+    assert exc.results[1:] == [None, None]
+    assert exc.results[0] is not None and exc.results[0].result.outcome == "interrupted"
+
+
 def test_a_failing_run_keeps_the_finished_runs_of_the_batch() -> None:
     good = one_controller()
     bad = dataclasses.replace(good, name="bad", initial_error=(0.0, 0.0, 5.0, 0.0, 0.0, 0.0))

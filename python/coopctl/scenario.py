@@ -62,8 +62,8 @@ import sys
 import threading
 import time
 import tomllib
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor, as_completed, wait
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import CancelledError, Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -1646,6 +1646,27 @@ class _EitherSet:
         return self._ours.is_set() or (self._theirs is not None and bool(self._theirs.is_set()))
 
 
+#: How often (s) ``_as_finished`` looks for futures cancelled without notice.
+_CANCEL_POLL = 0.25
+
+
+def _as_finished(futures: list[Future[RunResult]]) -> Iterator[Future[RunResult]]:
+    """``as_completed`` that also yields the futures cancelled without notice: an
+    executor's ``shutdown(cancel_futures=True)`` cancels its queued futures without waking
+    their waiters, so ``as_completed`` and ``wait`` would wait for them forever. Every
+    ``_CANCEL_POLL`` seconds the futures not yet yielded are looked at for cancelled ones."""
+    pending = set(futures)
+    while pending:
+        try:
+            for f in as_completed(pending, timeout=_CANCEL_POLL):
+                pending.discard(f)
+                yield f
+        except TimeoutError:
+            quiet = [f for f in pending if f.cancelled()]
+            pending.difference_update(quiet)
+            yield from quiet
+
+
 def run_batch(
     scenarios: Iterable[Scenario], executor: Executor | None = None, progress: Any = None, cancel: Any = None
 ) -> list[ScenarioResult]:
@@ -1670,7 +1691,9 @@ def run_batch(
     stopped (outcome "interrupted") and waited for, with other executors those not
     finished are left. The exception is re-raised with ``exc.results``: one entry per run,
     scenario by scenario in the order given, each scenario's controllers in order, the
-    ``RunResult`` of each run that finished and ``None`` for the others."""
+    ``RunResult`` of each run that finished and ``None`` for the others. An executor shut
+    down under the batch (``shutdown(cancel_futures=True)``) ends it with
+    ``CancelledError`` naming the first run it cancelled."""
     from coopctl._progress import reporter
 
     items = _batch_items(scenarios)
@@ -1719,8 +1742,15 @@ def run_batch(
         else:
             futures = [executor.submit(run_controller, s, c, run_cancel) for s, c in jobs]
             index = {f: k for k, f in enumerate(futures)}
-            for done, f in enumerate(as_completed(futures), start=1):
-                runs[index[f]] = f.result()
+            for done, f in enumerate(_as_finished(futures), start=1):
+                k = index[f]
+                if f.cancelled():
+                    s, c = jobs[k]
+                    raise CancelledError(
+                        f"run_batch: run {k + 1} of {len(jobs)} (scenario {s.name!r}, controller {c.name!r}) was cancelled by "
+                        "the executor before it ran (an executor shut down with cancel_futures=True cancels what it has not started)"
+                    )
+                runs[k] = f.result()
                 progressed(done)
     except BaseException as exc:
         stop.set()
@@ -1728,7 +1758,8 @@ def run_batch(
             f.cancel()
         if threads:
             try:
-                wait(futures)  # the runs in flight see ``stop`` within a chunk
+                for _ in _as_finished(futures):  # the runs in flight see ``stop`` within a chunk
+                    pass
             except KeyboardInterrupt:
                 pass  # a second Ctrl-C: stop waiting, and keep what has finished
         for k, f in enumerate(futures):
