@@ -1662,7 +1662,7 @@ def _as_finished(futures: list[Future[RunResult]]) -> Iterator[Future[RunResult]
                 pending.discard(f)
                 yield f
         except TimeoutError:
-            quiet = [f for f in pending if f.cancelled()]
+            quiet = [f for f in futures if f in pending and f.cancelled()]  # in the order given
             pending.difference_update(quiet)
             yield from quiet
 
