@@ -78,6 +78,28 @@ def machine_ceiling(rounds: int = ROUNDS) -> float:
     return statistics.median(ratios)
 
 
+def _spin_for(seconds: float) -> int:
+    """The count for which ``_spin`` takes about ``seconds`` here."""
+    n = 100_000
+    return max(1, round(n * seconds / min(_spin(n) for _ in range(3))))
+
+
+def pool_ceiling(pool, n: int, count: int, rounds: int) -> float:
+    """What the pool itself gives n tasks of a pure-Python loop (``_spin(count)``, set to
+    one run's length) against the same n serially: the dispatch, the wake-ups and the
+    results of ``n`` tasks on this machine's cores, with no coopctl in them."""
+    ratios = []
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            _spin(count)
+        serial = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        list(pool.map(_spin, [count] * n))
+        ratios.append(serial / (time.perf_counter() - t0))
+    return statistics.median(ratios)
+
+
 def _timed_run(scenario, spec):
     """``run_controller`` with its own wall time (what one run costs where it ran)."""
     from coopctl.scenario import run_controller
@@ -125,8 +147,9 @@ def batch_table(rounds: int = 2 * ROUNDS) -> None:
             slow = sharing(scenario, tx, rounds)
             print(f"\nruns of {duration:g} s; one run beside another takes {slow:.3f}x its time alone "
                   f"(threads), so {cores} workers can give at most {cores / slow:.2f}x\n")
-            print(f"| runs | serial s | {cores} threads s | speed-up | {cores} processes s | speed-up | s per run (threads) |")
-            print("|---|---|---|---|---|---|---|")
+            print(f"| runs | serial s | {cores} threads s | speed-up | {cores} processes s | speed-up | the process pool's own ceiling | s per run (threads) |")
+            print("|---|---|---|---|---|---|---|---|")
+            count = _spin_for(_timed_run(scenario, scenario.controllers[0]))
             for n in (2, 4, 8):
                 batch = [scenario] * n
                 serial, pooled, procs = [], [], []
@@ -141,9 +164,11 @@ def batch_table(rounds: int = 2 * ROUNDS) -> None:
                     coopctl.run_batch(batch, px)
                     procs.append(time.perf_counter() - t0)
                 s, p, q = statistics.median(serial), statistics.median(pooled), statistics.median(procs)
-                print(f"| {n} | {s:.3f} | {p:.3f} | {s / p:.2f}x | {q:.3f} | {s / q:.2f}x | {p / n:.3f} |")
+                ceiling = pool_ceiling(px, n, count, rounds)
+                print(f"| {n} | {s:.3f} | {p:.3f} | {s / p:.2f}x | {q:.3f} | {s / q:.2f}x | {ceiling:.2f}x | {p / n:.3f} |")
     print("\nProcesses share no GIL: where they are no faster than threads, no lock is in the way;")
-    print("the sharing factor above is what the machine takes.")
+    print("the sharing factor above is what the machine takes, and the process pool's own ceiling")
+    print("(n tasks of a pure-Python loop as long as one run, on the same pool) what the pool takes.")
 
 
 def main() -> None:
