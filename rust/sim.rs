@@ -307,7 +307,9 @@ pub struct SimLog {
     pub tau_applied: Series,
     /// (k) the controller's generalised object force.
     pub tau_bar: Series,
-    /// The controller's adaptive estimates (width 0 for static laws).
+    /// The controller's adaptive estimates (width 0 for static laws) that the row's
+    /// torques were computed from: the first row holds the initial estimates, and the
+    /// update a sample makes shows in the row of the next sample.
     pub estimates: Series,
     /// The controller's per-sample diagnostics ([`Controller::diagnostics`]; width 0
     /// for laws without), named by [`SimResult::diagnostic_names`].
@@ -602,6 +604,10 @@ pub struct Simulation {
     xi_d_ddot: Vec<f64>,
     tau: Vec<f64>,
     tau_applied: Vec<f64>,
+    /// The controller's estimates `tau` was computed from: taken before the sample's
+    /// `compute`, which updates them (a row logs the estimates its torques used, as it
+    /// logs the diagnostics of that sample).
+    estimates_used: Vec<f64>,
     // What the controller measures when there is measurement noise.
     noise: Gaussian,
     x0_meas: Vector6<f64>,
@@ -670,6 +676,7 @@ impl Simulation {
             xi_d_ddot: z(k),
             tau: z(n),
             tau_applied: z(n),
+            estimates_used: controller.estimates().to_vec(),
             noise: Gaussian::new(config.measurement_noise.seed),
             x0_meas: Vector6::zeros(),
             x0_dot_meas: Vector6::zeros(),
@@ -863,6 +870,15 @@ impl Simulation {
                 xi_dot: &self.xi_d_dot,
                 xi_ddot: &self.xi_d_ddot,
             };
+            let estimates = controller.estimates();
+            if estimates.len() != self.estimates_used.len() {
+                return Err(Error::Shape {
+                    what: "controller estimates",
+                    expected: format!("{} values throughout the run", self.estimates_used.len()),
+                    got: format!("{} values", estimates.len()),
+                });
+            }
+            self.estimates_used.copy_from_slice(estimates);
             let started = Instant::now();
             controller.compute(&meas, &reference, self.config.control_period, &mut self.tau)?;
             self.control_time += started.elapsed().as_secs_f64();
@@ -941,7 +957,7 @@ impl Simulation {
         log.tau.push(&self.tau);
         log.tau_applied.push(&self.tau_applied);
         log.tau_bar.push(controller.tau_bar());
-        log.estimates.push(controller.estimates());
+        log.estimates.push(&self.estimates_used);
         log.diagnostics.push(controller.diagnostics());
         log.squeeze.push(squeeze);
         log.violation.push(violation);

@@ -56,10 +56,8 @@ def test_discrete_completes_every_case_from_zero_bounds_under_its_gain_cap(discr
         assert r.outcome == "completed", f"{name}: {r.error}"
         col = {n: i for i, n in enumerate(r.diagnostic_names)}
         dt = res.scenario.control_period
-        # Row 0 is logged after the first sample's update from theta_hat(0) = 0:
-        # delta0 = 0 + dt gamma_0 S_0 ||sigma||, S_0 = 1, gamma_0 = 200.
-        sigma0 = r.diagnostics[0, [col[f"sigma_{j}"] for j in range(4)]]
-        assert r.estimates[0, 0] == pytest.approx(dt * 200.0 * np.linalg.norm(sigma0), rel=1e-12), name
+        # Row 0 holds the bounds its torques used: theta_hat(0) = 0.
+        np.testing.assert_array_equal(r.estimates[0, :3], 0.0, err_msg=name)
         gain, limit = r.diagnostics[1:, col["accel_gain"]], r.diagnostics[1:, col["accel_gain_limit"]]
         # The derived cap kappa/dt (kappa = 1/2), a quarter of the sampled limit 2/dt.
         np.testing.assert_allclose(limit, 0.5 / dt, rtol=1e-12)

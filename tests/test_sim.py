@@ -204,3 +204,40 @@ def test_scaled_system_scales_every_inertial_parameter(system: coopctl.DualArm) 
     assert light.free_coordinates == system.free_coordinates
     with pytest.raises(ValueError, match="link_mass"):
         coopctl.scaled_system(system, link_mass=0.0)
+
+
+def test_a_rows_estimates_are_those_its_torques_were_computed_from(system: coopctl.DualArm) -> None:
+    # The rows logged the estimates after the sample's update: row 0 never held the
+    # initial estimates, and a row's eta_hat (from theta_hat before the update) did not
+    # follow from the same row's theta_hat. The paper's bound estimate, eq. (53):
+    # eta_hat = theta0 + theta1 |e| + theta2 |e|^2, with |e|^2 = sum(e^2 + e_dot^2).
+    theta0, eps0 = [0.5, 2.0, 30.0], 0.7
+    law = coopctl.Controller.adaptive_robust(system, theta0=theta0, eps0=eps0, gamma=[50.0, 500.0, 5000.0])
+    np.testing.assert_array_equal(law.estimates, theta0 + [eps0])
+    plant = coopctl.Plant(system, START + [0.004, 0, -0.003, 0.01, 0.005, 0])
+    hold = coopctl.Trajectory.hold(START[FREE])
+    r = coopctl.simulate(plant, law, hold, duration=0.05, plant_step=1e-3, control_period=1e-3, log_period=1e-3)
+    assert r.outcome == "completed" and len(r) == 51
+    np.testing.assert_array_equal(r.estimates[0], theta0 + [eps0])
+    e = r.x0[:, FREE] - START[FREE]
+    e_dot = r.x0_dot[:, FREE]  # a hold: the reference's rate is zero
+    norm = np.sqrt((e**2 + e_dot**2).sum(axis=1))
+    th = r.estimates[:, :3]
+    eta = th[:, 0] + th[:, 1] * norm + th[:, 2] * norm**2
+    eta_logged = r.diagnostics[:, r.diagnostic_names.index("eta_hat")]
+    # (The last row, at the end time, is the final state under the last sample's held
+    # torques and diagnostics, as with tau: no sample is taken there.)
+    np.testing.assert_allclose(eta_logged[:-1], eta[:-1], rtol=1e-12, atol=0)
+    assert np.all(np.diff(th[:-1, 0]) > 0)  # theta_hat grows: the rows do differ
+    # The controller keeps the update of the last sample, which no row shows.
+    assert np.all(law.estimates[:3] > r.estimates[-1, :3])
+
+    # The adaptive law likewise: its first row is its model's parameters, before any
+    # update.
+    adaptive = coopctl.Controller.adaptive(system)
+    rho0 = adaptive.estimates.copy()
+    plant = coopctl.Plant(system, START + [0.004, 0, -0.003, 0.01, 0.005, 0])
+    r = coopctl.simulate(plant, adaptive, hold, duration=0.01, plant_step=1e-3, control_period=1e-3, log_period=1e-3)
+    assert r.outcome == "completed"
+    np.testing.assert_array_equal(r.estimates[0], rho0)
+    assert not np.array_equal(r.estimates[1], rho0)

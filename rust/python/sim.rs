@@ -1254,7 +1254,9 @@ impl PySimResult {
             series(py, &self.r.log.tau_bar)
         })
     }
-    /// (n, m) adaptive estimates (m = 0 for static laws).
+    /// (n, m) adaptive estimates (m = 0 for static laws): each row's those its torques
+    /// were computed from, so row 0 holds the initial estimates and a sample's update
+    /// shows in the next sample's row (the controller keeps the last update).
     #[getter]
     fn estimates<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
         cached(py, &self.arrays.estimates, || {
