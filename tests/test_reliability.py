@@ -177,6 +177,30 @@ def test_a_run_cancelled_before_it_starts_takes_no_step(system, hold) -> None:
         assert r.outcome == "interrupted" and r.steps == 0 and r.failure_time == 0.0
 
 
+def test_cancel_stops_a_python_controllers_run_at_the_next_sample(system, hold) -> None:
+    """The Python path looked at cancel only every 1000 plant steps: with a callable of
+    10 ms a sample, 10 s after the flag was set (and Ctrl-C in `coopctl run`, whose
+    worker threads see only cancel, as late). Now the sample after the one that set it
+    is not taken."""
+    cancel = threading.Event()
+    calls = []
+
+    def law(t, m, r):
+        calls.append(t)
+        if len(calls) == 50:
+            cancel.set()
+        return np.zeros(5), np.zeros(5)
+
+    for control_period in (1e-3, 5e-3):
+        calls.clear()
+        cancel.clear()
+        r = coopctl.simulate(coopctl.Plant(system, X0), law, hold, duration=100.0, plant_step=1e-3,
+                             control_period=control_period, cancel=cancel)
+        assert r.outcome == "interrupted"
+        assert len(calls) == 50, len(calls)
+        assert r.steps == 50 * round(control_period / 1e-3)
+
+
 def test_a_busy_controller_or_plant_raises_busy_error_at_once(system, hold) -> None:
     plant, ctl = coopctl.Plant(system, X0), coopctl.Controller.adaptive(system)
     cancel = threading.Event()

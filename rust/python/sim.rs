@@ -748,13 +748,18 @@ fn simulate_callable(
         return finish_result(py, r, n1);
     }
     let t_start = p.state.t;
-    // The callable runs under the GIL at each sample: the chunks are for the progress
-    // report, Ctrl-C and cancel, as in the native case.
+    // The callable runs under the GIL at each sample, and takes what time it takes: Ctrl-C
+    // and cancel are looked at after every sample (a chunk of CHUNK steps of a 10 ms
+    // callable took 10 s to see them), the progress report every CHUNK steps as in the
+    // native case.
+    let per_sample = sim.schedule().control_every.max(1);
+    let mut unreported = 0;
     let result = loop {
         if let Some(stop) = cancel_stop(cancel) {
             break stopped(py, stop, sim.finish(p, &law, traj), n1)?;
         }
-        let done = sim.advance(p, &mut law, traj, CHUNK);
+        let done = sim.advance(p, &mut law, traj, per_sample);
+        unreported += per_sample;
         if let Some(e) = law.raised.take() {
             if e.is_instance_of::<pyo3::exceptions::PyKeyboardInterrupt>(py) {
                 // Ctrl-C arrived while the callable ran: an interruption, as between samples.
@@ -763,8 +768,11 @@ fn simulate_callable(
             }
             return Err(raised_in_run(py, e, sim.finish(p, &law, traj), n1, "the Python controller"));
         }
-        if let Err(e) = report(progress, p.state.t - t_start, config.duration, done) {
-            return Err(raised_in_run(py, e, sim.finish(p, &law, traj), n1, "the progress callback"));
+        if done || unreported >= CHUNK {
+            unreported = 0;
+            if let Err(e) = report(progress, p.state.t - t_start, config.duration, done) {
+                return Err(raised_in_run(py, e, sim.finish(p, &law, traj), n1, "the progress callback"));
+            }
         }
         if done {
             break (sim.finish(p, &law, traj), None);
