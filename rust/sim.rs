@@ -402,7 +402,8 @@ pub struct SimMetrics {
     pub torque_chatter: Vec<f64>,
     /// (k) time (s) of the first error sample from which on `|xi_j - xi_d_j|` stays
     /// below `settling_tolerance` to the end of the run; NaN if the last sample is
-    /// outside it (never settled).
+    /// outside it (never settled), and for a run that failed: it ended diverging, which
+    /// no coordinate's last samples in the band make settled.
     pub settling_time: Vec<f64>,
     /// The hold phase (after the path ends).
     pub hold: HoldMetrics,
@@ -932,7 +933,7 @@ impl Simulation {
                 t: t + h,
                 step: i,
                 detail: format!(
-                    "robot{robot} joint {joint} moves at {speed:.3e} rad/s, above max_joint_speed = {} rad/s",
+                    "robot{robot} joint {joint} moves at {speed:.3e} rad/s at the end of the step, above max_joint_speed = {} rad/s (a simulate argument)",
                     self.config.max_joint_speed
                 ),
             });
@@ -1033,7 +1034,7 @@ impl Simulation {
                 samples: self.samples,
                 torque_variation: per(&self.variation, run_time),
                 torque_chatter: per(&self.chatter, run_time),
-                settling_time: self.settle,
+                settling_time: if matches!(outcome, Outcome::Failed { .. }) { vec![f64::NAN; self.settle.len()] } else { self.settle },
                 hold: HoldMetrics {
                     start: self.hold_start,
                     rms_error: hold_rms,

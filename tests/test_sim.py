@@ -241,3 +241,26 @@ def test_a_rows_estimates_are_those_its_torques_were_computed_from(system: coopc
     assert r.outcome == "completed"
     np.testing.assert_array_equal(r.estimates[0], rho0)
     assert not np.array_equal(r.estimates[1], rho0)
+
+
+def test_a_failed_run_reports_no_coordinate_settled(system: coopctl.DualArm) -> None:
+    # A run that failed reported a settling time for coordinates that were in the band
+    # until the stop (the paper's printed law "settled" in x at 2.17 s and diverged at
+    # 2.66 s). Here a hold that starts exactly on its pose, then a torque the run refuses.
+    pd = coopctl.Controller.pd(system)
+
+    def law(t, m, r):
+        tau1, tau2 = pd.compute_from(m, r, 1e-3)
+        if t >= 0.2:
+            tau1 = tau1 + 1e13
+        return tau1, tau2
+
+    hold = coopctl.Trajectory.hold(START[FREE])
+    r = coopctl.simulate(coopctl.Plant(system, START), law, hold, duration=1.0)
+    assert r.outcome == "failed" and r.failure_time == pytest.approx(0.2)
+    assert np.all(np.abs(r.error_history) < 1e-4)  # in the band at every logged row
+    assert np.all(np.isnan(r.metrics["settling_time"]))
+    # The same hold, completed, settles at once.
+    done = coopctl.simulate(coopctl.Plant(system, START), pd, hold, duration=0.2)
+    assert done.outcome == "completed"
+    np.testing.assert_array_equal(done.metrics["settling_time"], 0.0)

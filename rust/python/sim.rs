@@ -487,7 +487,10 @@ fn disturbance_arg(obj: Option<Bound<'_, PyAny>>) -> PyResult<Disturbance> {
 /// singularity (`UnreachableError`, `SingularityError`, ... naming the time and pose).
 /// `disturbance`: None, "none", "paper", a float (the paper law's amplitude) or a
 /// `Disturbance`; `measurement_noise`: a `MeasurementNoise` or None;
-/// `settling_tolerance` (m or rad) sets the band of `metrics["settling_time"]`. Raises
+/// `settling_tolerance` (m or rad) sets the band of `metrics["settling_time"]`;
+/// `max_joint_speed` (rad/s, default 50: ten times what the paper path needs) ends the
+/// run as diverged when a joint moves faster at the end of a plant step (raise it for
+/// fast motions). Raises
 /// ValueError for an invalid set-up; a run that fails (divergence, a singularity, a
 /// non-finite torque) returns normally with `outcome == "failed"` and the logs up to
 /// the failure (`SimResult.raise_if_failed()` turns it into the exception).
