@@ -170,3 +170,28 @@ def test_wrong_length_reference_and_bad_period_raise(system: coopctl.DualArm) ->
         law.compute(plant, [0.1, 0.2], np.zeros(4), np.zeros(4), 1e-3)
     with pytest.raises(ValueError, match="dt"):
         law.compute(plant, PAPER_INITIAL_POSE[[0, 2, 3, 4]], np.zeros(4), np.zeros(4), -1e-3)
+
+
+def test_an_update_that_overflows_the_estimates_is_refused_and_they_are_kept() -> None:
+    """Gains far too large for the errors overflowed an adaptive law's estimates while
+    compute returned finite torques: the NaN stayed in the law and the next sample failed
+    blaming an internal rho[10]; the adaptive-robust laws kept inf. Now the sample
+    raises naming the gains and the estimates are what they were before it. (The discrete
+    law's gain cap kappa/dt bounds its growth; it checks the same way.)"""
+    s = coopctl.DualArm.paper()
+    x0 = np.array([0.12, 0, 0.2, 0.15, 0, 0])
+    plant = coopctl.Plant(s, x0 + [0.004, 0, -0.003, 0.01, 0.005, 0], velocity=[0.01, 0, 0.02, 0.03, 0.01, 0])
+    xi, z = x0[s.free_indices], np.zeros(4)
+    for law, dt, name in (
+        (coopctl.Controller.adaptive(s, a=1e160), 1e-3, r"adaptive law's update at this sample makes rho_hat\[\d+\] = (NaN|-?inf)"),
+        (coopctl.Controller.adaptive_robust(s, gamma=[1e90, 1e90, 1e90]), 1e250, r"adaptive-robust law's update at this sample makes \[theta_hat; eps\]\[\d\] = (NaN|-?inf)"),
+    ):
+        before = law.estimates.copy()
+        with pytest.raises(ValueError, match=r"^gains: the " + name):
+            law.compute(plant, xi, z, z, dt)
+        np.testing.assert_array_equal(law.estimates, before)
+        assert np.all(np.isfinite(law.estimates))
+    # A run with such a law fails as diverged at its first sample, naming the gains.
+    r = coopctl.simulate(coopctl.Plant(s, x0 + [0.004, 0, -0.003, 0.01, 0.005, 0]), coopctl.Controller.adaptive(s, a=1e160),
+                         coopctl.Trajectory.hold(xi), duration=0.1)
+    assert r.outcome == "failed" and r.failure_time == 0.0 and "gains: the adaptive law's update" in r.error

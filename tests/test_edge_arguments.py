@@ -292,3 +292,55 @@ def test_a_bool_array_among_number_rows_is_refused_where_it_sits() -> None:
         coopctl.Trajectory.via([xi, flags], [0.0, 1.0])
     with pytest.raises(TypeError, match=r"^inertia\[1\]: expected a real number, got a bool"):
         coopctl.Link(mass=1.0, com=[0, 0, 0], inertia=[np.r_[0.01, 0, 0], np.array([0, 1, 0], bool), np.r_[0, 0, 0.01]])
+
+
+def test_the_last_raw_number_arguments_refuse_bools_and_name_themselves() -> None:
+    """Measurement's t, compute_from's dt, DualArm.paper's plate_mass and Measurement's
+    free indices took a bool as 1.0 (or an index 1), and a string with pyo3's
+    "must be real number, not str", naming no argument."""
+    s = coopctl.DualArm.paper()
+    x0 = [0.12, 0, 0.2, 0.15, 0, 0]
+    z5 = np.zeros(5)
+    m = coopctl.Measurement(0.0, x0, np.zeros(6), s.home[0], s.home[1], z5, z5)
+    ref = coopctl.Reference(np.asarray(x0)[s.free_indices], np.zeros(4), np.zeros(4))
+    pd = coopctl.Controller.pd(s)
+    for bad in (True, np.bool_(False), "x"):
+        with pytest.raises(TypeError, match=r"^t: expected a real number"):
+            coopctl.Measurement(bad, x0, np.zeros(6), s.home[0], s.home[1], z5, z5)
+        with pytest.raises(TypeError, match=r"^dt: expected a real number"):
+            pd.compute_from(m, ref, bad)
+        with pytest.raises(TypeError, match=r"^plate_mass: expected a real number"):
+            coopctl.DualArm.paper(plate_mass=bad)
+    with pytest.raises(TypeError, match=r"^free\[0\]: expected an index into x0 \(0\.\.5\), got a bool"):
+        coopctl.Measurement(0.0, x0, np.zeros(6), s.home[0], s.home[1], z5, z5, free=[True, 2])
+    # numbers still are numbers
+    assert coopctl.DualArm.paper(plate_mass=np.float32(0.5)).payload.mass == 0.5
+    assert coopctl.Measurement(np.int64(2), x0, np.zeros(6), s.home[0], s.home[1], z5, z5).t == 2.0
+    assert coopctl.Measurement(0.0, x0, np.zeros(6), s.home[0], s.home[1], z5, z5, free=[0, np.int64(2), 3, 4]).free_indices == [0, 2, 3, 4]
+
+
+@pytest.mark.parametrize(
+    "call, message",
+    [
+        (lambda s, m, r: coopctl.DualArm.paper(payload=3), r"^payload: expected a coopctl.Payload, got int"),
+        (lambda s, m, r: coopctl.DualArm(arms=("paper", "paper"), payload=None, grasps=s.grasps, home=s.home,
+                                         reference_pose=s.reference_pose), r"^payload: expected a coopctl.Payload, got NoneType"),
+        (lambda s, m, r: coopctl.Trajectory.via([[0.12, 0.2, 0.15, 0], [0.13, 0.2, 0.15, 0]], [0.0, 1.0], system=1),
+         r"^system: expected a coopctl.DualArm, got int"),
+        (lambda s, m, r: coopctl.Trajectory.sampled([0.0, 1.0], [[0.12, 0.2, 0.15, 0], [0.13, 0.2, 0.15, 0]], system="paper"),
+         r"^system: expected a coopctl.DualArm, got str"),
+        (lambda s, m, r: coopctl.Measurement.from_plant(None), r"^plant: expected a coopctl.Plant, got NoneType"),
+        (lambda s, m, r: s.object_model_at(None), r"^measurement: expected a coopctl.Measurement, got NoneType"),
+        (lambda s, m, r: coopctl.Controller.pd(s).compute_from(None, r, 1e-3), r"^measurement: expected a coopctl.Measurement, got NoneType"),
+        (lambda s, m, r: coopctl.Controller.pd(s).compute_from(m, m, 1e-3), r"^reference: expected a coopctl.Reference, got Measurement"),
+    ],
+)
+def test_an_argument_of_the_wrong_class_is_named(call, message) -> None:
+    # pyo3's own message ("'int' object is not an instance of 'Payload'") named the
+    # argument only in a note.
+    s = coopctl.DualArm.paper()
+    x0 = [0.12, 0, 0.2, 0.15, 0, 0]
+    m = coopctl.Measurement(0.0, x0, np.zeros(6), s.home[0], s.home[1], np.zeros(5), np.zeros(5))
+    r = coopctl.Reference(np.asarray(x0)[s.free_indices], np.zeros(4), np.zeros(4))
+    with pytest.raises(TypeError, match=message):
+        call(s, m, r)

@@ -60,7 +60,8 @@ pub struct Adaptive {
     /// (P) parameter estimate `rho_hat`, starting at the controller model's own
     /// parameters (so an uncertain model starts wrong).
     pub rho_hat: Vec<f64>,
-    /// (P) `Y_bar^T sigma` of the last sample.
+    /// (P) `Y_bar^T sigma` of the sample, then the updated estimates before they
+    /// replace `rho_hat` ([`super::check_update`]).
     yt_sigma: Vec<f64>,
 }
 
@@ -98,9 +99,12 @@ impl Controller for Adaptive {
             s.tau_bar[r] -= self.gains.kd[r] * s.sigma[r];
         }
         s.distribute(tau)?;
-        for ((rho, g), ys) in self.rho_hat.iter_mut().zip(&self.gains.gamma).zip(&self.yt_sigma) {
-            *rho -= dt * g * ys;
+        for ((rho, g), ys) in self.rho_hat.iter().zip(&self.gains.gamma).zip(&mut self.yt_sigma) {
+            *ys = rho - dt * g * *ys;
         }
+        super::check_update("adaptive", "rho_hat", &self.yt_sigma)?;
+        // The checked estimates become rho_hat; the old ones the next sample's scratch.
+        std::mem::swap(&mut self.rho_hat, &mut self.yt_sigma);
         Ok(())
     }
 

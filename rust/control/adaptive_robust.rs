@@ -234,6 +234,8 @@ impl Controller for AdaptiveRobust {
         d[2 * k + 3] = th[3];
         d[2 * k + 4] = v_sigma;
         d[2 * k + 5] = if self.gains.k_eps > 0.0 { th[3] / self.gains.k_eps } else { 0.0 };
+        // The update into a copy, checked before it replaces the state.
+        let th = &mut th.clone();
         for i in 0..3 {
             let growth = self.gains.gamma[i] * sv[i] * sigma_norm;
             th[i] = match self.gains.modification {
@@ -251,6 +253,8 @@ impl Controller for AdaptiveRobust {
             }
         }
         th[3] = (th[3] * (-self.gains.k_eps * dt).exp()).max(self.gains.eps_min);
+        super::check_update("adaptive-robust", "[theta_hat; eps]", th)?;
+        self.state = *th;
         Ok(())
     }
 

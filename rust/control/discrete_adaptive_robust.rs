@@ -238,7 +238,12 @@ impl Controller for DiscreteAdaptiveRobust {
         d[2 * k + 3] = eps;
         d[2 * k + 4] = v_sigma;
         d[2 * k + 5] = if self.gains.k_eps > 0.0 { eps / self.gains.k_eps } else { 0.0 };
-        // Estimates over the period, after the torque of the sample (explicit Euler).
+        // Estimates over the period, after the torque of the sample (explicit Euler),
+        // into a copy checked before it replaces the state.
+        let mut next = [0.0; 4 + 6];
+        let len = th.len();
+        next[..len].copy_from_slice(th);
+        let th = &mut next[..len];
         if !capped {
             for i in 0..3 {
                 th[i] += dt * self.gains.gamma[i] * sv[i] * sigma_norm;
@@ -251,6 +256,8 @@ impl Controller for DiscreteAdaptiveRobust {
                 th[4 + j] += dt * rate * s.sigma[j];
             }
         }
+        super::check_update("discrete adaptive-robust", "[theta_hat; eps; beta_hat]", th)?;
+        self.state.copy_from_slice(th);
         Ok(())
     }
 

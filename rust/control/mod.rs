@@ -552,6 +552,27 @@ pub fn check_period(dt: f64) -> Result<()> {
     Ok(())
 }
 
+/// Checks the estimates `next` a sample's update would leave, before they replace the
+/// law's: gains too large for the sample's errors overflow them, and a NaN kept there
+/// would fail the next sample with an internal name. The law keeps its estimates as
+/// they were.
+pub fn check_update(law: &'static str, what: &'static str, next: &[f64]) -> Result<()> {
+    // One pass without early exit (it vectorises); the entry is looked for only on failure.
+    if !next.iter().fold(false, |bad, v| bad | !v.is_finite()) {
+        return Ok(());
+    }
+    match next.iter().position(|v| !v.is_finite()) {
+        Some(i) => Err(Error::InvalidArgument {
+            what: "gains",
+            reason: format!(
+                "the {law} law's update at this sample makes {what}[{i}] = {}: its gains are too large for the sample's errors (the estimates are kept as they were)",
+                next[i]
+            ),
+        }),
+        None => Ok(()),
+    }
+}
+
 /// Checks a gain vector: k finite, non-negative (or positive) entries.
 pub fn check_gains(what: &'static str, g: &[f64], k: usize, positive: bool) -> Result<()> {
     check_vector(what, g, k)?;

@@ -468,14 +468,15 @@ impl PyController {
     fn compute_from<'py>(
         &self,
         py: Python<'py>,
-        measurement: &Bound<'py, super::pylaw::PyMeasurement>,
-        reference: &Bound<'py, super::pylaw::PyReference>,
-        dt: f64,
+        measurement: super::MeasurementArg<'py>,
+        reference: super::ReferenceArg<'py>,
+        dt: &Bound<'py, PyAny>,
     ) -> PyResult<(Bound<'py, numpy::PyArray1<f64>>, Bound<'py, numpy::PyArray1<f64>>)> {
+        let dt = super::real_arg(dt, "dt")?;
         if !(dt.is_finite() && dt > 0.0) {
             return Err(pyo3::exceptions::PyValueError::new_err(format!("dt: must be a positive finite period in s, got {dt}")));
         }
-        let (m, r) = (measurement.get(), reference.get());
+        let (m, r): (&super::pylaw::PyMeasurement, &super::pylaw::PyReference) = (&measurement, &reference);
         if m.q.len() != self.joints {
             return Err(pyo3::exceptions::PyValueError::new_err(format!(
                 "measurement: has {} joints, the controller's system {}",

@@ -67,7 +67,7 @@ impl PyDualArm {
     #[pyo3(signature = (*, arms, payload, grasps, home, reference_pose))]
     fn new(
         arms: &Bound<'_, PyAny>,
-        payload: PyRef<'_, PyPayload>,
+        payload: super::PayloadArg<'_>,
         grasps: &Bound<'_, PyAny>,
         home: &Bound<'_, PyAny>,
         reference_pose: &Bound<'_, PyAny>,
@@ -119,8 +119,8 @@ impl PyDualArm {
     #[allow(clippy::too_many_arguments)]
     fn paper(
         arm: Option<&Bound<'_, PyAny>>,
-        payload: Option<PyRef<'_, PyPayload>>,
-        plate_mass: Option<f64>,
+        payload: Option<super::PayloadArg<'_>>,
+        plate_mass: Option<Bound<'_, PyAny>>,
         plate_size: Option<&Bound<'_, PyAny>>,
         plate_inertia: Option<&Bound<'_, PyAny>>,
         base1: Option<&Bound<'_, PyAny>>,
@@ -148,7 +148,7 @@ impl PyDualArm {
             arm,
             arm2,
             payload: payload.map(|p| p.model.clone()),
-            plate_mass,
+            plate_mass: super::opt_real(plate_mass.as_ref(), "plate_mass")?,
             ..Default::default()
         };
         if let Some(s) = plate_size {
@@ -334,8 +334,8 @@ impl PyDualArm {
     /// The object-space model at a `Measurement` (what a Python controller receives):
     /// at its free coordinates and rates, the pose completed from its x0 and joints,
     /// exactly as a built-in law evaluates its own model at a sample.
-    fn object_model_at(&self, measurement: &Bound<'_, super::pylaw::PyMeasurement>) -> PyResult<PyObjectModel> {
-        let m = measurement.get();
+    fn object_model_at(&self, measurement: super::MeasurementArg<'_>) -> PyResult<PyObjectModel> {
+        let m: &super::pylaw::PyMeasurement = &measurement;
         let (n1, n2) = (self.model.arms[0].dof(), self.model.arms[1].dof());
         if m.n1 != n1 || m.q.len() != n1 + n2 || m.free != self.model.free.free {
             return Err(pyo3::exceptions::PyValueError::new_err(format!(

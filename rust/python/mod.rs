@@ -308,7 +308,7 @@ fn array_arg_general(obj: &Bound<'_, PyAny>, what: &'static str, shape: &[usize]
 }
 
 /// Where a Python or numpy bool sits in nested lists and tuples (`[i][j]`), if one does.
-fn bool_entry(obj: &Bound<'_, PyAny>, depth: usize) -> PyResult<Option<String>> {
+pub fn bool_entry(obj: &Bound<'_, PyAny>, depth: usize) -> PyResult<Option<String>> {
     use pyo3::types::{PyBool, PyList, PyTuple};
     // Deeper nesting than any argument's shape is numpy's to refuse.
     if depth > 8 || !(obj.is_instance_of::<PyList>() || obj.is_instance_of::<PyTuple>()) {
@@ -623,6 +623,24 @@ macro_rules! typed_arg {
 typed_arg!(SystemArg, dual::PyDualArm, "system", "a coopctl.DualArm");
 typed_arg!(PlantArg, dual::PyPlant, "plant", "a coopctl.Plant");
 typed_arg!(TrajectoryArg, sim::PyTrajectory, "trajectory", "a coopctl.Trajectory");
+typed_arg!(PayloadArg, payload::PyPayload, "payload", "a coopctl.Payload");
+typed_arg!(MeasurementArg, pylaw::PyMeasurement, "measurement", "a coopctl.Measurement");
+typed_arg!(ReferenceArg, pylaw::PyReference, "reference", "a coopctl.Reference");
+
+/// Read-only access to a frozen class's value behind its typed argument.
+macro_rules! deref_frozen {
+    ($name:ident, $ty:ty) => {
+        impl std::ops::Deref for $name<'_> {
+            type Target = $ty;
+            fn deref(&self) -> &$ty {
+                self.0.get()
+            }
+        }
+    };
+}
+deref_frozen!(PayloadArg, payload::PyPayload);
+deref_frozen!(MeasurementArg, pylaw::PyMeasurement);
+deref_frozen!(ReferenceArg, pylaw::PyReference);
 
 impl std::ops::Deref for SystemArg<'_> {
     type Target = dual::PyDualArm;

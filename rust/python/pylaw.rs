@@ -84,7 +84,11 @@ impl PyMeasurement {
 
 fn index_list(obj: &Bound<'_, PyAny>) -> PyResult<Vec<usize>> {
     // Negative or non-integer entries are not indices at all: a ValueError for a
-    // negative one (the type is right, the value is not), a TypeError otherwise.
+    // negative one (the type is right, the value is not), a TypeError otherwise. A bool
+    // would be read as 0 or 1.
+    if let Some(at) = super::bool_entry(obj, 0)? {
+        return Err(PyTypeError::new_err(format!("free{at}: expected an index into x0 (0..5), got a bool")));
+    }
     let v: Vec<i64> = obj
         .extract()
         .map_err(|_| PyTypeError::new_err("free: expected a sequence of indices into x0 (0..5)"))?;
@@ -114,7 +118,7 @@ impl PyMeasurement {
     #[pyo3(signature = (t, x0, x0_dot, q1, q2, qd1, qd2, *, free = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        t: f64,
+        t: &Bound<'_, PyAny>,
         x0: &Bound<'_, PyAny>,
         x0_dot: &Bound<'_, PyAny>,
         q1: &Bound<'_, PyAny>,
@@ -123,6 +127,7 @@ impl PyMeasurement {
         qd2: &Bound<'_, PyAny>,
         free: Option<Bound<'_, PyAny>>,
     ) -> PyResult<Self> {
+        let t = super::real_arg(t, "t")?;
         if !t.is_finite() {
             return Err(PyValueError::new_err(format!("t: must be finite, got {t}")));
         }
@@ -150,7 +155,7 @@ impl PyMeasurement {
 
     /// The plant's current true state as a measurement (t is the plant's clock).
     #[staticmethod]
-    fn from_plant(plant: &Bound<'_, super::dual::PyPlant>) -> PyResult<Self> {
+    fn from_plant(plant: super::PlantArg<'_>) -> PyResult<Self> {
         let mut guard = plant.get().lock()?;
         let p: &mut crate::plant::Plant = &mut guard;
         let (x0, x0_dot) = p.object_state().map_err(to_py)?;

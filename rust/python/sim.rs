@@ -90,7 +90,7 @@ impl PyTrajectory {
     /// free ones (equal, for a pair whose dependent coordinates stay still).
     #[staticmethod]
     #[pyo3(signature = (points, times, *, system = None))]
-    fn via(points: &Bound<'_, PyAny>, times: &Bound<'_, PyAny>, system: Option<PyRef<'_, PyDualArm>>) -> PyResult<Self> {
+    fn via(points: &Bound<'_, PyAny>, times: &Bound<'_, PyAny>, system: Option<super::SystemArg<'_>>) -> PyResult<Self> {
         let t = free_vector(times, "times")?;
         let rows = path_rows(points, "points", t.len(), system.as_deref())?;
         Ok(PyTrajectory { inner: Trajectory::via(&rows, &t).py_err()? })
@@ -102,7 +102,7 @@ impl PyTrajectory {
     /// or (m, 6) poses with `system`.
     #[staticmethod]
     #[pyo3(signature = (t, xi, *, system = None))]
-    fn sampled(t: &Bound<'_, PyAny>, xi: &Bound<'_, PyAny>, system: Option<PyRef<'_, PyDualArm>>) -> PyResult<Self> {
+    fn sampled(t: &Bound<'_, PyAny>, xi: &Bound<'_, PyAny>, system: Option<super::SystemArg<'_>>) -> PyResult<Self> {
         let t = free_vector(t, "t")?;
         let rows = path_rows(xi, "xi", t.len(), system.as_deref())?;
         Ok(PyTrajectory { inner: Trajectory::sampled(&t, &rows).py_err()? })
