@@ -301,7 +301,7 @@ def test_run_batch_names_a_bad_executor(bad: object) -> None:
     [
         ({"initial_error": (0.0, 0.0, 5.0, 0.0, 0.0, 0.0)}, coopctl.UnreachableError),  # the plant cannot start there
         ({"controllers": (scn.ControllerSpec(kind="pd", gains={"nope": 1.0}),)}, scn.ScenarioError),  # the controller
-        ({"system_spec": scn.SystemSpec(plate_mass=-1.0)}, scn.ScenarioError),  # the system
+        ({"system_spec": scn.SystemSpec(plate_inertia=(-1.0, 1.0, 1.0))}, scn.ScenarioError),  # the system (the core refuses it)
     ],
 )
 def test_a_set_up_error_in_a_batch_names_its_scenario_and_controller(changes: dict, exc: type) -> None:
@@ -568,3 +568,58 @@ def test_scenarios_hash_and_compare_with_numpy_gains() -> None:
     b = scn.ControllerSpec(kind="pd", gains={"kp": [100.0, 100.0, 100.0, 100.0], "kd": 20.0})
     assert a == b and hash(a) == hash(b) and type(a.gains["kd"]) is float
     assert len({p, scn.loads(p.to_toml())}) == 1
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        # One of a pair was accepted, listed by describe() and dropped by kwargs(): the
+        # run silently used the preset's grasps or home.
+        ({"grasp1": (-0.10, 0, 0, 0, 0, 0)}, scn.ScenarioError, r"^SystemSpec: grasp2: give grasp1 and grasp2 together$"),
+        ({"grasp2": (0.10, 0, 0, 0, 0, 0)}, scn.ScenarioError, r"^SystemSpec: grasp1: give grasp1 and grasp2 together$"),
+        ({"home1": (0.0,) * 5}, scn.ScenarioError, r"^SystemSpec: home2: give home1 and home2 together$"),
+        # Values the reader refuses ran ("completed" with NaN grasps, a 1 kg plate for True).
+        ({"grasp1": (math.nan,) * 6, "grasp2": (0.1, 0, 0, 0, 0, 0)}, scn.ScenarioError, r"^SystemSpec: grasp1\[0\]: must be a finite number, got nan"),
+        ({"home1": (0.0,) * 6, "home2": (0.0,) * 5}, scn.ScenarioError, r"^SystemSpec: home1: must be a list of 5 numbers"),
+        ({"home1": (0.0,) * 5, "home2": (0.0, 0.0, "x", 0.0, 0.0)}, TypeError, r"^SystemSpec: home2\[2\]: must be a finite number, got 'x'"),
+        ({"plate_mass": True}, TypeError, r"^SystemSpec: plate_mass: must be a number, got True"),
+        ({"plate_mass": -1.0}, scn.ScenarioError, r"^SystemSpec: plate_mass: must be positive"),
+        ({"plate_size": (0.4, 0.3)}, scn.ScenarioError, r"^SystemSpec: plate_size: must be a list of 3 numbers"),
+        ({"plate_inertia": "big"}, TypeError, r"^SystemSpec: plate_inertia: must be 3 principal moments or a 3x3 matrix"),
+        ({"reference_pose": 0.0}, TypeError, r"^SystemSpec: reference_pose: must be a list of 6 numbers"),
+        ({"arm": "ur5"}, scn.ScenarioError, r"^SystemSpec: arm: unknown arm 'ur5' \(known: paper, puma560"),
+        ({"arm2": 5}, TypeError, r"^SystemSpec: arm2: must be a string, got 5"),
+        ({"arm": "dh"}, scn.ScenarioError, r"^SystemSpec: dh: an arm of your own needs \[\[system\.dh\]\] tables"),
+        ({"dh": (scn.DhSpec(0.1, 0.0, 0.0),)}, scn.ScenarioError, r"^SystemSpec: arm: is 'paper' but \[\[system\.dh\]\] tables are given"),
+        # to_toml raised AttributeError "'str' object has no attribute 'd'".
+        ({"dh2": ("x",)}, TypeError, r"^SystemSpec: dh2\[0\]: must be a DhSpec, got str 'x'"),
+        ({"links": [1.0]}, TypeError, r"^SystemSpec: links\[0\]: must be a LinkSpec, got float 1.0"),
+    ],
+)
+def test_a_system_spec_made_in_python_keeps_the_readers_rules(kwargs: dict, error: type, message: str) -> None:
+    with pytest.raises(error, match=message):
+        scn.SystemSpec(**kwargs)
+
+
+def test_the_reader_refuses_what_system_spec_refuses_with_the_same_words() -> None:
+    text = scn.Scenario.paper().to_toml().replace("[trajectory]", "[system]\ngrasp1 = [-0.1, 0.0, 0.0, 0.0, 0.0, 0.0]\n\n[trajectory]", 1)
+    with pytest.raises(scn.ScenarioError, match=r"\[system\] grasp2: give grasp1 and grasp2 together$"):
+        scn.loads(text)
+
+
+def test_a_system_spec_with_both_of_a_pair_passes_them_on() -> None:
+    g1, g2 = (-0.12, 0.0, 0.0, 0.0, 0.0, 0.0), (0.12, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert scn.SystemSpec(grasp1=list(g1), grasp2=g2).kwargs()["grasps"] == (g1, g2)
+
+
+def test_numpy_values_in_a_system_spec_are_stored_as_floats() -> None:
+    # is_default (self == SystemSpec()) raised numpy's "truth value of an array is
+    # ambiguous", so to_toml did, though the run worked.
+    base2 = (0.52, 0.0, 0.0, 0.0, 0.0, math.pi)
+    spec = scn.SystemSpec(base2=np.array(base2), home1=np.zeros(5), home2=np.zeros(5))
+    assert spec.base2 == base2 and all(type(x) is float for x in spec.base2)
+    assert spec.home1 == (0.0,) * 5 and not spec.is_default
+    assert spec == scn.SystemSpec(base2=base2, home1=(0,) * 5, home2=(0,) * 5)
+    assert hash(spec) == hash(scn.SystemSpec(base2=base2, home1=(0,) * 5, home2=(0,) * 5))
+    s = dataclasses.replace(scn.Scenario.paper(), system_spec=scn.SystemSpec(base2=np.array(base2)))
+    assert scn.loads(s.to_toml()).system_spec.base2 == base2

@@ -193,6 +193,64 @@ def _rule_pose(v: Any) -> Pose:
     return tuple(out)  # type: ignore[return-value]
 
 
+def _rule_numbers(n: int | None = None) -> Callable[[Any], tuple[float, ...]]:
+    """A list (tuple, 1-D array) of finite numbers, ``n`` of them if given (else one or
+    more), stored as a tuple of floats."""
+
+    def rule(v: Any) -> tuple[float, ...]:
+        what = f"must be a list of {n or 'one or more'} numbers, got {v!r}"
+        if isinstance(v, np.ndarray):
+            if v.ndim != 1:
+                raise _Invalid(what)
+            v = v.tolist()
+        if not isinstance(v, (list, tuple)):
+            raise _Invalid(what, type_error=True)
+        if (n is not None and len(v) != n) or not v:
+            raise _Invalid(what)
+        out = []
+        for i, x in enumerate(v):
+            if isinstance(x, bool) or not isinstance(x, numbers.Real):
+                raise _Invalid(f"must be a finite number, got {x!r}", at=f"[{i}]", type_error=True)
+            if not _finite(x):
+                raise _Invalid(f"must be a finite number, got {x!r}", at=f"[{i}]")
+            out.append(float(x))
+        return tuple(out)
+
+    return rule
+
+
+def _rule_rows(width: int | None = None) -> Callable[[Any], tuple[tuple[float, ...], ...]]:
+    """One or more equally long rows of finite numbers (``width`` wide if given, else as
+    wide as the first), stored as tuples of floats."""
+
+    def rule(v: Any) -> tuple[tuple[float, ...], ...]:
+        if isinstance(v, np.ndarray):
+            v = v.tolist() if v.ndim == 2 else [v.tolist()] if v.ndim == 1 else v
+        if not isinstance(v, (list, tuple)) or not v or not all(isinstance(r, (list, tuple, np.ndarray)) for r in v):
+            raise _Invalid(f"must be a list of rows (lists of numbers), got {v!r}", type_error=not isinstance(v, (list, tuple)))
+        row = _rule_numbers(width or len(v[0]))
+        out = []
+        for i, r in enumerate(v):
+            try:
+                out.append(row(r))
+            except _Invalid as exc:
+                raise _Invalid(exc.reason, at=f"[{i}]{exc.at}", type_error=exc.type_error) from None
+        return tuple(out)
+
+    return rule
+
+
+def _rule_inertia(v: Any) -> tuple[tuple[float, float, float], ...]:
+    """3 principal moments or a 3x3 matrix (kg m^2), stored as rows of 3x3."""
+    rows = v.tolist() if isinstance(v, np.ndarray) else v
+    if isinstance(rows, (list, tuple)) and len(rows) == 3:
+        if all(not isinstance(x, (list, tuple)) for x in rows):
+            d = _rule_numbers(3)(rows)
+            return ((d[0], 0.0, 0.0), (0.0, d[1], 0.0), (0.0, 0.0, d[2]))
+        return _rule_rows(3)(rows)  # type: ignore[return-value]
+    raise _Invalid(f"must be 3 principal moments or a 3x3 matrix (kg m^2), got {v!r}", type_error=not isinstance(rows, (list, tuple)))
+
+
 def _check_fields(owner: object, rules: Mapping[str, Callable[[Any], Any]], optional: Sequence[str] = ()) -> None:
     """Applies ``rules`` to the fields of a frozen dataclass ``owner`` (``None`` allowed
     for those in ``optional``), storing the normalised values; a broken rule raises a
@@ -341,6 +399,50 @@ _SYSTEM_KEYS = {
 }
 
 
+def _rule_arm(suffix: str) -> Callable[[Any], str]:
+    """``arm{suffix}``: a preset of ``ARM_PRESETS`` or ``"dh"`` (an arm of one's own)."""
+
+    def rule(v: Any) -> str:
+        arm = _rule_string(v)
+        if arm != "dh" and arm not in ARM_PRESETS:
+            raise _Invalid(f"unknown arm {arm!r} (known: {', '.join(ARM_PRESETS)}; or [[system.dh{suffix}]] rows for an arm of your own)")
+        return arm
+
+    return rule
+
+
+def _arm_tables_problem(arm: str | None, suffix: str, dh: Sequence[Any] | None, links: Sequence[Any] | None) -> tuple[str, str] | None:
+    """The rule tying ``arm{suffix}`` to its ``dh{suffix}`` rows and ``links{suffix}``
+    tables (``None``: not given): an arm of one's own (``"dh"``) has one DH row and one
+    link per joint, a preset (or ``arm2 = None``, robot 1's arm) none. ``None`` if it
+    holds, else the key at fault and why."""
+    dk, lk = f"dh{suffix}", f"links{suffix}"
+    if arm != "dh":
+        given = [f"[[system.{k}]]" for k, v in ((dk, dh), (lk, links)) if v is not None]
+        if not given:
+            return None
+        return f"arm{suffix}", f"is {arm!r} but {' and '.join(given)} tables are given (an arm of your own: arm{suffix} = \"dh\" or leave it out)"
+    for k, v in ((dk, dh), (lk, links)):
+        if not v:
+            return k, f"an arm of your own needs [[system.{k}]] tables, one per joint"
+    assert dh is not None and links is not None
+    if len(links) != len(dh):
+        return lk, f"has {len(links)} tables for {len(dh)} [[system.{dk}]] rows"
+    return None
+
+
+#: ``[system]`` keys given together or not at all (one alone was silently ignored).
+_SYSTEM_PAIRS = (("grasp1", "grasp2"), ("home1", "home2"))
+
+
+def _pair_problem(values: Mapping[str, Any]) -> tuple[str, str] | None:
+    """The key of a ``_SYSTEM_PAIRS`` pair given without its partner and why, or None."""
+    for a, b in _SYSTEM_PAIRS:
+        if (values[a] is None) != (values[b] is None):
+            return (b if values[b] is None else a), f"give {a} and {b} together"
+    return None
+
+
 @dataclass(frozen=True)
 class SystemSpec:
     """The plant's dual-arm system: ``coopctl.DualArm.paper(...)`` with these keywords
@@ -349,7 +451,9 @@ class SystemSpec:
     ``home1``, ``home2`` and ``reference_pose`` are then required). Poses are
     ``[x, y, z, roll, pitch, yaw]`` (m, rad). ``home1``/``home2`` are the branch
     references and ``reference_pose`` the pose the free coordinates are computed at
-    (see ``coopctl.DualArm``)."""
+    (see ``coopctl.DualArm``); ``grasp1``/``grasp2`` and ``home1``/``home2`` are given
+    together or not at all. The fields are checked where the spec is made, by the
+    ``[system]`` reader's rules, and numbers (numpy ones too) stored as tuples of floats."""
 
     arm: str = "paper"
     dh: tuple[DhSpec, ...] = ()
@@ -370,6 +474,36 @@ class SystemSpec:
     home1: tuple[float, ...] | None = None
     home2: tuple[float, ...] | None = None
     reference_pose: Pose | None = None
+
+    def __post_init__(self) -> None:
+        # The [system] reader's rules, for systems made in Python: grasp1 or home1 alone
+        # was accepted and silently dropped by kwargs(), NaN poses ran, a bool plate mass
+        # ran as 1 kg, and numpy arrays made is_default (so to_toml) raise.
+        optional = ("arm2", "plate_mass", "plate_size", "plate_inertia", *_SYSTEM_POSES, "home1", "home2")
+        _check_fields(
+            self,
+            {
+                "arm": _rule_arm(""),
+                "dh": _rule_tuple_of(DhSpec),
+                "links": _rule_tuple_of(LinkSpec),
+                "arm2": _rule_arm("2"),
+                "dh2": _rule_tuple_of(DhSpec),
+                "links2": _rule_tuple_of(LinkSpec),
+                "plate_mass": _rule_positive,
+                "plate_size": _rule_numbers(3),
+                "plate_inertia": _rule_inertia,
+                **{k: _rule_pose for k in _SYSTEM_POSES},
+            },
+            optional=optional,
+        )
+        for arm, suffix, dh, links in ((self.arm, "", self.dh, self.links), (self.arm2, "2", self.dh2, self.links2)):
+            problem = _arm_tables_problem(arm, suffix, dh or None, links or None)
+            if problem is not None:
+                raise ScenarioError(f"SystemSpec: {problem[0]}: {problem[1]}")
+        _check_fields(self, {"home1": _rule_numbers(self.arm_joints(1)), "home2": _rule_numbers(self.arm_joints(2))}, optional=optional)
+        problem = _pair_problem({k: getattr(self, k) for pair in _SYSTEM_PAIRS for k in pair})
+        if problem is not None:
+            raise ScenarioError(f"SystemSpec: {problem[0]}: {problem[1]}")
 
     @property
     def is_default(self) -> bool:
@@ -909,33 +1043,15 @@ class _Reader:
 
     def numbers(self, t: Mapping[str, Any], section: str, key: str, n: int | None = None) -> tuple[float, ...]:
         """A list of finite numbers (of length ``n`` if given)."""
-        v = t[key]
-        if not isinstance(v, list) or (n is not None and len(v) != n) or not v:
-            self.fail(section, key, f"must be a list of {n or 'one or more'} numbers, got {v!r}")
-        out = []
-        for i, x in enumerate(v):
-            if isinstance(x, bool) or not isinstance(x, (int, float)) or not _finite(x):
-                self.fail(section, f"{key}[{i}]", f"must be a finite number, got {x!r}")
-            out.append(float(x))
-        return tuple(out)
+        return self.rule(_rule_numbers(n), t[key], section, key)  # type: ignore[no-any-return]
 
     def rows(self, t: Mapping[str, Any], section: str, key: str, width: int | None = None) -> tuple[tuple[float, ...], ...]:
         """A list of equally long lists of finite numbers."""
-        v = t[key]
-        if not isinstance(v, list) or not v or not all(isinstance(r, list) for r in v):
-            self.fail(section, key, f"must be a list of rows (lists of numbers), got {v!r}")
-        out = tuple(self.numbers({f"{key}[{i}]": r}, section, f"{key}[{i}]", width or len(v[0])) for i, r in enumerate(v))
-        return out
+        return self.rule(_rule_rows(width), t[key], section, key)  # type: ignore[no-any-return]
 
     def inertia(self, t: Mapping[str, Any], section: str, key: str) -> Any:
         """3 principal moments or a 3x3 matrix, as rows of 3x3."""
-        v = t[key]
-        if isinstance(v, list) and len(v) == 3 and all(not isinstance(x, list) for x in v):
-            d = self.numbers(t, section, key, 3)
-            return ((d[0], 0.0, 0.0), (0.0, d[1], 0.0), (0.0, 0.0, d[2]))
-        if isinstance(v, list) and len(v) == 3:
-            return self.rows(t, section, key, 3)
-        self.fail(section, key, f"must be 3 principal moments or a 3x3 matrix (kg m^2), got {v!r}")
+        return self.rule(_rule_inertia, t[key], section, key)
 
     def own_arm(self, t: Mapping[str, Any], suffix: str) -> tuple[str, list[DhSpec], list[LinkSpec]]:
         """Robot 1's (``suffix`` "") or robot 2's ("2") arm: ``arm{suffix}`` a preset, or
@@ -944,13 +1060,12 @@ class _Reader:
         sec = "system"
         dk, lk = f"dh{suffix}", f"links{suffix}"
         arm = self.string(t, sec, f"arm{suffix}", "dh" if dk in t else "paper")
-        known = ", ".join(ARM_PRESETS)
         dh: list[DhSpec] = []
         links: list[LinkSpec] = []
         if arm == "dh" or dk in t or lk in t:
-            if arm != "dh":
-                given = " and ".join(f"[[system.{k}]]" for k in (dk, lk) if k in t) or f"[[system.{dk}]]"
-                self.fail(sec, f"arm{suffix}", f"is {arm!r} but {given} tables are given (an arm of your own: arm{suffix} = \"dh\" or leave it out)")
+            problem = _arm_tables_problem(arm, suffix, t.get(dk), t.get(lk)) if arm != "dh" else None
+            if problem is not None:
+                self.fail(sec, *problem)
             for k in (dk, lk):
                 if not isinstance(t.get(k), list) or not t[k] or not all(isinstance(r, dict) for r in t[k]):
                     self.fail(sec, k, f"an arm of your own needs [[system.{k}]] tables, one per joint")
@@ -973,8 +1088,9 @@ class _Reader:
                 if lower is not None and upper is not None and not lower < upper:
                     self.fail(s, "upper", f"must be above lower = {lower:g} rad, got {upper:g}")
                 dh.append(DhSpec(*(self.number(row, s, k, 0.0) for k in ("d", "a", "alpha", "offset")), lower, upper))
-            if len(t[lk]) != len(dh):
-                self.fail(sec, lk, f"has {len(t[lk])} tables for {len(dh)} [[system.{dk}]] rows")
+            problem = _arm_tables_problem(arm, suffix, dh, t[lk])
+            if problem is not None:
+                self.fail(sec, *problem)
             for i, row in enumerate(t[lk]):
                 s = f"system.{lk} #{i + 1}"
                 self.keys(s, row, ("mass", "com", "inertia"))
@@ -982,8 +1098,8 @@ class _Reader:
                     if k not in row:
                         self.fail(s, k, "is required")
                 links.append(LinkSpec(self.positive(row, s, "mass", None), self.numbers(row, s, "com", 3), self.inertia(row, s, "inertia")))  # type: ignore[arg-type]
-        elif arm not in ARM_PRESETS:
-            self.fail(sec, f"arm{suffix}", f"unknown arm {arm!r} (known: {known}; or [[system.{dk}]] rows for an arm of your own)")
+        else:
+            self.rule(_rule_arm(suffix), arm, sec, f"arm{suffix}")
         return arm, dh, links
 
     def system(self, t: Mapping[str, Any]) -> SystemSpec:
@@ -999,9 +1115,9 @@ class _Reader:
         values: dict[str, Any] = {k: (self.pose(t, sec, k) if k in t else None) for k in _SYSTEM_POSES}
         for k, n in (("home1", n1), ("home2", n2)):
             values[k] = self.numbers(t, sec, k, n) if k in t else None
-        for a, b in (("grasp1", "grasp2"), ("home1", "home2")):
-            if (values[a] is None) != (values[b] is None):
-                self.fail(sec, b if values[b] is None else a, f"give {a} and {b} together")
+        problem = _pair_problem(values)
+        if problem is not None:
+            self.fail(sec, *problem)
         spec = SystemSpec(
             arm=arm,
             dh=tuple(dh),
