@@ -623,3 +623,38 @@ def test_numpy_values_in_a_system_spec_are_stored_as_floats() -> None:
     assert hash(spec) == hash(scn.SystemSpec(base2=base2, home1=(0,) * 5, home2=(0,) * 5))
     s = dataclasses.replace(scn.Scenario.paper(), system_spec=scn.SystemSpec(base2=np.array(base2)))
     assert scn.loads(s.to_toml()).system_spec.base2 == base2
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "message"),
+    [
+        # AttributeError ('NoneType' object has no attribute 'lower').
+        ({"kind": None}, TypeError, r"^ControllerSpec: kind: must be a string, got None$"),
+        ({"kind": 3}, TypeError, r"^ControllerSpec: kind: must be a string, got 3$"),
+        # Accepted and written by to_toml into a file loads refused.
+        ({"kind": "pd", "callable": "m:f"}, scn.ScenarioError, r'^ControllerSpec: callable: is a key of kind = "python" only \(this entry is \'pd\'\)'),
+        ({"kind": "pd", "label": ["a"]}, TypeError, r"^ControllerSpec: label: must be a string, got \['a'\]"),
+        ({"kind": "pd", "label": (1.0,)}, TypeError, r"^ControllerSpec: label: must be a string, got \(1\.0,\)"),
+        # AttributeError ('float' object has no attribute 'isalnum').
+        ({"kind": "pd", "label": (0.0,) * 5}, TypeError, r"^ControllerSpec: label: must be a string"),
+        ({"kind": "pd", "label": "--"}, scn.ScenarioError, r"^ControllerSpec: label: must name the run"),
+        ({"kind": "pd", "squeeze": True}, TypeError, r"^ControllerSpec: squeeze: must be a finite number of N, got True"),
+        ({"kind": "pd", "squeeze": math.inf}, scn.ScenarioError, r"^ControllerSpec: squeeze: must be a finite number of N, got inf"),
+        ({"kind": "python", "callable": "m:f", "squeeze": 5.0}, scn.ScenarioError, r"^ControllerSpec: squeeze: applies to the built-in laws only"),
+        ({"kind": "python", "callable": "law"}, scn.ScenarioError, r'^ControllerSpec: callable: must be "module:attribute"'),
+        ({"kind": "pd", "expect": None}, TypeError, r"^ControllerSpec: expect: must be a string, got None"),
+    ],
+)
+def test_a_controller_spec_made_in_python_keeps_the_readers_rules(kwargs: dict, error: type, message: str) -> None:
+    with pytest.raises(error, match=message):
+        scn.ControllerSpec(**kwargs)
+
+
+def test_the_reader_refuses_a_callable_on_a_built_in_law_as_controller_spec_does() -> None:
+    pd = dataclasses.replace(scn.Scenario.paper(), controllers=(scn.ControllerSpec(kind="pd"),))
+    text = pd.to_toml().replace('kind = "pd"\n', 'kind = "pd"\ncallable = "m:f"\n', 1)
+    assert 'callable = "m:f"' in text
+    with pytest.raises(scn.ScenarioError, match=r'\[controllers #\d\] callable: is a key of kind = "python" only'):
+        scn.loads(text)
+    ok = scn.ControllerSpec(kind="pd", label="slow pd", squeeze=np.float64(20.0))
+    assert ok.squeeze == 20.0 and type(ok.squeeze) is float and ok.name == "slow pd"

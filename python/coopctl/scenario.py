@@ -251,6 +251,44 @@ def _rule_inertia(v: Any) -> tuple[tuple[float, float, float], ...]:
     raise _Invalid(f"must be 3 principal moments or a 3x3 matrix (kg m^2), got {v!r}", type_error=not isinstance(rows, (list, tuple)))
 
 
+def _rule_target(v: Any) -> str:
+    """``"module:attribute"`` naming a Python object (``load_callable``)."""
+    if not isinstance(v, str):
+        raise _Invalid(f'must be a string "module:attribute", got {type(v).__name__} {v!r}', type_error=True)
+    module, _, attr = v.partition(":")
+    if not module or not attr:
+        raise _Invalid(f'must be "module:attribute" (a module and an attribute of it), got {v!r}')
+    return v
+
+
+def _rule_label(v: Any) -> str:
+    """A controller's label: it names the run's figures and npz keys."""
+    label = _rule_string(v)
+    if not any(ch.isalnum() for ch in label):
+        # An empty label would silently become the kind, and name the files so.
+        raise _Invalid(f"must name the run (its figures and npz keys), got {label!r}; leave it out to use the kind")
+    return label
+
+
+def _rule_squeeze(v: Any) -> float:
+    """A controller's target squeeze force (N)."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Real):
+        raise _Invalid(f"must be a finite number of N, got {v!r}", type_error=True)
+    if not _finite(v):
+        raise _Invalid(f"must be a finite number of N, got {v!r}")
+    return float(v)
+
+
+def _controller_keys_problem(kind: str, has_callable: bool, has_squeeze: bool) -> tuple[str, str] | None:
+    """The keys a controller of ``kind`` may not have: ``callable`` is the Python kind's
+    only, ``squeeze`` the built-in laws'. The key at fault and why, or None."""
+    if kind != PYTHON_KIND and has_callable:
+        return "callable", f'is a key of kind = "python" only (this entry is {kind!r})'
+    if kind == PYTHON_KIND and has_squeeze:
+        return "squeeze", "applies to the built-in laws only"
+    return None
+
+
 def _check_fields(owner: object, rules: Mapping[str, Callable[[Any], Any]], optional: Sequence[str] = ()) -> None:
     """Applies ``rules`` to the fields of a frozen dataclass ``owner`` (``None`` allowed
     for those in ``optional``), storing the normalised values; a broken rule raises a
@@ -653,7 +691,8 @@ class MeasurementNoiseSpec:
 
 @dataclass(frozen=True)
 class ControllerSpec:
-    """One controller to compare: ``coopctl.Controller.<kind>(system, **gains)``."""
+    """One controller to compare: ``coopctl.Controller.<kind>(system, **gains)``. Its
+    fields are checked where it is made, by the ``[[controllers]]`` reader's rules."""
 
     kind: str
     label: str = ""
@@ -677,16 +716,24 @@ class ControllerSpec:
         # numpy values as Python ones: an array in the gains made == raise numpy's
         # "truth value is ambiguous".
         object.__setattr__(self, "gains", {k: _plain(v) for k, v in self.gains.items()})
+        # The [[controllers]] reader's rules: a None kind was an AttributeError, a label
+        # of numbers one from isalnum, and a list label, a callable on a built-in law or a
+        # squeeze on a Python one were written by to_toml into a file loads refused.
+        _check_fields(self, {"kind": _rule_string, "expect": _rule_string, "callable": _rule_target, "squeeze": _rule_squeeze},
+                      optional=("callable", "squeeze"))
+        if self.label != "":  # "" (the default): the kind names the run
+            _check_fields(self, {"label": _rule_label})
         known = (*CONTROLLER_KINDS, PYTHON_KIND)
         if self.kind not in known:
             hint = f" (did you mean {self.kind.lower()!r}?)" if self.kind.lower() in known else ""
             raise ScenarioError(f"ControllerSpec: kind: unknown controller kind {self.kind!r}{hint} (known: {', '.join(known)})")
         if self.expect not in EXPECTATIONS:
             raise ScenarioError(f"ControllerSpec: expect: must be one of {', '.join(EXPECTATIONS)}, got {self.expect!r}")
-        if self.callable is not None and not isinstance(self.callable, str):
-            raise TypeError(f"ControllerSpec: callable: must be a string 'module:attribute', got {self.callable!r}")
         if self.kind == PYTHON_KIND and not self.callable:
             raise ScenarioError("ControllerSpec: callable: is required for kind = 'python' ('module:attribute')")
+        problem = _controller_keys_problem(self.kind, self.callable is not None, self.squeeze is not None)
+        if problem is not None:
+            raise ScenarioError(f"ControllerSpec: {problem[0]}: {problem[1]}")
 
     def __hash__(self) -> int:
         # The gains are a dict: hashed by their items' reprs (equal specs, equal hashes).
@@ -1223,9 +1270,9 @@ class _Reader:
             self.fail(sec, "end", "is required for a quintic trajectory")
         target: str | None = None
         if kind == "callable":
-            target = self.string(tr, sec, "callable", "")
-            if ":" not in target:
-                self.fail(sec, "callable", f'is required with kind = "callable": "module:attribute", got {target!r}')
+            if "callable" not in tr:
+                self.fail(sec, "callable", 'is required with kind = "callable": "module:attribute"')
+            target = self.rule(_rule_target, tr["callable"], sec, "callable")
             if "duration" not in tr:
                 self.fail(sec, "duration", "is required for a callable trajectory (the span it is sampled over, s)")
         return TrajectorySpec(
@@ -1255,14 +1302,14 @@ class _Reader:
             kind = self.string(c, sec, "kind", "")
             if kind not in CONTROLLER_KINDS and kind != PYTHON_KIND:
                 self.fail(sec, "kind", f"unknown controller kind {kind!r} (known: {known})")
+            problem = _controller_keys_problem(kind, "callable" in c, "squeeze" in c)
+            if problem is not None:
+                self.fail(sec, *problem)
             target = None
             if kind == PYTHON_KIND:
-                target = self.string(c, sec, "callable", "")
-                module, _, attr = target.partition(":")
-                if not module or not attr:
-                    self.fail(sec, "callable", f'is required with kind = "python": "module:attribute", got {target!r}')
-            elif "callable" in c:
-                self.fail(sec, "callable", f'is a key of kind = "python" only (this entry is {kind!r})')
+                if "callable" not in c:
+                    self.fail(sec, "callable", 'is required with kind = "python": "module:attribute"')
+                target = self.rule(_rule_target, c["callable"], sec, "callable")
             gains = c.get("gains", {})
             if not isinstance(gains, dict):
                 self.fail(sec, "gains", "must be a table of keyword arguments")
@@ -1275,18 +1322,8 @@ class _Reader:
             expect = self.string(c, sec, "expect", "completes")
             if expect not in EXPECTATIONS:
                 self.fail(sec, "expect", f"must be one of {', '.join(EXPECTATIONS)}, got {expect!r}")
-            squeeze = None
-            if "squeeze" in c:
-                if kind == PYTHON_KIND:
-                    self.fail(sec, "squeeze", "applies to the built-in laws only")
-                sq = c["squeeze"]
-                if isinstance(sq, bool) or not isinstance(sq, (int, float)) or not _finite(sq):
-                    self.fail(sec, "squeeze", f"must be a finite number of N, got {sq!r}")
-                squeeze = float(sq)
-            label = self.string(c, sec, "label", "")
-            if "label" in c and not any(ch.isalnum() for ch in label):
-                # An empty label would silently become the kind, and name the files so.
-                self.fail(sec, "label", f"must name the run (its figures and npz keys), got {label!r}; leave it out to use the kind")
+            squeeze = self.rule(_rule_squeeze, c["squeeze"], sec, "squeeze") if "squeeze" in c else None
+            label = self.rule(_rule_label, c["label"], sec, "label") if "label" in c else ""
             spec = ControllerSpec(
                 kind=kind,
                 label=label,
