@@ -658,3 +658,39 @@ def test_the_reader_refuses_a_callable_on_a_built_in_law_as_controller_spec_does
         scn.loads(text)
     ok = scn.ControllerSpec(kind="pd", label="slow pd", squeeze=np.float64(20.0))
     assert ok.squeeze == 20.0 and type(ok.squeeze) is float and ok.name == "slow pd"
+
+
+@pytest.mark.parametrize(
+    ("make", "error", "message"),
+    [
+        # Accepted; fields() and to_toml then raised KeyError 'sine'.
+        (lambda: scn.DisturbanceSpec(kind="sine"), scn.ScenarioError, r"^DisturbanceSpec: kind: unknown disturbance kind 'sine' \(known: paper, sinusoid, step, noise\)"),
+        (lambda: scn.DisturbanceSpec(kind=None), TypeError, r"^DisturbanceSpec: kind: must be a string, got None"),
+        (lambda: scn.DisturbanceSpec(kind="sinusoid", amplitude=1.0, frequency=-2.0), scn.ScenarioError, r"^DisturbanceSpec: frequency: must be >= 0 Hz"),
+        (lambda: scn.DisturbanceSpec(kind="sinusoid", amplitude=[1.0, "x"], frequency=2.0), TypeError, r"^DisturbanceSpec: amplitude\[1\]: must be a finite number, got 'x'"),
+        (lambda: scn.DisturbanceSpec(kind="step", amplitude=math.nan, at=1.0), scn.ScenarioError, r"^DisturbanceSpec: amplitude: must be finite"),
+        (lambda: scn.DisturbanceSpec(kind="noise", std=-0.1, bandwidth=5.0), scn.ScenarioError, r"^DisturbanceSpec: std: must be >= 0 N m"),
+        (lambda: scn.DisturbanceSpec(kind="noise", std=0.1, bandwidth=0.0), scn.ScenarioError, r"^DisturbanceSpec: bandwidth: must be positive"),
+        (lambda: scn.DisturbanceSpec(kind="noise", std=0.1, bandwidth=5.0, seed=1.5), TypeError, r"^DisturbanceSpec: seed: must be an integer seed"),
+        # A field of another kind: to_toml does not write it, so it did not come back.
+        (lambda: scn.DisturbanceSpec(kind="step", amplitude=1.0, at=0.5, frequency=3.0), scn.ScenarioError, r"^DisturbanceSpec: frequency: is not a key of a step term \(its keys: amplitude, at\)"),
+        (lambda: scn.MeasurementNoiseSpec(position=-1e-5), scn.ScenarioError, r"^MeasurementNoiseSpec: position: must be >= 0"),
+        (lambda: scn.MeasurementNoiseSpec(velocity=math.nan), scn.ScenarioError, r"^MeasurementNoiseSpec: velocity: must be finite"),
+        (lambda: scn.MeasurementNoiseSpec(position=np.zeros(3)), TypeError, r"^MeasurementNoiseSpec: position: must be a number"),
+        (lambda: scn.MeasurementNoiseSpec(seed=2.0), TypeError, r"^MeasurementNoiseSpec: seed: must be an integer seed"),
+        (lambda: scn.MeasurementNoiseSpec(seed=-1), scn.ScenarioError, r"^MeasurementNoiseSpec: seed: must be an integer seed"),
+        # The paper system has 10 joint torques: 2 amplitudes fit neither 1 nor 10.
+        (lambda: dataclasses.replace(scn.Scenario.paper(), disturbance_terms=(scn.DisturbanceSpec(kind="step", amplitude=(1.0, 2.0), at=1.0),)),
+         scn.ScenarioError, r"^Scenario: disturbance_terms\[0\]\.amplitude: must be one number or 10 \(one per joint torque\), got 2 values"),
+    ],
+)
+def test_disturbance_and_noise_specs_made_in_python_keep_the_readers_rules(make, error: type, message: str) -> None:
+    with pytest.raises(error, match=message):
+        make()
+
+
+def test_a_disturbance_term_with_numpy_values_writes_and_reads_back() -> None:
+    term = scn.DisturbanceSpec(kind="step", amplitude=np.full(10, 0.5), at=np.float64(0.25))
+    assert term.amplitude == (0.5,) * 10 and term.at == 0.25 and type(term.at) is float
+    s = dataclasses.replace(scn.Scenario.paper(), disturbance_terms=(term,))
+    assert scn.loads(s.to_toml()).disturbance_terms == (term,)

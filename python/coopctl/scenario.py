@@ -251,6 +251,52 @@ def _rule_inertia(v: Any) -> tuple[tuple[float, float, float], ...]:
     raise _Invalid(f"must be 3 principal moments or a 3x3 matrix (kg m^2), got {v!r}", type_error=not isinstance(rows, (list, tuple)))
 
 
+def _rule_nonnegative(unit: str = "") -> Callable[[Any], float]:
+    """A finite number >= 0 (``unit`` for the message)."""
+
+    def rule(v: Any) -> float:
+        x = _rule_number(v)
+        if x < 0.0:
+            raise _Invalid(f"must be >= 0{' ' + unit if unit else ''}, got {x!r}")
+        return x
+
+    return rule
+
+
+def _rule_seed(v: Any) -> int:
+    """A random seed: an integer (a numpy one too) in [0, 2**64)."""
+    if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+        raise _Invalid(f"must be an integer seed in [0, 2**64), got {v!r}", type_error=True)
+    if not 0 <= int(v) < 2**64:
+        raise _Invalid(f"must be an integer seed in [0, 2**64), got {v!r}")
+    return int(v)
+
+
+def _rule_joint_values(unit: str | None = None) -> Callable[[Any], JointValue]:
+    """One number for every joint torque or a list of them (one per joint: how many is
+    ``_joint_count_problem``'s rule, which knows the system); ``unit`` given: each >= 0."""
+
+    def rule(v: Any) -> JointValue:
+        if isinstance(v, (list, tuple, np.ndarray)):
+            values = _rule_numbers()(v)
+        else:
+            values = (_rule_number(v),)
+        if unit is not None:
+            for i, x in enumerate(values):
+                if x < 0.0:
+                    raise _Invalid(f"must be >= 0 {unit}, got {x!r}", at=f"[{i}]" if isinstance(v, (list, tuple, np.ndarray)) else "")
+        return values if isinstance(v, (list, tuple, np.ndarray)) else values[0]
+
+    return rule
+
+
+def _joint_count_problem(v: JointValue, joints: int) -> str | None:
+    """Per-joint values come one for all or one per joint torque of the system."""
+    if isinstance(v, tuple) and len(v) not in (1, joints):
+        return f"must be one number or {joints} (one per joint torque), got {len(v)} values"
+    return None
+
+
 def _rule_target(v: Any) -> str:
     """``"module:attribute"`` naming a Python object (``load_callable``)."""
     if not isinstance(v, str):
@@ -640,13 +686,31 @@ class Uncertainty:
                       optional=("payload_inertia", "link_inertia"))
 
 
+#: The rule of each key of each ``[[disturbance.terms]]`` kind (``DISTURBANCE_KINDS``).
+_DISTURBANCE_RULES: dict[str, dict[str, Callable[[Any], Any]]] = {
+    "paper": {"amplitude": _rule_number},
+    "sinusoid": {"amplitude": _rule_joint_values(), "frequency": _rule_nonnegative("Hz"), "phase": _rule_number},
+    "step": {"amplitude": _rule_joint_values(), "at": _rule_number},
+    "noise": {"std": _rule_joint_values("N m"), "bandwidth": _rule_positive, "seed": _rule_seed},
+}
+
+
+def _rule_disturbance_kind(v: Any) -> str:
+    kind = _rule_string(v)
+    if kind not in DISTURBANCE_KINDS:
+        raise _Invalid(f"unknown disturbance kind {kind!r} (known: {', '.join(DISTURBANCE_KINDS)})")
+    return kind
+
+
 @dataclass(frozen=True)
 class DisturbanceSpec:
     """One term of a scenario's torque disturbance (``coopctl.Disturbance.<kind>``); only
     the fields of its kind are used: ``paper``: amplitude (factor); ``sinusoid``:
     amplitude (N m), frequency (Hz), phase (rad); ``step``: amplitude (N m), at (s);
     ``noise``: std (N m), bandwidth (Hz), seed. Amplitudes and std are one number for
-    every joint or one per joint."""
+    every joint or one per joint. The fields are checked where the term is made, by the
+    ``[[disturbance.terms]]`` reader's rules; the fields of other kinds keep their
+    defaults."""
 
     kind: str
     amplitude: JointValue = 0.0
@@ -656,6 +720,20 @@ class DisturbanceSpec:
     std: JointValue = 0.0
     bandwidth: float = 0.0
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        # The [[disturbance.terms]] reader's rules: an unknown kind was accepted and
+        # fields() and to_toml raised KeyError; a field of another kind, which to_toml
+        # does not write, is refused (it would not come back).
+        _check_fields(self, {"kind": _rule_disturbance_kind})
+        _check_fields(self, _DISTURBANCE_RULES[self.kind])
+        required, optional = DISTURBANCE_KINDS[self.kind]
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name != "kind" and f.name not in (*required, *optional) and not (isinstance(v, (int, float)) and v == f.default):
+                raise ScenarioError(
+                    f"DisturbanceSpec: {f.name}: is not a key of a {self.kind} term (its keys: {', '.join((*required, *optional))}), got {v!r}"
+                )
 
     def fields(self) -> dict[str, Any]:
         """The keys of this kind and their values (what the TOML entry holds)."""
@@ -678,11 +756,17 @@ class DisturbanceSpec:
 @dataclass(frozen=True)
 class MeasurementNoiseSpec:
     """White Gaussian noise on what the controllers measure (``coopctl.MeasurementNoise``):
-    standard deviations on positions (m, rad) and velocities (m/s, rad/s); 0: none."""
+    standard deviations on positions (m, rad) and velocities (m/s, rad/s), >= 0 (0:
+    none), and an integer seed in [0, 2**64)."""
 
     position: float = 0.0
     velocity: float = 0.0
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        # The [measurement_noise] reader's rules (a negative or NaN deviation, a float
+        # seed were accepted and failed in the run or did not come back from to_toml).
+        _check_fields(self, {"position": _rule_nonnegative(), "velocity": _rule_nonnegative(), "seed": _rule_seed})
 
     @property
     def is_none(self) -> bool:
@@ -833,6 +917,11 @@ class Scenario:
                     f"ignoring case and punctuation: {key!r}); give each controller its own label"
                 )
             seen.add(key)
+        for i, term in enumerate(self.disturbance_terms):
+            for k in ("amplitude", "std"):
+                count = _joint_count_problem(getattr(term, k), self.system_spec.joints)
+                if count is not None:
+                    raise ScenarioError(f"Scenario: disturbance_terms[{i}].{k}: {count}")
         for key in ("duration", "control_period", "log_period"):
             problem = _step_problem(getattr(self, key), self.plant_step, key)
             if problem is not None:
@@ -1017,10 +1106,7 @@ class _Reader:
         return self.rule(_rule_positive, t[key], section, key)
 
     def nonnegative(self, t: Mapping[str, Any], section: str, key: str) -> float:
-        v = self.number(t, section, key, 0.0)
-        if v < 0.0:
-            self.fail(section, key, f"must be >= 0, got {v!r}")
-        return v
+        return self.rule(_rule_nonnegative(), t.get(key, 0.0), section, key)  # type: ignore[no-any-return]
 
     def gravity(self, sc: Mapping[str, Any]) -> float:
         """``[scenario] gravity``: the magnitude of g along world -z (a signed -9.81 would
@@ -1033,23 +1119,7 @@ class _Reader:
         return self.rule(_rule_byte_count, t[key], section, key)  # type: ignore[no-any-return]
 
     def seed(self, t: Mapping[str, Any], section: str, key: str) -> int:
-        v = t.get(key, 0)
-        if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v < 2**64:
-            self.fail(section, key, f"must be an integer seed in [0, 2**64), got {v!r}")
-        return int(v)
-
-    def joint_values(self, t: Mapping[str, Any], section: str, key: str, joints: int) -> JointValue:
-        v = t[key]
-        if isinstance(v, list):
-            if len(v) not in (1, joints):
-                self.fail(section, key, f"must be one number or {joints} (one per joint torque), got {len(v)} values")
-            out = []
-            for i, x in enumerate(v):
-                if isinstance(x, bool) or not isinstance(x, (int, float)) or not _finite(x):
-                    self.fail(section, f"{key}[{i}]", f"must be a finite number, got {x!r}")
-                out.append(float(x))
-            return tuple(out)
-        return self.number(t, section, key, 0.0)
+        return self.rule(_rule_seed, t.get(key, 0), section, key)  # type: ignore[no-any-return]
 
     def disturbance_terms(self, v: Any, joints: int) -> tuple[DisturbanceSpec, ...]:
         if v is None:
@@ -1061,30 +1131,18 @@ class _Reader:
             sec = f"disturbance.terms #{i + 1}"
             if "kind" not in c:
                 self.fail(sec, "kind", f"is required (one of {', '.join(DISTURBANCE_KINDS)})")
-            kind = self.string(c, sec, "kind", "")
-            if kind not in DISTURBANCE_KINDS:
-                self.fail(sec, "kind", f"unknown disturbance kind {kind!r} (known: {', '.join(DISTURBANCE_KINDS)})")
+            kind = self.rule(_rule_disturbance_kind, c["kind"], sec, "kind")
             required, optional = DISTURBANCE_KINDS[kind]
             self.keys(sec, c, ("kind", *required, *optional))
             for k in required:
                 if k not in c:
                     self.fail(sec, k, f"is required for a {kind} term")
             values: dict[str, Any] = {}
-            for k in (*required, *optional):
-                if k == "seed":
-                    values[k] = self.seed(c, sec, k)
-                elif k in ("amplitude", "std") and kind != "paper":
-                    values[k] = self.joint_values(c, sec, k, joints) if k in c else optional.get(k, 0.0)
-                else:
-                    values[k] = self.number(c, sec, k, optional.get(k, 0.0))
-            if kind == "sinusoid" and values["frequency"] < 0.0:
-                self.fail(sec, "frequency", f"must be >= 0 Hz, got {values['frequency']!r}")
-            if kind == "noise":
-                if values["bandwidth"] <= 0.0:
-                    self.fail(sec, "bandwidth", f"must be positive (Hz), got {values['bandwidth']!r}")
-                std = values["std"]
-                if any(x < 0.0 for x in (std if isinstance(std, tuple) else (std,))):
-                    self.fail(sec, "std", f"must be >= 0 N m, got {std!r}")
+            for k, rule in _DISTURBANCE_RULES[kind].items():
+                values[k] = self.rule(rule, c[k], sec, k) if k in c else optional[k]
+                problem = _joint_count_problem(values[k], joints)
+                if problem is not None:
+                    self.fail(sec, k, problem)
             out.append(DisturbanceSpec(kind=kind, **values))
         return tuple(out)
 
