@@ -694,3 +694,42 @@ def test_a_disturbance_term_with_numpy_values_writes_and_reads_back() -> None:
     assert term.amplitude == (0.5,) * 10 and term.at == 0.25 and type(term.at) is float
     s = dataclasses.replace(scn.Scenario.paper(), disturbance_terms=(term,))
     assert scn.loads(s.to_toml()).disturbance_terms == (term,)
+
+
+def test_a_trajectory_spec_stores_numpy_rows_as_floats_so_scenarios_compare() -> None:
+    # A numpy array in points made Scenario == raise "operands could not be broadcast".
+    start, end = (0.12, 0.0, 0.2, 0.15, 0.0, 0.0), (0.15, 0.0, 0.1, 0.3, 0.1, 0.0)
+    a = scn.TrajectorySpec(kind="via", start=start, points=np.array([start, end]), times=np.array([0.0, 2.0]))
+    b = scn.TrajectorySpec(kind="via", start=start, points=(start, end), times=(0, 2))
+    assert a.points == (start, end) and a.times == (0.0, 2.0) and type(a.times[1]) is float
+    assert a == b and hash(a) == hash(b)
+    s = dataclasses.replace(scn.Scenario.paper(), trajectory=a)
+    assert s == dataclasses.replace(scn.Scenario.paper(), trajectory=b) and scn.loads(s.to_toml()) == s
+    c = scn.TrajectorySpec(kind="sampled", start=start, t=np.array([0.0, 1.0]), xi=np.array([[0.12, 0.2], [0.13, 0.2]]))
+    assert c.xi == ((0.12, 0.2), (0.13, 0.2)) and c.t == (0.0, 1.0)
+
+
+@pytest.mark.parametrize(
+    ("changes", "error", "message"),
+    [
+        ({"kind": None}, TypeError, r"^TrajectorySpec: kind: must be a string, got None"),
+        ({"kind": "via", "points": ((0.12, 0, 0.2, 0.15, 0, 0), (0.1, 0, 0.2)), "times": (0.0, 1.0)}, scn.ScenarioError,
+         r"^TrajectorySpec: points\[1\]: must be a list of 6 numbers"),
+        ({"kind": "via", "points": ((0.12, 0, 0.2, 0.15, 0, 0),) * 2, "times": (0.0, math.nan)}, scn.ScenarioError, r"^TrajectorySpec: times\[1\]: must be a finite number"),
+        ({"kind": "via", "points": ((0.12, 0, 0.2, 0.15, 0, 0),) * 2, "times": (0.0,)}, scn.ScenarioError, r"^TrajectorySpec: times: must be a list of 2 numbers"),
+        ({"kind": "sampled", "t": (0.0, 1.0), "xi": "ab"}, TypeError, r"^TrajectorySpec: xi: must be a list of rows"),
+        ({"kind": "callable", "callable": "nocolon"}, scn.ScenarioError, r'^TrajectorySpec: callable: must be "module:attribute"'),
+        # Keys of another kind: to_toml dropped them, or wrote an end loads refused.
+        ({"points": np.zeros((2, 6))}, scn.ScenarioError, r"^TrajectorySpec: points: is not a key of a quintic trajectory \(its keys: kind, start, end, duration\)"),
+        ({"kind": "hold"}, scn.ScenarioError, r"^TrajectorySpec: end: is not a key of a hold trajectory \(its keys: kind, start\)"),
+    ],
+)
+def test_a_trajectory_spec_checks_its_rows_and_keys_by_the_readers_rules(changes: dict, error: type, message: str) -> None:
+    with pytest.raises(error, match=message):
+        dataclasses.replace(scn.Scenario.paper().trajectory, **changes)
+
+
+def test_the_reader_refuses_an_end_on_a_hold_trajectory_as_trajectory_spec_does() -> None:
+    text = scn.Scenario.paper().to_toml().replace('kind = "quintic"', 'kind = "hold"', 1).replace("duration = 4.0\n", "", 1)
+    with pytest.raises(scn.ScenarioError, match=r"\[trajectory\] end: is not a key of a hold trajectory"):
+        scn.loads(text)

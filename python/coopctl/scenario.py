@@ -398,6 +398,20 @@ def _rule_tuple_of(cls: type) -> Callable[[Any], Any]:
     return rule
 
 
+#: The keys of each ``[trajectory]`` kind (besides ``kind``).
+_TRAJECTORY_KEYS = {
+    "quintic": ("start", "end", "duration"),
+    "hold": ("start",),
+    "via": ("start", "points", "times"),
+    "sampled": ("start", "t", "xi"),
+    "callable": ("start", "callable", "duration", "dt"),
+}
+
+
+def _not_a_trajectory_key(kind: str) -> str:
+    return f"is not a key of a {kind} trajectory (its keys: kind, {', '.join(_TRAJECTORY_KEYS[kind])})"
+
+
 @dataclass(frozen=True)
 class TrajectorySpec:
     """The desired plate motion, as full object poses x0 = [x y z roll pitch yaw]:
@@ -406,7 +420,9 @@ class TrajectorySpec:
     through rows ``xi`` at ``t`` (``coopctl.Trajectory.sampled``: free coordinates, or
     6-wide poses); ``callable``, the function ``"module:attribute"`` of time names
     (``coopctl.Trajectory.from_callable``: sampled every ``dt`` s over ``duration``).
-    ``start`` is where the plant starts (plus the initial error)."""
+    ``start`` is where the plant starts (plus the initial error). The fields are checked
+    where the spec is made, by the ``[trajectory]`` reader's rules (rows stored as tuples
+    of floats; the keys of another kind left at their defaults)."""
 
     start: Pose
     end: Pose | None = None
@@ -427,16 +443,30 @@ class TrajectorySpec:
     def __post_init__(self) -> None:
         # An unknown kind ran a quintic, and a missing field failed late (AssertionError,
         # IndexError): the kind and what it needs are checked here, as the reader does.
+        _check_fields(self, {"kind": _rule_string})
         if self.kind not in TRAJECTORY_KINDS:
             raise ScenarioError(f"TrajectorySpec: kind: must be one of {', '.join(TRAJECTORY_KINDS)}, got {self.kind!r}")
         _check_fields(self, {"start": _rule_pose, "end": _rule_pose, "duration": _rule_positive, "dt": _rule_positive}, optional=("end",))
         needs = {"quintic": ("end",), "via": ("points", "times"), "sampled": ("t", "xi"), "callable": ("callable",)}
         for name in needs.get(self.kind, ()):
             v = getattr(self, name)
-            if v is None or (isinstance(v, (tuple, list)) and len(v) == 0):
+            if v is None or (isinstance(v, (tuple, list, np.ndarray)) and len(v) == 0):
                 raise ScenarioError(f"TrajectorySpec: {name}: is required for a {self.kind} trajectory")
-        if self.callable is not None and not isinstance(self.callable, str):
-            raise TypeError(f"TrajectorySpec: callable: must be a string 'module:attribute', got {self.callable!r}")
+        # The reader's rules for the rows, stored as tuples of floats: a numpy array made
+        # == raise ("operands could not be broadcast"), and strings or NaN rows ran.
+        if self.kind == "via":
+            _check_fields(self, {"points": _rule_rows(6)})
+            _check_fields(self, {"times": _rule_numbers(len(self.points))})
+        elif self.kind == "sampled":
+            _check_fields(self, {"xi": _rule_rows()})
+            _check_fields(self, {"t": _rule_numbers(len(self.xi))})
+        _check_fields(self, {"callable": _rule_target}, optional=("callable",))
+        # A key of another kind: to_toml drops it (or writes one loads refuses).
+        own = _TRAJECTORY_KEYS[self.kind]
+        for name in ("end", "points", "times", "t", "xi", "callable"):
+            v = getattr(self, name)
+            if name not in own and v is not None and not (isinstance(v, (tuple, list, np.ndarray)) and len(v) == 0):
+                raise ScenarioError(f"TrajectorySpec: {name}: {_not_a_trajectory_key(self.kind)}, got {v!r}")
 
 
 @dataclass(frozen=True)
@@ -1294,11 +1324,9 @@ class _Reader:
         kind = self.string(tr, sec, "kind", "quintic")
         if kind not in TRAJECTORY_KINDS:
             self.fail(sec, "kind", f"must be one of {', '.join(TRAJECTORY_KINDS)}, got {kind!r}")
-        own = {"quintic": ("start", "end", "duration"), "hold": ("start",), "via": ("start", "points", "times"),
-               "sampled": ("start", "t", "xi"), "callable": ("start", "callable", "duration", "dt")}[kind]
         for k in tr:
-            if k != "kind" and k not in own:
-                self.fail(sec, k, f"is not a key of a {kind} trajectory (its keys: kind, {', '.join(own)})")
+            if k != "kind" and k not in _TRAJECTORY_KEYS[kind]:
+                self.fail(sec, k, _not_a_trajectory_key(kind))
         points: tuple[Pose, ...] = ()
         times: tuple[float, ...] = ()
         ts: tuple[float, ...] = ()
