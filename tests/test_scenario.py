@@ -733,3 +733,28 @@ def test_the_reader_refuses_an_end_on_a_hold_trajectory_as_trajectory_spec_does(
     text = scn.Scenario.paper().to_toml().replace('kind = "quintic"', 'kind = "hold"', 1).replace("duration = 4.0\n", "", 1)
     with pytest.raises(scn.ScenarioError, match=r"\[trajectory\] end: is not a key of a hold trajectory"):
         scn.loads(text)
+
+
+@pytest.mark.parametrize(
+    ("call", "error", "message"),
+    [
+        # AttributeError ('NoneType' object has no attribute 'partition').
+        (lambda: scn.load_callable(None), TypeError, r'^load_callable: target: must be a string "module:attribute", got NoneType None'),
+        # "module 'math' has no attribute ''".
+        (lambda: scn.load_callable("math"), ValueError, r'^load_callable: target: must be "module:attribute" \(a module and an attribute of it\), got \'math\''),
+        (lambda: scn.load_callable(":pi"), ValueError, r'^load_callable: target: must be "module:attribute"'),
+        (lambda: scn.loads(None), TypeError, r"^loads: text: must be the TOML text as a str, got NoneType$"),
+        # "a bytes-like object is required, not 'str'" (backwards).
+        (lambda: scn.loads(b"x = 1"), TypeError, r"^loads: text: must be the TOML text as a str, got bytes \(decode it first"),
+        (lambda: scn.loads("", source=None), TypeError, r"^loads: source: must be a str"),
+        (lambda: scn.load(None), TypeError, r"^load: path: must be a path \(str or os\.PathLike\), got NoneType None"),
+    ],
+)
+def test_the_readers_entry_points_name_a_bad_argument(call, error: type, message: str) -> None:
+    with pytest.raises(error, match=message):
+        call()
+
+
+def test_load_callable_still_finds_what_it_names() -> None:
+    assert scn.load_callable("math:pi") == math.pi
+    assert scn.load_callable("os.path:join.__name__") == "join"

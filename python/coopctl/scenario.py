@@ -1005,7 +1005,10 @@ _SECTIONS = (
 
 
 def load(path: str | Path) -> Scenario:
-    """Reads a scenario file; a bad file raises ``ScenarioError`` naming the key."""
+    """Reads a scenario file; a bad file raises ``ScenarioError`` naming the key (a
+    ``path`` that is not a ``str`` or ``os.PathLike``, a ``TypeError``)."""
+    if not isinstance(path, (str, os.PathLike)):
+        raise TypeError(f"load: path: must be a path (str or os.PathLike), got {type(path).__name__} {path!r}")
     p = Path(path)
     if not p.exists():
         raise ScenarioError(f"scenario file {str(p)!r} does not exist")
@@ -1023,7 +1026,13 @@ def load(path: str | Path) -> Scenario:
 def loads(text: str, source: str = "<string>", directory: str | os.PathLike[str] | None = None) -> Scenario:
     """Parses scenario TOML (see the module docs for the layout); ``directory`` becomes
     the scenario's ``directory``, where its ``module:attribute`` names are looked for
-    (``load`` passes the file's)."""
+    (``load`` passes the file's). ``text`` is the TOML text as a ``str`` (``load`` reads
+    a file, as UTF-8); anything else raises ``TypeError``."""
+    if not isinstance(text, str):
+        hint = " (decode it first, e.g. data.decode('utf-8'), or read the file with load(path))" if isinstance(text, (bytes, bytearray)) else ""
+        raise TypeError(f"loads: text: must be the TOML text as a str, got {type(text).__name__}{hint}")
+    if not isinstance(source, str):
+        raise TypeError(f"loads: source: must be a str (the name errors give the text), got {type(source).__name__} {source!r}")
     try:
         doc = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -1660,7 +1669,13 @@ def load_callable(target: str, directory: str | None = None) -> Any:
     """The object ``"module:attribute"`` names (dots in the attribute walk into it). A
     module not on ``sys.path`` is looked for in the current directory, then in
     ``directory`` (a scenario's: ``Scenario.directory``), each directory's copy its own:
-    two scenarios with a same-named module beside each run each their own."""
+    two scenarios with a same-named module beside each run each their own. A ``target``
+    that is not such a string raises ``TypeError`` (not a str) or ``ValueError``."""
+    try:
+        _rule_target(target)
+    except _Invalid as exc:
+        msg = f"load_callable: target: {exc.reason}"
+        raise (TypeError(msg) if exc.type_error else ValueError(msg)) from None
     module_name, _, attr = target.partition(":")
     try:
         module = importlib.import_module(module_name)
