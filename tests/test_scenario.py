@@ -758,3 +758,33 @@ def test_the_readers_entry_points_name_a_bad_argument(call, error: type, message
 def test_load_callable_still_finds_what_it_names() -> None:
     assert scn.load_callable("math:pi") == math.pi
     assert scn.load_callable("os.path:join.__name__") == "join"
+
+
+_INERTIA = ((0.01, 0.0, 0.0), (0.0, 0.01, 0.0), (0.0, 0.0, 0.01))
+
+
+@pytest.mark.parametrize(
+    ("make", "error", "message"),
+    [
+        # Accepted, and written by to_toml into a file loads refused ("d: must be a number").
+        (lambda: scn.DhSpec(d="x", a=0.0, alpha=0.0), TypeError, r"^DhSpec: d: must be a number, got 'x'"),
+        (lambda: scn.DhSpec(d=0.1, a=math.inf, alpha=0.0), scn.ScenarioError, r"^DhSpec: a: must be finite"),
+        # A lower limit alone was silently dropped (the arm ran without limits).
+        (lambda: scn.DhSpec(d=0.1, a=0.0, alpha=0.0, lower=-1.0), scn.ScenarioError, r"^DhSpec: upper: give lower and upper together \(rad\)"),
+        (lambda: scn.DhSpec(d=0.1, a=0.0, alpha=0.0, lower=1.0, upper=0.0), scn.ScenarioError, r"^DhSpec: upper: must be above lower = 1 rad, got 0"),
+        (lambda: scn.LinkSpec(mass=True, com=(0, 0, 0), inertia=_INERTIA), TypeError, r"^LinkSpec: mass: must be a number, got True"),
+        (lambda: scn.LinkSpec(mass=1.0, com=(0, 0), inertia=_INERTIA), scn.ScenarioError, r"^LinkSpec: com: must be a list of 3 numbers"),
+        (lambda: scn.LinkSpec(mass=1.0, com=(0, 0, 0), inertia=((0.01, 0.0), (0.0, 0.01), (0.0, 0.0))), scn.ScenarioError, r"^LinkSpec: inertia\[0\]: must be a list of 3 numbers"),
+        (lambda: scn.SystemSpec(arm="dh", dh=(scn.DhSpec(0.1, 0, 0, lower=-1.0, upper=1.0), scn.DhSpec(0.1, 0, 0)),
+                                links=(scn.LinkSpec(1.0, (0, 0, 0), _INERTIA),) * 2), scn.ScenarioError, r"^SystemSpec: dh\[1\]: joint limits go on every row of the arm or on none"),
+    ],
+)
+def test_dh_rows_and_links_made_in_python_keep_the_readers_rules(make, error: type, message: str) -> None:
+    with pytest.raises(error, match=message):
+        make()
+
+
+def test_a_link_spec_stores_numpy_and_principal_moments_as_rows_of_floats() -> None:
+    lk = scn.LinkSpec(mass=np.float64(1.5), com=np.array([0.0, 0.0, 0.1]), inertia=np.array([0.01, 0.02, 0.03]))
+    assert lk.mass == 1.5 and lk.com == (0.0, 0.0, 0.1)
+    assert lk.inertia == ((0.01, 0.0, 0.0), (0.0, 0.02, 0.0), (0.0, 0.0, 0.03))

@@ -469,6 +469,25 @@ class TrajectorySpec:
                 raise ScenarioError(f"TrajectorySpec: {name}: {_not_a_trajectory_key(self.kind)}, got {v!r}")
 
 
+def _limits_problem(lower: float | None, upper: float | None) -> tuple[str, str] | None:
+    """A joint's limits: both or neither, ``lower`` below ``upper`` (rad). The key at
+    fault and why, or None."""
+    if (lower is None) != (upper is None):
+        return ("upper" if upper is None else "lower"), "give lower and upper together (rad)"
+    if lower is not None and upper is not None and not lower < upper:
+        return "upper", f"must be above lower = {lower:g} rad, got {upper:g}"
+    return None
+
+
+def _limited_rows_problem(limited: Sequence[bool]) -> int | None:
+    """Joint limits go on every DH row of an arm or on none: the first row that breaks
+    the rule (0-based), or None."""
+    return next((i for i, has in enumerate(limited) if has != limited[0]), None)
+
+
+_LIMITED_ROWS = "joint limits go on every row of the arm or on none"
+
+
 @dataclass(frozen=True)
 class DhSpec:
     """One standard DH row of an arm of your own (m, rad), with the joint's limits
@@ -481,15 +500,27 @@ class DhSpec:
     lower: float | None = None
     upper: float | None = None
 
+    def __post_init__(self) -> None:
+        # The [[system.dh]] reader's rules: a string d was written by to_toml into a file
+        # loads refused, and a lower limit without an upper one was silently dropped.
+        _check_fields(self, {k: _rule_number for k in ("d", "a", "alpha", "offset", "lower", "upper")}, optional=("lower", "upper"))
+        problem = _limits_problem(self.lower, self.upper)
+        if problem is not None:
+            raise ScenarioError(f"DhSpec: {problem[0]}: {problem[1]}")
+
 
 @dataclass(frozen=True)
 class LinkSpec:
     """Inertial data of one link in its DH frame: kg, centre of mass (m), inertia about
-    the centre of mass (kg m^2, rows of 3x3)."""
+    the centre of mass (kg m^2, 3 principal moments or rows of 3x3, stored as rows)."""
 
     mass: float
     com: tuple[float, float, float]
     inertia: tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+
+    def __post_init__(self) -> None:
+        # The [[system.links]] reader's rules (values stored as tuples of floats).
+        _check_fields(self, {"mass": _rule_positive, "com": _rule_numbers(3), "inertia": _rule_inertia})
 
 
 #: ``SystemSpec`` fields that are poses [x, y, z, roll, pitch, yaw].
@@ -614,6 +645,11 @@ class SystemSpec:
             problem = _arm_tables_problem(arm, suffix, dh or None, links or None)
             if problem is not None:
                 raise ScenarioError(f"SystemSpec: {problem[0]}: {problem[1]}")
+        for name in ("dh", "dh2"):
+            rows = getattr(self, name)
+            i = _limited_rows_problem([r.lower is not None for r in rows]) if rows else None
+            if i is not None:
+                raise ScenarioError(f"SystemSpec: {name}[{i}]: {_LIMITED_ROWS}")
         _check_fields(self, {"home1": _rule_numbers(self.arm_joints(1)), "home2": _rule_numbers(self.arm_joints(2))}, optional=optional)
         problem = _pair_problem({k: getattr(self, k) for pair in _SYSTEM_PAIRS for k in pair})
         if problem is not None:
@@ -1213,24 +1249,18 @@ class _Reader:
             for k in (dk, lk):
                 if not isinstance(t.get(k), list) or not t[k] or not all(isinstance(r, dict) for r in t[k]):
                     self.fail(sec, k, f"an arm of your own needs [[system.{k}]] tables, one per joint")
-            limited = None
             for i, row in enumerate(t[dk]):
                 s = f"system.{dk} #{i + 1}"
                 self.keys(s, row, ("d", "a", "alpha", "offset", "lower", "upper"))
                 for k in ("d", "a", "alpha"):
                     if k not in row:
                         self.fail(s, k, "is required (m or rad)")
-                has = ("lower" in row, "upper" in row)
-                if has[0] != has[1]:
-                    self.fail(s, "upper" if has[0] else "lower", "give lower and upper together (rad)")
-                if limited is None:
-                    limited = has[0]
-                elif limited != has[0]:
-                    self.fail(s, "lower", "joint limits go on every row of the arm or on none")
-                lower = self.number(row, s, "lower", 0.0) if has[0] else None
-                upper = self.number(row, s, "upper", 0.0) if has[0] else None
-                if lower is not None and upper is not None and not lower < upper:
-                    self.fail(s, "upper", f"must be above lower = {lower:g} rad, got {upper:g}")
+                lower, upper = (self.number(row, s, k, 0.0) if k in row else None for k in ("lower", "upper"))
+                problem = _limits_problem(lower, upper)
+                if problem is not None:
+                    self.fail(s, *problem)
+                if _limited_rows_problem([r.lower is not None for r in dh] + [lower is not None]) is not None:
+                    self.fail(s, "lower", _LIMITED_ROWS)
                 dh.append(DhSpec(*(self.number(row, s, k, 0.0) for k in ("d", "a", "alpha", "offset")), lower, upper))
             problem = _arm_tables_problem(arm, suffix, dh, t[lk])
             if problem is not None:
