@@ -788,3 +788,18 @@ def test_a_link_spec_stores_numpy_and_principal_moments_as_rows_of_floats() -> N
     lk = scn.LinkSpec(mass=np.float64(1.5), com=np.array([0.0, 0.0, 0.1]), inertia=np.array([0.01, 0.02, 0.03]))
     assert lk.mass == 1.5 and lk.com == (0.0, 0.0, 0.1)
     assert lk.inertia == ((0.01, 0.0, 0.0), (0.0, 0.02, 0.0), (0.0, 0.0, 0.03))
+
+
+def test_a_trajectory_spec_refuses_a_duration_or_dt_its_kind_does_not_take() -> None:
+    # Accepted and dropped by to_toml: loads(s.to_toml()) != s (a quintic's dt, a hold's
+    # duration are not keys of theirs).
+    t = scn.Scenario.paper().trajectory
+    with pytest.raises(scn.ScenarioError, match=r"^TrajectorySpec: dt: is not a key of a quintic trajectory"):
+        dataclasses.replace(t, dt=0.5)
+    with pytest.raises(scn.ScenarioError, match=r"^TrajectorySpec: duration: is not a key of a hold trajectory"):
+        scn.TrajectorySpec(kind="hold", start=t.start, duration=2.0)
+    # None for an unused row field is "not given", as () is, so it round-trips.
+    held = scn.TrajectorySpec(kind="hold", start=t.start, points=None, xi=None)
+    assert held.points == () and held.xi == ()
+    s = dataclasses.replace(scn.Scenario.paper(), trajectory=held)
+    assert scn.loads(s.to_toml()) == s

@@ -444,6 +444,9 @@ class TrajectorySpec:
         # An unknown kind ran a quintic, and a missing field failed late (AssertionError,
         # IndexError): the kind and what it needs are checked here, as the reader does.
         _check_fields(self, {"kind": _rule_string})
+        for name in ("points", "times", "t", "xi"):
+            if getattr(self, name) is None:  # None: not given, as () is (to_toml writes neither)
+                object.__setattr__(self, name, ())
         if self.kind not in TRAJECTORY_KINDS:
             raise ScenarioError(f"TrajectorySpec: kind: must be one of {', '.join(TRAJECTORY_KINDS)}, got {self.kind!r}")
         _check_fields(self, {"start": _rule_pose, "end": _rule_pose, "duration": _rule_positive, "dt": _rule_positive}, optional=("end",))
@@ -462,11 +465,13 @@ class TrajectorySpec:
             _check_fields(self, {"t": _rule_numbers(len(self.xi))})
         _check_fields(self, {"callable": _rule_target}, optional=("callable",))
         # A key of another kind: to_toml drops it (or writes one loads refuses).
+        # (duration and dt have defaults: another kind's must keep them.)
         own = _TRAJECTORY_KEYS[self.kind]
-        for name in ("end", "points", "times", "t", "xi", "callable"):
-            v = getattr(self, name)
-            if name not in own and v is not None and not (isinstance(v, (tuple, list, np.ndarray)) and len(v) == 0):
-                raise ScenarioError(f"TrajectorySpec: {name}: {_not_a_trajectory_key(self.kind)}, got {v!r}")
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            unset = v is None or (isinstance(v, (tuple, list, np.ndarray)) and len(v) == 0) or (f.name in ("duration", "dt") and v == f.default)
+            if f.name != "kind" and f.name not in own and not unset:
+                raise ScenarioError(f"TrajectorySpec: {f.name}: {_not_a_trajectory_key(self.kind)}, got {v!r}")
 
 
 def _limits_problem(lower: float | None, upper: float | None) -> tuple[str, str] | None:
