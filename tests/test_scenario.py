@@ -803,3 +803,30 @@ def test_a_trajectory_spec_refuses_a_duration_or_dt_its_kind_does_not_take() -> 
     assert held.points == () and held.xi == ()
     s = dataclasses.replace(scn.Scenario.paper(), trajectory=held)
     assert scn.loads(s.to_toml()) == s
+
+
+@pytest.mark.parametrize(
+    ("gains", "error", "message"),
+    [
+        # Written by to_toml into a file loads refused ("gains.kp: must be a number, ...").
+        ({"kp": [1.0, "x"]}, TypeError, r"^ControllerSpec: gains\.kp: must be a number, a string, a bool or a list of numbers, got \[1\.0, 'x'\]"),
+        # to_toml raised "cannot write None to TOML", naming no field.
+        ({"kd": None}, TypeError, r"^ControllerSpec: gains\.kd: must be a number"),
+        ({"kp": np.eye(2)}, TypeError, r"^ControllerSpec: gains\.kp: must be a number"),
+        # Came back from the file as {"1": 2.0}, and the law refused a non-string keyword.
+        ({1: 2.0}, TypeError, r"^ControllerSpec: gains: must be keyword arguments \(identifiers\), got the key 1"),
+        ({"k p": 2.0}, scn.ScenarioError, r"^ControllerSpec: gains: must be keyword arguments \(identifiers\), got the key 'k p'"),
+        ([("kp", 1.0)], TypeError, r"^ControllerSpec: gains: must be a table \(mapping\) of keyword arguments"),
+    ],
+)
+def test_a_controller_specs_gains_are_what_a_scenario_file_can_hold(gains, error: type, message: str) -> None:
+    with pytest.raises(error, match=message):
+        scn.ControllerSpec(kind="pd", gains=gains)
+
+
+def test_the_reader_refuses_a_gains_key_that_is_no_keyword() -> None:
+    pd = dataclasses.replace(scn.Scenario.paper(), controllers=(scn.ControllerSpec(kind="pd", gains={"kp": 100.0}),))
+    text = pd.to_toml().replace("kp = 100.0", '"k p" = 100.0', 1)
+    assert '"k p" = 100.0' in text
+    with pytest.raises(scn.ScenarioError, match=r"\[controllers #1\] gains: must be keyword arguments \(identifiers\), got the key 'k p'"):
+        scn.loads(text)

@@ -325,6 +325,25 @@ def _rule_squeeze(v: Any) -> float:
     return float(v)
 
 
+def _rule_gains(v: Any) -> dict[str, Any]:
+    """A controller's gains: keyword arguments (identifiers) with values a TOML file can
+    hold, a number, a string, a bool or a list of numbers (numpy ones as Python's)."""
+    if not isinstance(v, Mapping):
+        raise _Invalid(f"must be a table (mapping) of keyword arguments, got {type(v).__name__} {v!r}", type_error=True)
+    out = {}
+    for k, gv in v.items():
+        if not isinstance(k, str) or not k.isidentifier():
+            raise _Invalid(f"must be keyword arguments (identifiers), got the key {k!r}", type_error=not isinstance(k, str))
+        gv = _plain(gv)
+        ok = isinstance(gv, (int, float, str, bool)) or (
+            isinstance(gv, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in gv)
+        )
+        if not ok:
+            raise _Invalid(f"must be a number, a string, a bool or a list of numbers, got {gv!r}", at=f".{k}", type_error=True)
+        out[k] = gv
+    return out
+
+
 def _controller_keys_problem(kind: str, has_callable: bool, has_squeeze: bool) -> tuple[str, str] | None:
     """The keys a controller of ``kind`` may not have: ``callable`` is the Python kind's
     only, ``squeeze`` the built-in laws'. The key at fault and why, or None."""
@@ -866,11 +885,10 @@ class ControllerSpec:
     callable: str | None = None
 
     def __post_init__(self) -> None:
-        if not isinstance(self.gains, Mapping):
-            raise TypeError(f"ControllerSpec: gains: must be a mapping of keyword arguments, got {type(self.gains).__name__}")
-        # numpy values as Python ones: an array in the gains made == raise numpy's
-        # "truth value is ambiguous".
-        object.__setattr__(self, "gains", {k: _plain(v) for k, v in self.gains.items()})
+        # numpy values as Python ones (an array in the gains made == raise numpy's "truth
+        # value is ambiguous"); values a file cannot hold were written by to_toml into one
+        # loads refused (a list with a string) or made it raise (None).
+        _check_fields(self, {"gains": _rule_gains})
         # The [[controllers]] reader's rules: a None kind was an AttributeError, a label
         # of numbers one from isalnum, and a list label, a callable on a built-in law or a
         # squeeze on a Python one were written by to_toml into a file loads refused.
@@ -1440,15 +1458,7 @@ class _Reader:
                 if "callable" not in c:
                     self.fail(sec, "callable", 'is required with kind = "python": "module:attribute"')
                 target = self.rule(_rule_target, c["callable"], sec, "callable")
-            gains = c.get("gains", {})
-            if not isinstance(gains, dict):
-                self.fail(sec, "gains", "must be a table of keyword arguments")
-            for g, gv in gains.items():
-                ok = isinstance(gv, (int, float, str, bool)) or (
-                    isinstance(gv, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in gv)
-                )
-                if not ok:
-                    self.fail(sec, f"gains.{g}", f"must be a number, a string, a bool or a list of numbers, got {gv!r}")
+            gains = self.rule(_rule_gains, c.get("gains", {}), sec, "gains")
             expect = self.string(c, sec, "expect", "completes")
             if expect not in EXPECTATIONS:
                 self.fail(sec, "expect", f"must be one of {', '.join(EXPECTATIONS)}, got {expect!r}")
