@@ -234,3 +234,48 @@ def plots_slug(label: str) -> str:
     from coopctl import plots
 
     return plots._slug(label)
+
+
+@pytest.fixture()
+def figures_of_a_run(plots, paper_short, tmp_path: Path, monkeypatch):
+    """Every figure ``write_figures`` draws for ``paper_short``, by file name, unsaved."""
+    figs = {}
+
+    def keep(fig, path):
+        figs[path.name] = fig
+        return path
+
+    monkeypatch.setattr(plots, "_save", keep)
+    with matplotlib.rc_context({"figure.max_open_warning": 0}):  # some 34 figures, kept open
+        plots.write_figures(paper_short, tmp_path)
+    yield figs
+    for f in figs.values():
+        matplotlib.pyplot.close(f)
+
+
+def test_each_controller_has_one_colour_in_every_figure_and_the_robots_none_of_them(plots, paper_short, figures_of_a_run) -> None:
+    rgb = matplotlib.colors.to_rgb
+    want = {run.label: rgb(plots.controller_color(k)) for k, run in enumerate(paper_short.runs)}
+    assert len(set(want.values())) == len(want)
+    coords = paper_short.runs[0].result.free_coordinates
+    for run in paper_short.runs:
+        for c in coords:
+            ax = figures_of_a_run[f"track_{plots._slug(run.label)}_{c}.png"].axes[0]
+            actual = [l for l in ax.lines if l.get_label().startswith("actual")]
+            assert [rgb(l.get_color()) for l in actual] == [want[run.label]], (run.label, c)
+    by_legend = {plots._legend_label(run): want[run.label] for run in paper_short.runs}
+    several = [f"compare_{c}.png" for c in coords] + ["tracking_error.png", "squeeze.png"]
+    for name in several:
+        seen = set()
+        for ax in figures_of_a_run[name].axes:
+            for line in ax.lines:
+                if line.get_label() in by_legend:
+                    assert rgb(line.get_color()) == by_legend[line.get_label()], (name, line.get_label())
+                    seen.add(line.get_label())
+        assert seen == set(by_legend), name
+    scene = figures_of_a_run["scene.png"]
+    robots = [l for ax in scene.axes for l in ax.lines if l.get_label().endswith("links")]
+    assert len(robots) == 4  # two robots in each of the two panels
+    palette = {rgb(c) for c in plots.CONTROLLER_COLORS}
+    assert not {rgb(l.get_color()) for l in robots} & palette
+    assert len({(rgb(l.get_color()), l.get_linestyle()) for l in robots}) == 2

@@ -41,6 +41,17 @@ TITLES = {
     "roll": "orientation of the plate about X (roll)",
     "pitch": "orientation of the plate about Y (pitch)",
 }
+#: Each controller's colour in every figure of a run, by its position in the scenario's
+#: controller list (``controller_color``): matplotlib's tab10 without its gray, which
+#: stays for the scene's robots (black and gray, solid and dashed).
+CONTROLLER_COLORS = (
+    "tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan",
+)
+#: The scene's robots: neutral colours and their own line styles, never a controller's.
+ROBOT_STYLES = ({"color": "black", "linestyle": "-"}, {"color": "0.5", "linestyle": "--"})
+#: The joints of a torque figure (one run's): Dark2, whose colours are none of the
+#: controllers'.
+JOINT_COLORS = ("#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666")
 # The paper's figure numbers: (coordinate, controller kind) -> figure.
 PAPER_FIGURES = {
     ("x", "adaptive"): 4,
@@ -52,6 +63,12 @@ PAPER_FIGURES = {
     ("pitch", "adaptive"): 10,
     ("pitch", "adaptive_robust"): 11,
 }
+
+
+def controller_color(index: int) -> str:
+    """The colour of the controller at ``index`` of the scenario's controller list, the
+    same in every figure of the run (tracking, comparison, errors, squeeze, benchmark)."""
+    return CONTROLLER_COLORS[index % len(CONTROLLER_COLORS)]
 
 
 def _slug(label: str) -> str:
@@ -88,13 +105,16 @@ def paper_figure_number(run: RunResult, scenario_name: str, coordinate: str) -> 
     return PAPER_FIGURES.get((coordinate, run.spec.kind))
 
 
-def tracking_figure(run: RunResult, coordinate: str, scenario_name: str = "") -> Figure:
-    """Desired and actual value of one free coordinate against time (Figs. 4-11)."""
+def tracking_figure(run: RunResult, coordinate: str, scenario_name: str = "", *, color: str | None = None) -> Figure:
+    """Desired and actual value of one free coordinate against time (Figs. 4-11). The
+    actual curve is drawn in ``color``, the controller's colour (``controller_color`` of
+    its position in the scenario's list; ``write_figures`` passes it), by default the
+    first controller's."""
     r = run.result
     j = r.free_coordinates.index(coordinate)
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     ax.plot(r.t, r.xi_d[:, j], "--", color="black", linewidth=1.2, label="desired")
-    ax.plot(r.t, r.xi[:, j], color="tab:blue", linewidth=1.4, label=f"actual ({run.label})")
+    ax.plot(r.t, r.xi[:, j], color=color or controller_color(0), linewidth=1.4, label=f"actual ({run.label})")
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(f"{coordinate} [{UNITS[coordinate]}]")
     fig_no = paper_figure_number(run, scenario_name, coordinate)
@@ -114,7 +134,7 @@ def overlay_figure(runs: tuple[RunResult, ...], coordinate: str, scenario_name: 
     j = first.free_coordinates.index(coordinate)
     ax.plot(first.t, first.xi_d[:, j], "--", color="black", linewidth=1.4, label="desired")
     for k, run in enumerate(runs):
-        color = f"C{k % 10}"
+        color = controller_color(k)
         ax.plot(run.result.t, run.result.xi[:, j], color=color, linewidth=1.1, label=_legend_label(run))
         _failure_note(ax, run, color=color, label=False)
     ax.set_xlabel("time t [s]")
@@ -157,7 +177,7 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
         unit, scale = ERROR_UNITS[name]
         errors = [scale * run.result.error_history[:, j] for run in runs]
         for k, (run, e) in enumerate(zip(runs, errors)):
-            color = f"C{k % 10}"
+            color = controller_color(k)
             ax.plot(run.result.t, e, label=_legend_label(run), linewidth=1.2, color=color)
             _failure_note(ax, run, color=color, label=False)
         linthresh = _linthresh(errors)
@@ -186,7 +206,8 @@ def torque_figure(run: RunResult) -> Figure:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.0), sharey=True)
     for i, (ax, cols) in enumerate(zip(axes, (range(n1), range(n1, tau.shape[1]))), start=1):
         for c in cols:
-            ax.plot(r.t, tau[:, c], label=f"joint {c - (i - 1) * n1 + 1}", linewidth=1.1)
+            joint = c - (i - 1) * n1
+            ax.plot(r.t, tau[:, c], label=f"joint {joint + 1}", linewidth=1.1, color=JOINT_COLORS[joint % len(JOINT_COLORS)])
         ax.set_title(f"robot {i}", fontsize=10)
         ax.set_xlabel("time t [s]")
         ax.grid(True, alpha=0.3)
@@ -223,7 +244,7 @@ def squeeze_figure(runs: tuple[RunResult, ...]) -> Figure:
     """Squeeze force along the grasp line (positive: the arms press the plate)."""
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     for k, run in enumerate(runs):
-        color = f"C{k % 10}"
+        color = controller_color(k)
         ax.plot(run.result.t, run.result.squeeze, label=_legend_label(run), linewidth=1.2, color=color)
         _failure_note(ax, run, color=color, label=False)
     ax.set_xlabel("time t [s]")
@@ -366,7 +387,7 @@ def benchmark_case_figure(case: str, result: ScenarioResult, path: Path) -> Path
     of every controller on a log axis (the hold phase, where the result is, spans orders
     below the start), with the end of the path marked."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharex=True)
-    for run in result.runs:
+    for k, run in enumerate(result.runs):
         r = run.result
         if len(r) == 0:
             continue
@@ -375,7 +396,7 @@ def benchmark_case_figure(case: str, result: ScenarioResult, path: Path) -> Path
         rot = [j for j, n in enumerate(names) if n not in ("x", "y", "z")]
         e = r.error_history
         for ax, idx, scale in ((axes[0], pos, 1e3), (axes[1], rot, 1e3)):
-            ax.semilogy(r.t, np.maximum(scale * np.linalg.norm(e[:, idx], axis=1), 1e-9), label=run.label, linewidth=1.1)
+            ax.semilogy(r.t, np.maximum(scale * np.linalg.norm(e[:, idx], axis=1), 1e-9), label=run.label, linewidth=1.1, color=controller_color(k))
     hold = result.scenario.trajectory.duration
     for ax, unit in ((axes[0], "position error |(x, z)| [mm]"), (axes[1], "orientation error |(roll, pitch)| [mrad]")):
         ax.axvline(hold, color="gray", linestyle=":", linewidth=1.0)
@@ -400,7 +421,8 @@ def _inertia_box(payload) -> tuple[np.ndarray, np.ndarray]:  # type: ignore[no-u
 def scene(system, x0=None, q=None, ax=None):  # type: ignore[no-untyped-def]
     """A 3-D drawing of both arms and the plate in the world frame: links as lines
     through the DH frame origins (``arm.base @ arm.frames(q)``), joints as dots, bases as
-    squares, each tool frame as three short axes (x red, y green, z blue) and the plate as
+    squares (robot 1 black and solid, robot 2 gray and dashed: no controller's colour),
+    each tool frame as three short axes (x red, y green, z blue) and the plate as
     its inertia box. ``q = (q1, q2)`` draws those joints; else ``x0`` (default: the
     system's reference pose) is solved for them with ``system.joints``. Returns the axes.
     """
@@ -414,9 +436,9 @@ def scene(system, x0=None, q=None, ax=None):  # type: ignore[no-untyped-def]
     for i, (arm, qi) in enumerate(zip(system.arms, q)):
         frames = np.einsum("ij,njk->nik", arm.base, arm.frames(np.asarray(qi, dtype=float)))
         pts = frames[:, :3, 3]
-        color = f"C{i}"
-        ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], "-", color=color, linewidth=2.5, label=f"robot {i + 1} links")
-        ax.plot(pts[:-1, 0], pts[:-1, 1], pts[:-1, 2], "o", color=color, markersize=5)
+        style = ROBOT_STYLES[i % len(ROBOT_STYLES)]
+        ax.plot(pts[:, 0], pts[:, 1], pts[:, 2], linewidth=2.5, label=f"robot {i + 1} links", **style)
+        ax.plot(pts[:-1, 0], pts[:-1, 1], pts[:-1, 2], "o", color=style["color"], markersize=5)
         ax.plot([pts[0, 0]], [pts[0, 1]], [pts[0, 2]], "s", color="black", markersize=8)
         tool = frames[-1]
         for k, c in enumerate(("red", "green", "blue")):
@@ -432,7 +454,7 @@ def scene(system, x0=None, q=None, ax=None):  # type: ignore[no-untyped-def]
     order = np.argsort(-edges)  # the two longest edges span the plate's face
     u, v = r[:, order[0]] * edges[order[0]] / 2, r[:, order[1]] * edges[order[1]] / 2
     corners = np.array([centre + u + v, centre - u + v, centre - u - v, centre + u - v, centre + u + v])
-    ax.plot(corners[:, 0], corners[:, 1], corners[:, 2], color="dimgray", linewidth=2.0, label="plate")
+    ax.plot(corners[:, 0], corners[:, 1], corners[:, 2], color="darkgoldenrod", linewidth=2.0, label="plate")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
@@ -557,10 +579,10 @@ def write_figures(result: ScenarioResult, out_dir: str | Path, fmt: str = "png")
 
         plt.close("all")
         print(f"coopctl: the scene figure is not drawn: {exc}", file=sys.stderr)
-    for run in runs:
+    for k, run in enumerate(runs):
         slug = _slug(run.label)
         for coord in run.result.free_coordinates:
-            paths.append(_save(tracking_figure(run, coord, name), out / f"track_{slug}_{coord}.{fmt}"))
+            paths.append(_save(tracking_figure(run, coord, name, color=controller_color(k)), out / f"track_{slug}_{coord}.{fmt}"))
         paths.append(_save(torque_figure(run), out / f"torques_{slug}.{fmt}"))
         if run.result.estimates.shape[1] > 0 and len(run.result) > 0:
             paths.append(_save(estimates_figure(run), out / f"estimates_{slug}.{fmt}"))
@@ -576,6 +598,7 @@ def write_figures(result: ScenarioResult, out_dir: str | Path, fmt: str = "png")
 
 __all__ = [
     "benchmark_case_figure",
+    "controller_color",
     "diagnostics_figure",
     "error_figure",
     "estimate_names",
