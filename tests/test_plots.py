@@ -59,14 +59,15 @@ def test_every_figure_of_a_failed_run_carries_the_marker(plots, paper_short) -> 
     for f in figs:
         assert _marks(f, t), f.texts or [ax.get_title() for ax in f.axes]
         matplotlib.pyplot.close(f)
-    # A figure of several runs names the failed one in each legend (a note inside the
+    # A figure of several runs names the failed one in its legend (a note inside the
     # axes could sit under the legend).
     several = [plots.error_figure(paper_short.runs), plots.squeeze_figure(paper_short.runs)]
     several += [plots.overlay_figure(paper_short.runs, c) for c in run.result.free_coordinates]
     for f in several:
+        (legend,) = f.legends
+        entries = [e.get_text() for e in legend.get_texts()]
+        assert f"adaptive-robust (failed at {t:.3g} s)" in entries, entries
         for ax in (a for a in f.axes if a.get_visible() and a.lines):
-            entries = [e.get_text() for e in ax.get_legend().get_texts()]
-            assert f"adaptive-robust (failed at {t:.3g} s)" in entries, entries
             assert not any("fail" in x.get_text() for x in ax.texts), [x.get_text() for x in ax.texts]
         matplotlib.pyplot.close(f)
     # and a completed run draws no marker
@@ -279,3 +280,23 @@ def test_each_controller_has_one_colour_in_every_figure_and_the_robots_none_of_t
     palette = {rgb(c) for c in plots.CONTROLLER_COLORS}
     assert not {rgb(l.get_color()) for l in robots} & palette
     assert len({(rgb(l.get_color()), l.get_linestyle()) for l in robots}) == 2
+
+
+def test_legends_sit_outside_every_axes(plots, paper_short, figures_of_a_run) -> None:
+    """No legend covers data: the tracking-error figure's legends sat in the middle of
+    the x, z and roll panels (the sampled law's curve near 1e-1 mm hidden from 0.7 to
+    2.5 s). Each figure of several runs, and each tracking and torque figure, has one
+    legend, outside the area of every axes (ticks and labels included)."""
+    names = [n for n in figures_of_a_run if n.startswith(("track_", "compare_", "torques_")) or n in ("tracking_error.png", "squeeze.png")]
+    assert len(names) == 4 * 4 + 4 + 4 + 2
+    for name in names:
+        fig = figures_of_a_run[name]
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        assert not [ax for ax in fig.axes if ax.get_legend() is not None], name
+        (legend,) = fig.legends
+        box = legend.get_window_extent(renderer)
+        assert box.y0 >= 0 and box.x0 >= 0 and box.x1 <= fig.bbox.width, name
+        for ax in fig.axes:
+            if ax.get_visible():
+                assert not box.overlaps(ax.get_tightbbox(renderer)), (name, ax.get_title())

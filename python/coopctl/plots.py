@@ -87,6 +87,18 @@ def _failure_note(ax: Axes, run: RunResult, color: str = "red", label: bool = Tr
             ax.text(r.failure_time, 0.02, " run failed", color=color, transform=ax.get_xaxis_transform(), fontsize=8)
 
 
+def _legend_below(fig: Figure, ax: Axes, *, ncol: int, fontsize: float = 8) -> Any:
+    """One legend for the whole figure (``ax``'s entries), in a band below every axes,
+    where it hides no data: a legend inside the axes covered curves (the sampled law's
+    error near 1e-1 mm behind it from 0.7 to 2.5 s). Lays the figure out with the band
+    kept free and returns the legend."""
+    handles, labels = ax.get_legend_handles_labels()
+    rows = -(-len(labels) // ncol)
+    band = (0.08 + rows * 1.6 * fontsize / 72) / fig.get_figheight()  # a row: 1.6 font heights, in inches
+    fig.tight_layout(rect=(0, band, 1, 1))
+    return fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=ncol, fontsize=fontsize, frameon=False)
+
+
 def _legend_label(run: RunResult) -> str:
     """A run's name in a legend of several runs, with where it failed if it did."""
     r = run.result
@@ -112,7 +124,7 @@ def tracking_figure(run: RunResult, coordinate: str, scenario_name: str = "", *,
     first controller's."""
     r = run.result
     j = r.free_coordinates.index(coordinate)
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig, ax = plt.subplots(figsize=(6.4, 4.3))
     ax.plot(r.t, r.xi_d[:, j], "--", color="black", linewidth=1.2, label="desired")
     ax.plot(r.t, r.xi[:, j], color=color or controller_color(0), linewidth=1.4, label=f"actual ({run.label})")
     ax.set_xlabel("time t [s]")
@@ -122,14 +134,13 @@ def tracking_figure(run: RunResult, coordinate: str, scenario_name: str = "", *,
     ax.set_title(f"{prefix}{run.label}: {TITLES.get(coordinate, coordinate)}", fontsize=10)
     ax.grid(True, alpha=0.3)
     _failure_note(ax, run)
-    ax.legend(loc="best", fontsize=9)
-    fig.tight_layout()
+    _legend_below(fig, ax, ncol=2, fontsize=9)
     return fig
 
 
 def overlay_figure(runs: tuple[RunResult, ...], coordinate: str, scenario_name: str = "") -> Figure:
     """One free coordinate of every controller over the desired path."""
-    fig, ax = plt.subplots(figsize=(7.0, 4.2))
+    fig, ax = plt.subplots(figsize=(7.0, 4.8))
     first = runs[0].result
     j = first.free_coordinates.index(coordinate)
     ax.plot(first.t, first.xi_d[:, j], "--", color="black", linewidth=1.4, label="desired")
@@ -142,8 +153,7 @@ def overlay_figure(runs: tuple[RunResult, ...], coordinate: str, scenario_name: 
     title = f"{scenario_name}: " if scenario_name else ""
     ax.set_title(f"{title}{TITLES.get(coordinate, coordinate)}, every controller", fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
+    _legend_below(fig, ax, ncol=3)
     return fig
 
 
@@ -171,7 +181,7 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
     names = runs[0].result.free_coordinates
     cols = 2
     rows = (len(names) + 1) // 2
-    fig, axes = plt.subplots(rows, cols, figsize=(10, 3.0 * rows), squeeze=False)
+    fig, axes = plt.subplots(rows, cols, figsize=(10, 3.0 * rows + 0.5), squeeze=False)
     for j, name in enumerate(names):
         ax = axes[j // cols][j % cols]
         unit, scale = ERROR_UNITS[name]
@@ -186,12 +196,11 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
         ax.set_ylabel(f"{name} error [{unit}]")
         ax.text(0.01, 0.01, f"linear within ±{linthresh:.0e}", transform=ax.transAxes, fontsize=7, color="0.4", va="bottom")
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
     for j in range(len(names), rows * cols):
         axes[j // cols][j % cols].set_visible(False)
     title = f"{scenario_name}: " if scenario_name else ""
     fig.suptitle(f"{title}tracking error xi - xi_d (symmetric log)")
-    fig.tight_layout()
+    _legend_below(fig, axes[0][0], ncol=min(len(runs), 4))
     return fig
 
 
@@ -203,7 +212,7 @@ def torque_figure(run: RunResult) -> Figure:
     r = run.result
     tau = r.tau_applied
     n1 = sum(c.startswith("robot1 ") for c in r.columns("tau"))  # the arms may differ
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.0), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.3), sharey=True)
     for i, (ax, cols) in enumerate(zip(axes, (range(n1), range(n1, tau.shape[1]))), start=1):
         for c in cols:
             joint = c - (i - 1) * n1
@@ -212,7 +221,6 @@ def torque_figure(run: RunResult) -> Figure:
         ax.set_xlabel("time t [s]")
         ax.grid(True, alpha=0.3)
         _failure_note(ax, run)
-        ax.legend(fontsize=8)
     axes[0].set_ylabel("applied torque [N m]")
     notes = []
     log_period = r.config.get("log_period")
@@ -236,13 +244,14 @@ def torque_figure(run: RunResult) -> Figure:
     elif clipped:
         notes.append(f"peak {peak_logs:.3g} N m")
     fig.suptitle(f"{run.label}: joint torques ({'; '.join(notes)})" if notes else f"{run.label}: joint torques", **style)
-    fig.tight_layout()
+    most = max(axes, key=lambda a: len(a.get_legend_handles_labels()[1]))  # the arms may differ
+    _legend_below(fig, most, ncol=max(1, len(most.get_legend_handles_labels()[1])))
     return fig
 
 
 def squeeze_figure(runs: tuple[RunResult, ...]) -> Figure:
     """Squeeze force along the grasp line (positive: the arms press the plate)."""
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig, ax = plt.subplots(figsize=(6.4, 4.6))
     for k, run in enumerate(runs):
         color = controller_color(k)
         ax.plot(run.result.t, run.result.squeeze, label=_legend_label(run), linewidth=1.2, color=color)
@@ -251,8 +260,7 @@ def squeeze_figure(runs: tuple[RunResult, ...]) -> Figure:
     ax.set_ylabel("squeeze force [N]")
     ax.set_title("internal (squeeze) force on the plate", fontsize=10)
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=9)
-    fig.tight_layout()
+    _legend_below(fig, ax, ncol=2)
     return fig
 
 
