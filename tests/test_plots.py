@@ -300,3 +300,42 @@ def test_legends_sit_outside_every_axes(plots, paper_short, figures_of_a_run) ->
         for ax in fig.axes:
             if ax.get_visible():
                 assert not box.overlaps(ax.get_tightbbox(renderer)), (name, ax.get_title())
+
+
+def test_every_figure_of_a_run_spans_the_scenarios_duration(plots, paper_short, figures_of_a_run) -> None:
+    """Paired figures share a time axis: the printed law's (failed at 2.7 s of 3) ran
+    only to its last row while the others ran to the end. Every time axis spans 0 to T,
+    and a failed run's own figures shade the time after its stop."""
+    T = paper_short.scenario.duration
+    failed = next(r for r in paper_short.runs if r.result.outcome == "failed")
+    t = failed.result.failure_time
+    for name, fig in figures_of_a_run.items():
+        if name.startswith("scene"):
+            continue
+        for ax in (a for a in fig.axes if a.get_visible() and a.axison and a.lines):
+            assert ax.get_xlim() == pytest.approx((0.0, T)), (name, ax.get_title())
+        if name.endswith(f"_{plots._slug(failed.label)}.png") or f"_{plots._slug(failed.label)}_" in name:
+            for ax in (a for a in fig.axes if a.get_visible() and a.axison and a.lines):
+                spans = [p for p in ax.patches if np.allclose(p.get_x(), t)]
+                assert spans and spans[0].get_width() == pytest.approx(T - t), name
+
+
+@pytest.mark.parametrize("duration", [3.0, 5.0])
+def test_the_run_failed_words_stay_inside_the_axes(plots, duration) -> None:
+    """The " run failed" label crossed the right spine when the failure came near the end
+    of the axis (2.71 s of a 2.75 s axis); it now sits inside, after the stop or (near
+    the end) before it."""
+    s = dataclasses.replace(scn.Scenario.paper(), duration=duration)
+    s = dataclasses.replace(s, controllers=tuple(c for c in s.controllers if c.name == "adaptive-robust"))
+    (run,) = scn.run_scenario(s).runs
+    assert run.result.outcome == "failed"
+    figs = [plots.tracking_figure(run, c, "paper") for c in run.result.free_coordinates] + [plots.torque_figure(run)]
+    for fig in figs:
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        for ax in fig.axes:
+            words = [x for x in ax.texts if "run failed" in x.get_text()]
+            assert len(words) == 1
+            box, frame = words[0].get_window_extent(renderer), ax.get_window_extent(renderer)
+            assert frame.x0 <= box.x0 and box.x1 <= frame.x1, (box, frame)
+        matplotlib.pyplot.close(fig)

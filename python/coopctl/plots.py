@@ -15,6 +15,7 @@ Importing this module leaves matplotlib's backend alone (the command line choose
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -75,16 +76,49 @@ def _slug(label: str) -> str:
     return "".join(c if c.isalnum() else "-" for c in label).strip("-").lower() or "run"
 
 
+def _time_axis(ax: Axes, runs: Sequence[RunResult]) -> None:
+    """The time axis of a figure of ``runs``: from their first logged time over the
+    scenario's whole duration (``config["duration"]``, the same for every run of it), so
+    that a failed run's figures span the same time as its completed neighbours' (the
+    printed law's Figs. 5/7/9/11 stopped at 2.66 s while Figs. 4/6/8/10 ran to 5 s). A
+    result without a duration keeps its logs' span."""
+    starts, ends = [], []
+    for run in runs:
+        r = run.result
+        t = np.asarray(r.t, dtype=float)
+        start = float(t[0]) if t.size else float(getattr(r, "t0", 0.0) or 0.0)
+        duration = (getattr(r, "config", None) or {}).get("duration")
+        if duration:
+            starts.append(start)
+            ends.append(start + float(duration))
+        elif t.size:
+            starts.append(start)
+            ends.append(float(t[-1]))
+    if starts and max(ends) > min(starts):
+        ax.set_xlim(min(starts), max(ends))
+
+
 def _failure_note(ax: Axes, run: RunResult, color: str = "red", label: bool = True) -> None:
-    """A dotted line where a failed run stopped, and, on a figure of one run
-    (``label``), the words "run failed" beside it. A figure of several runs says which
-    one failed in its legend instead (``_legend_label``): text in the axes could sit
-    under the legend."""
+    """A dotted line where a failed run stopped. On a figure of one run (``label``) this
+    also sets the time axis (``_time_axis``), shades the time after the failure, where
+    the run has no data, and writes "run failed" in that empty stretch (or, when it is
+    too short, just left of the line), inside the axes. A figure of several runs says
+    which one failed in its legend instead (``_legend_label``) and sets its time axis
+    itself: text in the axes could sit over another run's data."""
     r = run.result
+    if label:
+        _time_axis(ax, (run,))
     if r.outcome == "failed" and r.failure_time is not None:
-        ax.axvline(r.failure_time, color=color, linestyle=":", linewidth=1.0)
+        t = float(r.failure_time)
+        ax.axvline(t, color=color, linestyle=":", linewidth=1.0)
         if label:
-            ax.text(r.failure_time, 0.02, " run failed", color=color, transform=ax.get_xaxis_transform(), fontsize=8)
+            lo, hi = ax.get_xlim()
+            if hi > t:
+                ax.axvspan(t, hi, color="0.93", zorder=0, linewidth=0)
+            after = hi - t > 0.2 * (hi - lo)  # room for the words after the stop
+            words = f"run failed at {t:.3g} s"
+            ax.text(t, 0.02, f" {words}" if after else f"{words} ", color=color, ha="left" if after else "right",
+                    transform=ax.get_xaxis_transform(), fontsize=8, clip_on=True)
 
 
 def _legend_below(fig: Figure, ax: Axes, *, ncol: int, fontsize: float = 8) -> Any:
@@ -148,6 +182,7 @@ def overlay_figure(runs: tuple[RunResult, ...], coordinate: str, scenario_name: 
         color = controller_color(k)
         ax.plot(run.result.t, run.result.xi[:, j], color=color, linewidth=1.1, label=_legend_label(run))
         _failure_note(ax, run, color=color, label=False)
+    _time_axis(ax, runs)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(f"{coordinate} [{UNITS[coordinate]}]")
     title = f"{scenario_name}: " if scenario_name else ""
@@ -190,6 +225,7 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
             color = controller_color(k)
             ax.plot(run.result.t, e, label=_legend_label(run), linewidth=1.2, color=color)
             _failure_note(ax, run, color=color, label=False)
+        _time_axis(ax, runs)
         linthresh = _linthresh(errors)
         ax.set_yscale("symlog", linthresh=linthresh)
         ax.set_xlabel("time t [s]")
@@ -256,6 +292,7 @@ def squeeze_figure(runs: tuple[RunResult, ...]) -> Figure:
         color = controller_color(k)
         ax.plot(run.result.t, run.result.squeeze, label=_legend_label(run), linewidth=1.2, color=color)
         _failure_note(ax, run, color=color, label=False)
+    _time_axis(ax, runs)
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("squeeze force [N]")
     ax.set_title("internal (squeeze) force on the plate", fontsize=10)
@@ -407,6 +444,7 @@ def benchmark_case_figure(case: str, result: ScenarioResult, path: Path) -> Path
             ax.semilogy(r.t, np.maximum(scale * np.linalg.norm(e[:, idx], axis=1), 1e-9), label=run.label, linewidth=1.1, color=controller_color(k))
     hold = result.scenario.trajectory.duration
     for ax, unit in ((axes[0], "position error |(x, z)| [mm]"), (axes[1], "orientation error |(roll, pitch)| [mrad]")):
+        _time_axis(ax, result.runs)
         ax.axvline(hold, color="gray", linestyle=":", linewidth=1.0)
         ax.set_xlabel("time t [s]")
         ax.set_ylabel(unit)
