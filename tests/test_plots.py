@@ -339,3 +339,19 @@ def test_the_run_failed_words_stay_inside_the_axes(plots, duration) -> None:
             box, frame = words[0].get_window_extent(renderer), ax.get_window_extent(renderer)
             assert frame.x0 <= box.x0 and box.x1 <= frame.x1, (box, frame)
         matplotlib.pyplot.close(fig)
+
+
+def test_a_failed_runs_torque_axis_shows_its_start_up_whole(plots, paper_short) -> None:
+    """The printed law's torques blow up before it fails; the axis was clipped at 1.5x the
+    95th percentile (7.8 N m), which cut its normal start-up torque (29.3 N m, robot 1
+    joint 3) off the top. The axis now holds every row before the blow-up, stays clipped
+    below the divergence, and the title says so."""
+    run = next(r for r in paper_short.runs if r.result.outcome == "failed")
+    fig = plots.torque_figure(run)
+    r = run.result
+    before = np.abs(r.tau_applied[np.asarray(r.t) < 1.5])
+    lo, hi = fig.axes[0].get_ylim()
+    assert hi >= before.max() > 25.0 and lo <= -before.max()
+    assert hi < np.nanmax(np.abs(r.tau_applied))
+    assert f"axis clipped at {hi:.3g} N m" in fig._suptitle.get_text()
+    plots.plt.close(fig)

@@ -240,6 +240,22 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
     return fig
 
 
+def _pre_failure_limit(t: np.ndarray, tau: np.ndarray) -> float | None:
+    """The torque axis of a failed run: 1.1 times the largest |torque| logged before the
+    failure's blow-up, the final stretch of rows whose largest |torque| stays above twice
+    the run's median one (a 95th percentile cut the normal start-up torques, 29.3 N m on
+    the printed law's robot 1 joint 3, off the top). None without finite rows."""
+    a = np.where(np.isfinite(tau), np.abs(tau), np.nan)
+    ok = ~np.all(np.isnan(a), axis=1)
+    if not ok.any():
+        return None
+    peak = np.full(len(a), np.inf)
+    peak[ok] = np.nanmax(a[ok], axis=1)
+    normal = np.flatnonzero(peak <= 2.0 * float(np.median(peak[ok])))
+    top = 1.1 * float(np.max(peak[: normal[-1] + 1][ok[: normal[-1] + 1]]))
+    return top if top > 0 else None
+
+
 def torque_figure(run: RunResult) -> Figure:
     """Joint torques applied to each robot (with the disturbance), at the logged rows.
     The title says how often they were logged and, where it is larger than the logs
@@ -265,13 +281,13 @@ def torque_figure(run: RunResult) -> Figure:
     finite = np.abs(tau[np.isfinite(tau)])
     peak_logs = float(finite.max()) if finite.size else 0.0
     clipped = False
-    if r.outcome == "failed" and finite.size:
-        # A diverging run's last samples would flatten everything before them.
-        top = 1.5 * float(np.percentile(finite, 95))
-        if peak_logs > top > 0:
-            axes[0].set_ylim(-top, top)
-            notes.append(f"axis clipped at {top:.3g} N m")
-            clipped = True
+    top = _pre_failure_limit(r.t, tau) if r.outcome == "failed" else None
+    if top is not None and peak_logs > 1.5 * top:
+        # A diverging run's last rows would flatten everything before them: the axis
+        # shows the rows before the blow-up whole (the start-up transient too).
+        axes[0].set_ylim(-top, top)
+        notes.append(f"axis clipped at {top:.3g} N m")
+        clipped = True
     peak_samples = float(np.max(r.metrics["peak_tau"])) if len(r.metrics.get("peak_tau", ())) else 0.0
     style: dict[str, Any] = {}
     if peak_samples > 1.05 * peak_logs:
