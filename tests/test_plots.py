@@ -355,3 +355,22 @@ def test_a_failed_runs_torque_axis_shows_its_start_up_whole(plots, paper_short) 
     assert hi < np.nanmax(np.abs(r.tau_applied))
     assert f"axis clipped at {hi:.3g} N m" in fig._suptitle.get_text()
     plots.plt.close(fig)
+
+
+def test_the_gain_panel_names_each_laws_gain_and_its_unit(plots, paper_short) -> None:
+    """The discrete law logs accel_gain = k_D + k (K_D included) in 1/s; the printed law
+    logs the scalar robust gain g, N s/m on x and z and N m s/rad on roll and pitch. The
+    panel said "robust gain" and "N s/m (printed law) or 1/s (discrete)" for both."""
+    by = {r.label: r for r in paper_short.runs}
+    fig = plots.diagnostics_figure(by["adaptive-robust-discrete"])
+    ax = fig.axes[0]
+    assert "k_D + k" in ax.get_title() and ax.get_ylabel() == "k_D + k [1/s]"
+    assert "N s/m" not in ax.get_ylabel()
+    plots.plt.close(fig)
+    for label in ("adaptive-robust", "adaptive-robust-sampled"):
+        fig = plots.diagnostics_figure(by[label])
+        ax = fig.axes[0]
+        assert ax.get_title() == "robust gain g and its sampled limit"
+        assert ax.get_ylabel() == "g [N s/m on x, z; N m s/rad on roll, pitch]"
+        assert "1/s" not in ax.get_ylabel()
+        plots.plt.close(fig)

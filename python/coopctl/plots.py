@@ -417,10 +417,24 @@ def diagnostics_figure(run: RunResult) -> Figure:
     u0 = [col[n] for n in names if n.startswith("u0_")]
     fig, axes = plt.subplots(2, 2, figsize=(11, 6.5))
     ax = axes[0][0]
-    ax.semilogy(r.t, d[:, col[gain]], label=gain, linewidth=1.2)
-    ax.semilogy(r.t, d[:, col[gain + "_limit"]], "--", color="red", label=gain + "_limit (sampled)", linewidth=1.0)
-    ax.set_ylabel("N s/m (printed law) or 1/s (discrete)")
-    ax.set_title("robust gain and its sampled limit", fontsize=10)
+    if gain == "accel_gain":
+        # The discrete law logs lambda = k_D + k, K_D included, in acceleration units.
+        what, limit = "acceleration gain k_D + k", "cap kappa / dt"
+        ax.set_ylabel("k_D + k [1/s]")
+        ax.set_title("acceleration gain k_D + k (with K_D) and its cap", fontsize=10)
+    else:
+        # The printed law's scalar gain g multiplies each coordinate's sigma: N s/m on a
+        # position, N m s/rad on an angle; its limit is the most fragile coordinate's
+        # (roll on the paper pair, a rotation).
+        what, limit = "robust gain g (eq. 50)", "limit min_j (2 M_jj / dt - K_D,jj) / w_j"
+        coords = list(getattr(r, "free_coordinates", ()))
+        pos = [c for c in coords if c in ("x", "y", "z")]
+        rot = [c for c in coords if c not in ("x", "y", "z")]
+        units = [f"{u} on {', '.join(cs)}" for u, cs in (("N s/m", pos), ("N m s/rad", rot)) if cs]
+        ax.set_ylabel("g [" + ("; ".join(units) if units else "N s/m or N m s/rad") + "]", fontsize=8)
+        ax.set_title("robust gain g and its sampled limit", fontsize=10)
+    ax.semilogy(r.t, d[:, col[gain]], label=f"{gain}: {what}", linewidth=1.2)
+    ax.semilogy(r.t, d[:, col[gain + "_limit"]], "--", color="red", label=f"{gain}_limit: {limit}", linewidth=1.0)
     ax = axes[0][1]
     ax.plot(r.t, d[:, col["eta_hat"]], label="eta_hat", linewidth=1.2)
     ax.plot(r.t, d[:, col["eps"]], label="eps", linewidth=1.0)
