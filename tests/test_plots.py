@@ -374,3 +374,15 @@ def test_the_gain_panel_names_each_laws_gain_and_its_unit(plots, paper_short) ->
         assert ax.get_ylabel() == "g [N s/m on x, z; N m s/rad on roll, pitch]"
         assert "1/s" not in ax.get_ylabel()
         plots.plt.close(fig)
+
+
+def test_the_desired_path_is_drawn_above_the_controllers_curves(plots, paper_short, figures_of_a_run) -> None:
+    """In the compare figures the dashed desired line lay under four coloured curves after
+    about 0.5 s; it is drawn last in z-order in every tracking and compare figure."""
+    names = [n for n in figures_of_a_run if n.startswith(("track_", "compare_"))]
+    assert len(names) == 4 * 4 + 4
+    for name in names:
+        ax = figures_of_a_run[name].axes[0]
+        (desired,) = [l for l in ax.lines if l.get_label() == "desired"]
+        others = [l for l in ax.lines if l is not desired]
+        assert desired.get_linestyle() == "--" and all(desired.get_zorder() > l.get_zorder() for l in others), name

@@ -21,6 +21,7 @@ from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib import patheffects
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
@@ -53,6 +54,15 @@ ROBOT_STYLES = ({"color": "black", "linestyle": "-"}, {"color": "0.5", "linestyl
 #: The joints of a torque figure (one run's): Dark2, whose colours are none of the
 #: controllers'.
 JOINT_COLORS = ("#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d", "#666666")
+#: The desired path: black dashes drawn above every controller's curve (zorder 3; the
+#: lines' default is 2), with a thin white edge, so that it shows where the controllers'
+#: curves lie on it (four of them hid it after about 0.5 s in the compare figures).
+DESIRED_STYLE: dict[str, Any] = {
+    "color": "black",
+    "linewidth": 1.2,
+    "zorder": 3,
+    "path_effects": [patheffects.withStroke(linewidth=2.4, foreground="white", alpha=0.7)],
+}
 # The paper's figure numbers: (coordinate, controller kind) -> figure.
 PAPER_FIGURES = {
     ("x", "adaptive"): 4,
@@ -159,7 +169,7 @@ def tracking_figure(run: RunResult, coordinate: str, scenario_name: str = "", *,
     r = run.result
     j = r.free_coordinates.index(coordinate)
     fig, ax = plt.subplots(figsize=(6.4, 4.3))
-    ax.plot(r.t, r.xi_d[:, j], "--", color="black", linewidth=1.2, label="desired")
+    ax.plot(r.t, r.xi_d[:, j], "--", label="desired", **DESIRED_STYLE)
     ax.plot(r.t, r.xi[:, j], color=color or controller_color(0), linewidth=1.4, label=f"actual ({run.label})")
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(f"{coordinate} [{UNITS[coordinate]}]")
@@ -177,7 +187,7 @@ def overlay_figure(runs: tuple[RunResult, ...], coordinate: str, scenario_name: 
     fig, ax = plt.subplots(figsize=(7.0, 4.8))
     first = runs[0].result
     j = first.free_coordinates.index(coordinate)
-    ax.plot(first.t, first.xi_d[:, j], "--", color="black", linewidth=1.4, label="desired")
+    ax.plot(first.t, first.xi_d[:, j], "--", label="desired", **DESIRED_STYLE)
     for k, run in enumerate(runs):
         color = controller_color(k)
         ax.plot(run.result.t, run.result.xi[:, j], color=color, linewidth=1.1, label=_legend_label(run))
