@@ -386,3 +386,10 @@ def test_the_desired_path_is_drawn_above_the_controllers_curves(plots, paper_sho
         (desired,) = [l for l in ax.lines if l.get_label() == "desired"]
         others = [l for l in ax.lines if l is not desired]
         assert desired.get_linestyle() == "--" and all(desired.get_zorder() > l.get_zorder() for l in others), name
+
+
+def test_every_coordinate_has_a_title(plots) -> None:
+    """The PUMA pair frees all six coordinates; its y and yaw figures had bare titles
+    ("...: y") because TITLES had no entry for them."""
+    assert set(plots.TITLES) == set(plots.UNITS) == set(plots.ERROR_UNITS)
+    assert "along Y" in plots.TITLES["y"] and "yaw" in plots.TITLES["yaw"]

@@ -39,9 +39,11 @@ DPI = 150
 UNITS = {"x": "m", "y": "m", "z": "m", "roll": "rad", "pitch": "rad", "yaw": "rad"}
 TITLES = {
     "x": "position of the plate's centre along X",
+    "y": "position of the plate's centre along Y",
     "z": "position of the plate's centre along Z",
     "roll": "orientation of the plate about X (roll)",
     "pitch": "orientation of the plate about Y (pitch)",
+    "yaw": "orientation of the plate about Z (yaw)",
 }
 #: Each controller's colour in every figure of a run, by its position in the scenario's
 #: controller list (``controller_color``): matplotlib's tab10 without its gray, which
