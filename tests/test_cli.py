@@ -457,3 +457,23 @@ def test_a_python_controllers_gains_of_any_kind_do_not_lose_the_run(tmp_path: Pa
 
     with np.load(tmp_path / "o" / "results.npz") as d:  # no pickle needed
         assert str(d["python/gains/filter"]) == "None" and float(d["python/gains/kp"]) == 1.0
+
+
+@pytest.fixture(scope="module")
+def printed_law_3s() -> scn.ScenarioResult:
+    """The paper scenario's printed law over 3 s: it fails at about 2.7 s, before the
+    hold phase (from 4 s), with x inside the settling band from about 2.2 s on."""
+    s = dataclasses.replace(scn.Scenario.paper(), duration=3.0)
+    s = dataclasses.replace(s, controllers=tuple(c for c in s.controllers if c.name in ("adaptive", "adaptive-robust")))
+    return scn.run_scenario(s)
+
+
+def test_the_metrics_table_writes_n_a_where_bench_control_does(printed_law_3s) -> None:
+    """No hold phase (NaN) read "nan" in coopctl run's table and "n/a" in bench-control's."""
+    from coopctl import cli
+
+    table = cli.metrics_table(printed_law_3s)
+    cells = [c.strip() for line in table[2:] for c in line.strip("|").split("|")]
+    assert "nan" not in cells
+    hold = [line for line in table if line.startswith("| hold RMS error")]
+    assert hold and all(line.count("| n/a") == 2 for line in hold), hold

@@ -39,6 +39,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import math
 import os
 import re
 import secrets
@@ -152,6 +153,13 @@ def _parser() -> argparse.ArgumentParser:
 # --- report ------------------------------------------------------------------------
 
 
+def _num(v: Any, fmt: str = "{:.4g}") -> str:
+    """A number of the metrics table: "n/a" where there is none (NaN: no hold phase, not
+    settled), as ``coopctl bench-control``'s table writes it (this one wrote "nan")."""
+    x = float(v)
+    return "n/a" if math.isnan(x) else fmt.format(x)
+
+
 def _vec(v: Any, fmt: str = "{:g}") -> str:
     return "[" + ", ".join(fmt.format(float(x)) for x in np.asarray(v).ravel()) + "]"
 
@@ -248,17 +256,17 @@ def metrics_table(result: scn.ScenarioResult, shortened: bool = False) -> list[s
                                       else " (NOT as expected)") for r in runs])
     for key, title in (("rms_error", "RMS error"), ("max_error", "max error"), ("final_error", "final error")):
         for j, (n, u) in enumerate(zip(names, units)):
-            row(f"{title} {n} [{u}]", [f"{1e3 * r.result.metrics[key][j]:.4g}" for r in runs])
-    row("hold phase from [s]", [f"{r.result.metrics['hold_start']:.4g}" for r in runs])
+            row(f"{title} {n} [{u}]", [_num(1e3 * r.result.metrics[key][j]) for r in runs])
+    row("hold phase from [s]", [_num(r.result.metrics["hold_start"]) for r in runs])
     for j, (n, u) in enumerate(zip(names, units)):
-        row(f"hold RMS error {n} [{u}]", [f"{1e3 * r.result.metrics['hold_rms_error'][j]:.4g}" for r in runs])
+        row(f"hold RMS error {n} [{u}]", [_num(1e3 * r.result.metrics["hold_rms_error"][j]) for r in runs])
     for j, n in enumerate(names):
-        row(f"settling time {n} [s]", [f"{r.result.metrics['settling_time'][j]:.4g}" for r in runs])
-    row("torque variation, largest joint [N m/s]", [f"{np.max(r.result.metrics['torque_variation']):.4g}" for r in runs])
-    row("torque chatter, largest joint [N m/s]", [f"{np.max(r.result.metrics['torque_chatter']):.4g}" for r in runs])
-    row("peak torque, largest joint [N m]", [f"{np.max(r.result.metrics['peak_tau']):.4g}" for r in runs])
+        row(f"settling time {n} [s]", [_num(r.result.metrics["settling_time"][j]) for r in runs])
+    row("torque variation, largest joint [N m/s]", [_num(np.max(r.result.metrics["torque_variation"])) for r in runs])
+    row("torque chatter, largest joint [N m/s]", [_num(np.max(r.result.metrics["torque_chatter"])) for r in runs])
+    row("peak torque, largest joint [N m]", [_num(np.max(r.result.metrics["peak_tau"])) for r in runs])
     row("peak torque per joint [N m]", [_vec(r.result.metrics["peak_tau"], "{:.3g}") for r in runs])
-    row("peak |squeeze| [N]", [f"{r.result.metrics['peak_squeeze']:.4g}" for r in runs])
+    row("peak |squeeze| [N]", [_num(r.result.metrics["peak_squeeze"]) for r in runs])
     row("max constraint violation [m, rad]", [f"{r.result.metrics['max_violation']:.2e}" for r in runs])
     row("simulated time [s]", [f"{r.result.steps * r.result.config['plant_step']:.4g}" for r in runs])
     row("run time [s]", [f"{r.wall_time:.3f}" for r in runs])
