@@ -477,3 +477,25 @@ def test_the_metrics_table_writes_n_a_where_bench_control_does(printed_law_3s) -
     assert "nan" not in cells
     hold = [line for line in table if line.startswith("| hold RMS error")]
     assert hold and all(line.count("| n/a") == 2 for line in hold), hold
+
+
+def test_a_failed_run_has_not_settled_in_the_table_or_the_npz(printed_law_3s, tmp_path: Path) -> None:
+    """The core's settling time is the first time from which the error stays in the band
+    until the last sample: the printed law's x was in it from about 2.2 s until it failed,
+    so the report said it settled. A run that failed is reported as not settled."""
+    from coopctl import cli
+
+    failed = next(r for r in printed_law_3s.runs if r.result.outcome == "failed")
+    ok = next(r for r in printed_law_3s.runs if r.result.outcome == "completed")
+    assert np.isfinite(failed.result.metrics["settling_time"][0])  # the core's reading, kept as it is
+    table = cli.metrics_table(printed_law_3s)
+    rows = [line for line in table if line.startswith("| settling time")]
+    assert len(rows) == 4
+    for line in rows:
+        adaptive, printed = (c.strip() for c in line.strip("|").split("|")[1:])
+        assert printed == "n/a", line
+    np.testing.assert_array_equal(cli.settling_times(ok.result), ok.result.metrics["settling_time"])
+    cli.write_npz(printed_law_3s, tmp_path)
+    data = np.load(tmp_path / "results.npz")
+    assert np.isnan(data[f"{failed.label}/metrics/settling_time"]).all()
+    np.testing.assert_array_equal(data[f"{ok.label}/metrics/settling_time"], ok.result.metrics["settling_time"])

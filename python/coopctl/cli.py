@@ -160,6 +160,17 @@ def _num(v: Any, fmt: str = "{:.4g}") -> str:
     return "n/a" if math.isnan(x) else fmt.format(x)
 
 
+def settling_times(r: coopctl.SimResult) -> np.ndarray:
+    """The settling times coopctl reports (s, per free coordinate): the core's
+    ``metrics["settling_time"]`` for a completed run, NaN (not settled) for every
+    coordinate of a run that stopped before its end. The core's metric is the first time
+    from which the error stays in the band until the last sample, so a run that failed
+    while a coordinate was still in it (the printed law's x: 2.172 s in a run that
+    diverged at 2.66 s) read as settled."""
+    st = np.asarray(r.metrics["settling_time"], dtype=float)
+    return st if r.outcome == "completed" else np.full_like(st, np.nan)
+
+
 def _vec(v: Any, fmt: str = "{:g}") -> str:
     return "[" + ", ".join(fmt.format(float(x)) for x in np.asarray(v).ravel()) + "]"
 
@@ -261,7 +272,7 @@ def metrics_table(result: scn.ScenarioResult, shortened: bool = False) -> list[s
     for j, (n, u) in enumerate(zip(names, units)):
         row(f"hold RMS error {n} [{u}]", [_num(1e3 * r.result.metrics["hold_rms_error"][j]) for r in runs])
     for j, n in enumerate(names):
-        row(f"settling time {n} [s]", [_num(r.result.metrics["settling_time"][j]) for r in runs])
+        row(f"settling time {n} [s]", [_num(settling_times(r.result)[j]) for r in runs])
     row("torque variation, largest joint [N m/s]", [_num(np.max(r.result.metrics["torque_variation"])) for r in runs])
     row("torque chatter, largest joint [N m/s]", [_num(np.max(r.result.metrics["torque_chatter"])) for r in runs])
     row("peak torque, largest joint [N m]", [_num(np.max(r.result.metrics["peak_tau"])) for r in runs])
@@ -347,6 +358,7 @@ def write_npz(result: scn.ScenarioResult, out: Path) -> Path:
         arrays[f"{run.label}/diagnostic_names"] = np.asarray(r.diagnostic_names, dtype=str)
         for k, v in r.metrics.items():
             arrays[f"{run.label}/metrics/{k}"] = np.asarray(v)
+        arrays[f"{run.label}/metrics/settling_time"] = settling_times(r)  # a run that stopped has not settled
     path = out / "results.npz"
     np.savez(path, **arrays)
     return path
