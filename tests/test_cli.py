@@ -485,9 +485,15 @@ def test_a_failed_run_has_not_settled_in_the_table_or_the_npz(printed_law_3s, tm
     so the report said it settled. A run that failed is reported as not settled."""
     from coopctl import cli
 
+    from types import SimpleNamespace
+
     failed = next(r for r in printed_law_3s.runs if r.result.outcome == "failed")
     ok = next(r for r in printed_law_3s.runs if r.result.outcome == "completed")
-    assert np.isfinite(failed.result.metrics["settling_time"][0])  # the core's reading, kept as it is
+    # Whatever the core gives a run that stopped (a core before 72b2a59 gave x 2.2 s),
+    # coopctl reports it as not settled.
+    for outcome in ("failed", "interrupted"):
+        stopped = SimpleNamespace(outcome=outcome, metrics={"settling_time": np.array([2.172, np.nan, 0.5, 0.6])})
+        assert np.isnan(cli.settling_times(stopped)).all()  # type: ignore[arg-type]
     table = cli.metrics_table(printed_law_3s)
     rows = [line for line in table if line.startswith("| settling time")]
     assert len(rows) == 4
