@@ -463,8 +463,32 @@ class Law:
         assert objs[0] is not objs[1]
         assert [o(coopctl.DualArm.paper(), "x").gains["here"] for o in objs] == [s.name[1] for s in order]
     assert sys.path == path_before and "samename_law_for_test" not in sys.modules
-    with pytest.raises(ModuleNotFoundError, match=r"No module named 'samename_law_for_test' \(looked on sys.path, in "):
+    with pytest.raises(ModuleNotFoundError, match=r"No module named 'samename_law_for_test' \(looked in sys.path, '"):
         scn.load_callable("samename_law_for_test:Law", None)
+
+
+def test_the_module_beside_a_scenario_wins_over_sys_path_and_the_current_directory(tmp_path, monkeypatch) -> None:
+    """Which file a scenario ran depended on how coopctl was launched: `coopctl run`
+    found the scenario's own module, `python -m coopctl run` (the current directory on
+    sys.path) the one in the current directory; a module named like a standard one
+    (code.py) lost to the standard library."""
+    here, beside = tmp_path / "cwd", tmp_path / "cwd" / "scen"
+    beside.mkdir(parents=True)
+    for d in (here, beside):
+        (d / "whichlaw_for_test.py").write_text(f"WHERE = {str(d)!r}\n")
+    (beside / "code.py").write_text("WHERE = 'beside'\n")
+    monkeypatch.chdir(here)
+    monkeypatch.syspath_prepend(str(here))  # as python -m / -c / a script put it there
+    assert scn.load_callable("whichlaw_for_test:WHERE", str(beside)) == str(beside)
+    assert scn.load_callable("code:WHERE", str(beside)) == "beside"
+    # Without a scenario directory: sys.path, then the current directory.
+    assert scn.load_callable("whichlaw_for_test:WHERE", None) == str(here)
+    import code as stdlib_code
+
+    assert scn.load_callable("code:InteractiveConsole", None) is stdlib_code.InteractiveConsole
+    # A missing attribute names the module and the file it was loaded from, not a private name.
+    with pytest.raises(AttributeError, match=r"^whichlaw_for_test has no attribute 'law' \(the module loaded from .*scen/whichlaw_for_test\.py\)$"):
+        scn.load_callable("whichlaw_for_test:law", str(beside))
 
 
 @pytest.mark.parametrize(

@@ -953,7 +953,8 @@ class Scenario:
     #: The directory the scenario was read from (``load``: the file's, absolute;
     #: ``loads(text, directory=...)``; ``None``: none). Its ``module:attribute`` names
     #: (``kind = "python"`` controllers, a callable trajectory) are looked for there
-    #: after ``sys.path`` and the current directory, in whichever process runs it (it is
+    #: first, then on ``sys.path`` and in the current directory, in whichever process
+    #: runs it (it is
     #: pickled with the scenario to ``ProcessPoolExecutor`` or dask workers). Where the
     #: scenario came from, not what it simulates: ``to_toml`` does not write it and
     #: equality ignores it (``loads(s.to_toml()) == s``).
@@ -1669,7 +1670,7 @@ def build_system(scenario: Scenario) -> coopctl.DualArm:
     return system if scenario.gravity == system.gravity else system.with_gravity(scenario.gravity)
 
 
-#: Modules found only in a scenario's directory (or the current one), by (directory,
+#: Modules loaded from a scenario's directory (or the current one), by (directory,
 #: top-level name): each directory's own copy, so that two scenarios with a ``mylaw.py``
 #: each run their own (one ``sys.modules["mylaw"]`` ran the first one found for both).
 _DIRECTORY_MODULES: dict[tuple[str, str], Any] = {}
@@ -1711,33 +1712,43 @@ def _import_from_directory(directory: str, module_name: str) -> Any:
 
 
 def load_callable(target: str, directory: str | None = None) -> Any:
-    """The object ``"module:attribute"`` names (dots in the attribute walk into it). A
-    module not on ``sys.path`` is looked for in the current directory, then in
-    ``directory`` (a scenario's: ``Scenario.directory``), each directory's copy its own:
-    two scenarios with a same-named module beside each run each their own. A ``target``
-    that is not such a string raises ``TypeError`` (not a str) or ``ValueError``."""
+    """The object ``"module:attribute"`` names (dots in the attribute walk into it). The
+    module is looked for in ``directory`` first (a scenario's: ``Scenario.directory``;
+    the module beside a scenario is the one it means, whatever else is on ``sys.path``:
+    the same file however coopctl is launched), then on ``sys.path``, then in the
+    current directory; each directory's copy is its own, so two scenarios with a
+    same-named module beside each run each their own. A ``target`` that is not such a
+    string raises ``TypeError`` (not a str) or ``ValueError``."""
     try:
         _rule_target(target)
     except _Invalid as exc:
         msg = f"load_callable: target: {exc.reason}"
         raise (TypeError(msg) if exc.type_error else ValueError(msg)) from None
     module_name, _, attr = target.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ModuleNotFoundError as exc:
-        top = module_name.split(".")[0]
-        if exc.name != top:
-            raise
-        places = list(dict.fromkeys([*([directory] if directory else []), os.getcwd()]))
-        # The scenario's own directory first: its module beside it is the one it means.
-        module = next((m for d in places if (m := _import_from_directory(d, module_name)) is not None), None)
-        if module is None:
-            raise ModuleNotFoundError(
-                f"No module named {top!r} (looked on sys.path, in {', '.join(repr(os.path.abspath(d)) for d in places)})", name=top
-            ) from None
+    top = module_name.split(".")[0]
+    module = _import_from_directory(directory, module_name) if directory else None
+    if module is None:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            if exc.name != top:
+                raise
+            module = _import_from_directory(os.getcwd(), module_name)
+            if module is None:
+                places = [*([directory] if directory else []), "sys.path", os.getcwd()]
+                raise ModuleNotFoundError(
+                    f"No module named {top!r} (looked in {', '.join(p if p == 'sys.path' else repr(os.path.abspath(p)) for p in places)})",
+                    name=top,
+                ) from None
     obj: Any = module
+    walked = module_name
     for part in attr.split("."):
-        obj = getattr(obj, part)
+        try:
+            obj = getattr(obj, part)
+        except AttributeError:
+            where = getattr(module, "__file__", None)
+            raise AttributeError(f"{walked} has no attribute {part!r}" + (f" (the module loaded from {where})" if where else "")) from None
+        walked += f".{part}" if walked != module_name else f":{part}"
     return obj
 
 
