@@ -491,6 +491,46 @@ def test_the_module_beside_a_scenario_wins_over_sys_path_and_the_current_directo
         scn.load_callable("whichlaw_for_test:law", str(beside))
 
 
+def test_runs_of_one_module_level_controller_take_turns_on_a_thread_pool(tmp_path) -> None:
+    """Two controllers naming one module-level instance: on coopctl run's (or a batch's)
+    threads the second failed with BusyError and took the whole scenario with it. Now
+    they take turns, each from its reset(), and give the serial runs' logs."""
+    (tmp_path / "inst_for_test.py").write_text(
+        """
+import numpy as np
+import coopctl
+
+
+class Law:
+    def __init__(self):
+        self.pd = coopctl.Controller.pd(coopctl.DualArm.paper())
+        self.calls = 0
+
+    def reset(self):
+        self.calls = 0
+        self.pd.reset()
+
+    def __call__(self, t, m, r):
+        self.calls += 1
+        return self.pd.compute_from(m, r, 1e-3)
+
+
+law = Law()
+"""
+    )
+    specs = tuple(scn.ControllerSpec(kind="python", callable="inst_for_test:law", label=f"run{i}") for i in range(2))
+    s = dataclasses.replace(scn.Scenario.paper(), duration=0.2, controllers=specs, directory=str(tmp_path))
+    serial = scn.run_batch([s])[0]
+    with ThreadPoolExecutor(2) as pool:
+        for _ in range(3):
+            pooled = scn.run_batch([s, s], pool)
+            for res in pooled:
+                for a, b in zip(res.runs, serial.runs):
+                    assert a.result.outcome == "completed", a.result.error
+                    np.testing.assert_array_equal(a.result.x0, b.result.x0)
+                    np.testing.assert_array_equal(a.result.tau, b.result.tau)
+
+
 @pytest.mark.parametrize(
     "make, error, message",
     [

@@ -52,6 +52,7 @@ TOML layout (every key optional except where noted)::
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import importlib
 import math
@@ -1848,36 +1849,41 @@ def _note_run(exc: BaseException, scenario: Scenario, spec: ControllerSpec) -> N
     exc.add_note(f"in scenario {scenario.name!r}, controller {spec.name!r}")
 
 
+#: One lock per Python controller object that runs share (a module-level instance or
+#: function a ``callable`` names, not a class each run instantiates), with the object
+#: kept: runs of it on a thread pool take turns instead of failing with BusyError.
+_SHARED_CONTROLLERS: dict[int, tuple[Any, threading.Lock]] = {}
+
+
+def _shared_controller_lock(controller: Any) -> threading.Lock:
+    owner = getattr(controller, "__self__", controller)  # a bound method: its instance
+    with _DIRECTORY_LOCK:
+        entry = _SHARED_CONTROLLERS.get(id(owner))
+        if entry is None or entry[0] is not owner:
+            entry = _SHARED_CONTROLLERS[id(owner)] = (owner, threading.Lock())
+    return entry[1]
+
+
 def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None) -> RunResult:
     """Simulates one controller of the scenario on a fresh plant; ``cancel`` (a
     ``threading.Event``) stops it early with outcome "interrupted". A Python controller
     (``kind = "python"``) that raises ends its run as "failed" at that sample, its
     ``error`` naming the exception, as a diverging law's does: one faulty controller does
     not take the batch, or ``coopctl run``'s other runs, with it. (``coopctl.simulate``
-    itself re-raises it, with that run as ``exc.result``.)"""
+    itself re-raises it, with that run as ``exc.result``.) Runs of one Python object that
+    a ``callable`` names (not a class) take turns, each from its ``reset()``."""
     t0 = time.perf_counter()
     try:
         system = build_system(scenario)
         controller = build_controller(scenario, spec, system)
         plant = coopctl.Plant(system, scenario.start_pose)
+        shared = spec.kind == "python" and not isinstance(load_callable(spec.callable, scenario.directory), type)  # type: ignore[arg-type]
     except Exception as exc:
         _note_run(exc, scenario, spec)
         raise
     try:
-        result = coopctl.simulate(
-            plant,
-            controller,
-            build_trajectory(scenario, system),
-            duration=scenario.duration,
-            plant_step=scenario.plant_step,
-            control_period=scenario.control_period,
-            log_period=scenario.log_period,
-            disturbance=scenario.build_disturbance(),
-            measurement_noise=scenario.build_measurement_noise(),
-            settling_tolerance=scenario.settling_tolerance,
-            max_log_bytes=scenario.max_log_bytes,
-            cancel=cancel,
-        )
+        with _shared_controller_lock(controller) if shared else contextlib.nullcontext():
+            result = _simulate_scenario(scenario, plant, controller, system, cancel)
     except KeyboardInterrupt as exc:
         # The run up to Ctrl-C, as a RunResult, for run_batch's exc.results.
         partial = getattr(exc, "result", None)
@@ -1897,6 +1903,23 @@ def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None)
         gains = {}
     return RunResult(
         spec=spec, result=result, wall_time=time.perf_counter() - t0, gains=dict(gains) if isinstance(gains, Mapping) else {}
+    )
+
+
+def _simulate_scenario(scenario: Scenario, plant: Any, controller: Any, system: coopctl.DualArm, cancel: Any) -> coopctl.SimResult:
+    return coopctl.simulate(
+        plant,
+        controller,
+        build_trajectory(scenario, system),
+        duration=scenario.duration,
+        plant_step=scenario.plant_step,
+        control_period=scenario.control_period,
+        log_period=scenario.log_period,
+        disturbance=scenario.build_disturbance(),
+        measurement_noise=scenario.build_measurement_noise(),
+        settling_tolerance=scenario.settling_tolerance,
+        max_log_bytes=scenario.max_log_bytes,
+        cancel=cancel,
     )
 
 
