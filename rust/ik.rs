@@ -123,6 +123,12 @@ const DAMPING_FLOOR: f64 = 1e-6;
 /// error, the error is at a (local) minimum: stop instead of burning iterations.
 const STALL_DAMPING: f64 = 1e6;
 
+/// m/rad. The range of `orientation_weight`: from 1e-6 to 1e6 m per rad of orientation
+/// error covers every weighting that means something; beyond it the squared weight
+/// overflows double precision (or the orientation drops out of the error).
+const MIN_ORIENTATION_WEIGHT: f64 = 1e-6;
+const MAX_ORIENTATION_WEIGHT: f64 = 1e6;
+
 /// Tolerance of the DH structure check (m and rad): values are typed in, not computed.
 const STRUCTURE_TOL: f64 = 1e-12;
 
@@ -481,6 +487,24 @@ pub fn numeric(
     positive("tolerance", opts.tolerance, false)?;
     positive("damping", opts.damping, true)?;
     positive("orientation_weight", opts.orientation_weight, false)?;
+    if opts.damping > STALL_DAMPING {
+        return Err(Error::InvalidArgument {
+            what: "damping",
+            reason: format!(
+                "must be at most {STALL_DAMPING:e} m^2, got {:e}: a step that damped does not move, and the solver would stop before its first",
+                opts.damping
+            ),
+        });
+    }
+    if !(MIN_ORIENTATION_WEIGHT..=MAX_ORIENTATION_WEIGHT).contains(&opts.orientation_weight) {
+        return Err(Error::InvalidArgument {
+            what: "orientation_weight",
+            reason: format!(
+                "must be from {MIN_ORIENTATION_WEIGHT:e} to {MAX_ORIENTATION_WEIGHT:e} m/rad, got {:e}: its square weighs the orientation error against the position's, and beyond these it overflows or drops out",
+                opts.orientation_weight
+            ),
+        });
+    }
     if opts.max_iterations == 0 {
         return Err(Error::InvalidArgument {
             what: "max_iterations",

@@ -22,6 +22,7 @@ pub struct Quintic {
 impl Quintic {
     /// Validates: equal lengths, finite entries, a positive finite duration (s).
     pub fn new(start: &[f64], end: &[f64], duration: f64) -> Result<Quintic> {
+        check_coordinate_count("trajectory start", start.len())?;
         check_vector("trajectory start", start, start.len())?;
         check_vector("trajectory end", end, start.len())?;
         if !(duration.is_finite() && duration > 0.0) {
@@ -129,6 +130,18 @@ fn check_times(what: &'static str, times: &[f64]) -> Result<()> {
     Ok(())
 }
 
+/// A path moves a system's free coordinates: from one to six (the object pose's).
+/// An empty one was accepted here and refused only by the run it was given to.
+fn check_coordinate_count(what: &'static str, k: usize) -> Result<()> {
+    if !(1..=6).contains(&k) {
+        return Err(Error::InvalidArgument {
+            what,
+            reason: format!("has {k} coordinates; a path moves a system's free coordinates, 1 to 6 of them"),
+        });
+    }
+    Ok(())
+}
+
 fn check_rows(what: &'static str, rows: &[Vec<f64>], count: usize) -> Result<usize> {
     if rows.len() != count {
         return Err(Error::Shape {
@@ -138,6 +151,9 @@ fn check_rows(what: &'static str, rows: &[Vec<f64>], count: usize) -> Result<usi
         });
     }
     let k = rows.first().map(|r| r.len()).unwrap_or(0);
+    if !rows.is_empty() {
+        check_coordinate_count(what, k)?;
+    }
     for r in rows {
         check_vector(what, r, k)?;
     }
@@ -384,6 +400,7 @@ impl Trajectory {
 
     /// Holding `xi` (k) still.
     pub fn hold(xi: &[f64]) -> Result<Trajectory> {
+        check_coordinate_count("hold position", xi.len())?;
         check_vector("hold position", xi, xi.len())?;
         Ok(Trajectory::Hold(xi.to_vec()))
     }

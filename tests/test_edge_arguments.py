@@ -344,3 +344,67 @@ def test_an_argument_of_the_wrong_class_is_named(call, message) -> None:
     r = coopctl.Reference(np.asarray(x0)[s.free_indices], np.zeros(4), np.zeros(4))
     with pytest.raises(TypeError, match=message):
         call(s, m, r)
+
+
+def test_numeric_ik_refuses_a_damping_or_weight_it_cannot_use() -> None:
+    # damping above the stall bound (1e6) skipped every step: "did not converge in 0
+    # iterations"; orientation_weight = 1e200 overflowed its square into a "rank-deficient
+    # Jacobian" that was full rank.
+    arm = coopctl.Arm.puma560()
+    q = np.array([0.1, -0.4, 0.3, 0.2, 0.5, -0.1])
+    T = arm.fk(q)
+    with pytest.raises(ValueError, match=r"^damping: must be at most 1e6 m\^2, got 1e10"):
+        arm.ik_numeric(T, q + 0.05, damping=1e10, max_iterations=100)
+    for w in (1e200, 1e-200):
+        with pytest.raises(ValueError, match=r"^orientation_weight: must be from 1e-6 to 1e6 m/rad"):
+            arm.ik_numeric(T, q + 0.05, orientation_weight=w)
+    # the bounds themselves are usable
+    for kw in ({"damping": 1e6, "max_iterations": 5000}, {"orientation_weight": 1e6}, {"orientation_weight": 1e-6}):
+        sol = arm.ik_numeric(T, q + 0.05, tolerance=1e-9, **kw)
+        np.testing.assert_allclose(arm.fk(sol)[:3, 3], T[:3, 3], atol=1e-9)
+
+
+def test_a_path_of_no_coordinates_is_refused_where_it_is_made() -> None:
+    # Trajectory.hold([]) and a from_callable returning zeros(0) were built and refused
+    # only by the run they were given to.
+    with pytest.raises(ValueError, match=r"^hold position: has 0 coordinates; a path moves a system's free coordinates, 1 to 6"):
+        coopctl.Trajectory.hold([])
+    with pytest.raises(ValueError, match=r"has 7 coordinates"):
+        coopctl.Trajectory.quintic(np.zeros(7), np.ones(7), 1.0)
+    with pytest.raises(ValueError, match=r"has 0 coordinates"):
+        coopctl.Trajectory.from_callable(lambda t: np.zeros(0), 1.0)
+    for make in (coopctl.Trajectory.sampled, lambda t, xi: coopctl.Trajectory.via(xi, t)):
+        # (rows of no columns panicked: chunk size must be non-zero)
+        with pytest.raises(ValueError, match=r"rows of no coordinates; a path moves a system's free coordinates"):
+            make([0.0, 1.0], [[], []])
+        with pytest.raises(ValueError, match=r"rows of no coordinates"):
+            make([0.0, 1.0], np.zeros((2, 0)))
+
+
+def test_from_callable_says_which_two_returns_it_takes_and_when_f_raised() -> None:
+    with pytest.raises(ValueError, match=r"^f\(t\) at t = 0: expected xi, a \(k,\) array of the free coordinates, or a tuple \(xi, xi_dot, xi_ddot\)"):
+        coopctl.Trajectory.from_callable(lambda t: (np.zeros(4), np.zeros(4)), 1.0)
+    with pytest.raises(ValueError, match=r"^f\(t\) at t = 0: expected xi"):
+        coopctl.Trajectory.from_callable(lambda t: np.zeros((2, 4)), 1.0)
+
+    with pytest.raises(ZeroDivisionError) as info:
+        coopctl.Trajectory.from_callable(lambda t: np.full(4, 1.0 / (0.5 - t)) if t != 0.5 else 1 / 0, 1.0)
+    assert any("raised by f at t = 0.5 s" in n for n in info.value.__notes__)
+
+
+def test_dh_angles_beyond_a_million_radians_are_refused() -> None:
+    for field in ("alpha", "offset"):
+        kw = {"d": 0.1, "a": 0.2, "alpha": 0.0, "offset": 0.0, field: 1e300}
+        with pytest.raises(ValueError, match=rf"{field}.*1e300 rad is beyond 1e6 rad"):
+            coopctl.DH(**kw)
+    assert coopctl.DH(d=0.1, a=0.2, alpha=-3.0, offset=7.0).offset == 7.0
+
+
+def test_a_static_or_python_laws_estimates_have_a_row_per_log_row() -> None:
+    # (0, 0) for a static or Python law, against (rows, 0) for its diagnostics.
+    s = coopctl.DualArm.paper()
+    x0 = [0.12, 0, 0.2, 0.15, 0, 0]
+    hold = coopctl.Trajectory.hold(np.asarray(x0)[s.free_indices])
+    for law in (coopctl.Controller.pd(s), lambda t, m, r: (np.zeros(5), np.zeros(5))):
+        r = coopctl.simulate(coopctl.Plant(s, x0), law, hold, duration=0.1)
+        assert r.estimates.shape == (len(r), 0) == r.diagnostics.shape

@@ -57,10 +57,14 @@ __all__ += ["MAX_GRAVITY"]
 
 @final
 class DH:
-    d: float
-    a: float
-    alpha: float
-    offset: float
+    @property
+    def d(self) -> float: ...
+    @property
+    def a(self) -> float: ...
+    @property
+    def alpha(self) -> float: ...
+    @property
+    def offset(self) -> float: ...
     def __new__(cls, *, d: float, a: float, alpha: float, offset: float = 0.0) -> DH: ...
 
 @final

@@ -230,6 +230,9 @@ fn validate_link(model: &str, link: usize, l: &Link) -> Result<()> {
 pub const MAX_BODY_MASS: f64 = 1e30;
 /// Largest centre-of-mass offset, m.
 pub const MAX_BODY_LENGTH: f64 = 1e6;
+/// Largest DH angle (`alpha`, `offset`) in magnitude, rad: far beyond any angle written
+/// for an arm, and below where its reduction to a turn loses the digits of its sine.
+pub const MAX_DH_ANGLE: f64 = 1e6;
 /// Largest gravity magnitude, m/s^2 (10^5 g).
 pub const MAX_GRAVITY: f64 = 1e6;
 
@@ -245,6 +248,11 @@ pub fn check_dh_row(d: f64, a: f64, alpha: f64, offset: f64) -> std::result::Res
     for (field, v) in [("d", d), ("a", a)] {
         if v.abs() > MAX_BODY_LENGTH {
             return Err((field, format!("{v:e} m is beyond {MAX_BODY_LENGTH:e} m, where the dynamics overflow double precision")));
+        }
+    }
+    for (field, v) in [("alpha", alpha), ("offset", offset)] {
+        if v.abs() > MAX_DH_ANGLE {
+            return Err((field, format!("{v:e} rad is beyond {MAX_DH_ANGLE:e} rad; give the angle within a turn (a typed-in angle that large is a slip, and its sine keeps no digits)")));
         }
     }
     Ok(())

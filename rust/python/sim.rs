@@ -138,7 +138,9 @@ impl PyTrajectory {
         let (mut x, mut v, mut a) = (Vec::new(), Vec::new(), Vec::new());
         let mut with_rates: Option<bool> = None;
         for &t in &times {
-            let ret = f.call1((t,))?;
+            let ret = f.call1((t,)).inspect_err(|e| {
+                let _ = e.value(f.py()).call_method1("add_note", (format!("raised by f at t = {t} s (Trajectory.from_callable samples f over [0, duration])"),));
+            })?;
             let triple = ret.cast::<pyo3::types::PyTuple>().map(|tp| tp.len() == 3).unwrap_or(false);
             if *with_rates.get_or_insert(triple) != triple {
                 return Err(PyTypeError::new_err(format!("f: returned a different kind of value at t = {t} than at t = 0")));
@@ -148,7 +150,11 @@ impl PyTrajectory {
                 v.push(free_vector(&ret.get_item(1)?, "f(t)[1] (xi_dot)")?);
                 a.push(free_vector(&ret.get_item(2)?, "f(t)[2] (xi_ddot)")?);
             } else {
-                x.push(free_vector(&ret, "f(t)")?);
+                // A (2, k) array or a pair (xi, xi_dot) is neither form: say which two are.
+                x.push(free_vector(&ret, "f(t)").map_err(|e| {
+                    let cls = if e.is_instance_of::<PyTypeError>(f.py()) { PyTypeError::new_err } else { PyValueError::new_err };
+                    cls(format!("f(t) at t = {t}: expected xi, a (k,) array of the free coordinates, or a tuple (xi, xi_dot, xi_ddot); {}", e.value(f.py())))
+                })?);
             }
         }
         let inner = if with_rates == Some(true) {
@@ -214,6 +220,12 @@ fn path_rows(obj: &Bound<'_, PyAny>, what: &'static str, m: usize, system: Optio
         // Ragged rows: array_arg says what numpy made of them.
         None => obj.get_item(0).and_then(|r| r.len()).unwrap_or(0),
     };
+    if width == 0 {
+        // (chunks(0) below panicked.)
+        return Err(PyValueError::new_err(format!(
+            "{what}: rows of no coordinates; a path moves a system's free coordinates, 1 to 6 of them"
+        )));
+    }
     let flat = super::array_arg(obj, what, &[m, width])?;
     let rows: Vec<Vec<f64>> = flat.chunks(width).map(|c| c.to_vec()).collect();
     let Some(s) = system else {
@@ -1271,7 +1283,9 @@ impl PySimResult {
     #[getter]
     fn estimates<'py>(&self, py: Python<'py>) -> PyResult<Arr2<'py>> {
         cached(py, &self.arrays.estimates, || {
-            series(py, &self.r.log.estimates)
+            // One row per log row even with no columns (a static or Python law).
+            let e = &self.r.log.estimates;
+            array2(py, self.r.log.len(), e.width(), e.as_slice().to_vec())
         })
     }
     /// (n, m) the controller's per-sample diagnostics (m = 0 for laws without), columns
