@@ -87,6 +87,12 @@ impl PyLink {
 }
 
 /// A validated serial arm of revolute joints with its own reusable workspace.
+///
+/// `Arm(*, dh, links, base=None, limits=None, name='arm')` builds one from its DH rows
+/// (`DH`, one per joint) and links (`Link`, one per joint, in the DH frames); `base` is
+/// its base pose in the world (a (4, 4) transform; identity by
+/// default), `limits` one `(lower, upper)` pair of joint limits (rad) per joint or None.
+/// Every field is validated. `Arm.paper()` and `Arm.puma560()` are the presets.
 #[pyclass(name = "Arm", module = "coopctl", frozen)]
 pub struct PyArm {
     pub model: ArmModel,
@@ -125,7 +131,7 @@ impl PyArm {
 
 #[pymethods]
 impl PyArm {
-    /// Builds an arm from DH rows and links; every field is validated.
+    // (The constructor's arguments are described in the class's doc, which pyo3 shows.)
     #[new]
     #[pyo3(signature = (*, dh, links, base = None, limits = None, name = None))]
     #[pyo3(text_signature = "(*, dh, links, base=None, limits=None, name='arm')")]

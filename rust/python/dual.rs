@@ -37,6 +37,27 @@ fn col_major_to_rows(m: &nalgebra::DMatrix<f64>) -> Vec<f64> {
 }
 
 /// Two arms rigidly holding one payload. Immutable; validated at construction.
+///
+/// `DualArm(*, arms, payload, grasps, home, reference_pose)` builds a system from
+/// `arms`, two `Arm`s (each with its base pose in the world), the `payload` (a
+/// `Payload`) and:
+///
+/// - `grasps`: each tool frame (DH frame n, 4x4) in the object frame, a rigid grasp.
+/// - `home`: one joint vector per arm, the *branch reference*. An arm generally
+///   reaches a pose in several ways (elbow up or down, wrist flipped, base turned);
+///   `joints`, `Plant` and the controllers' models take the inverse-kinematics
+///   solution nearest `home` (numeric arms: the solution the solver reaches from
+///   `home`). Choose it as a rough sketch of how the arm should hold the plate at
+///   `reference_pose`, e.g. the joints of a solution you found with `Arm.ik` /
+///   `Arm.ik_numeric`: within about 0.5 rad of it, away from joint singularities.
+/// - `reference_pose`: an object pose `[x, y, z, roll, pitch, yaw]` both arms can
+///   hold from their `home` branches, not singular. The free object coordinates are
+///   computed there (null space of the system Jacobian, eq. 10), the controllers'
+///   default gains are scaled by the model's inertia there, and workspaces start
+///   there. Take the start of the motion you mean to simulate, or the middle of it.
+///
+/// `DualArm.paper(...)` builds the presets (`arm="paper"`, `"puma560"`) with these
+/// chosen; read them back with `home` and `reference_pose`.
 #[pyclass(name = "DualArm", module = "coopctl", frozen)]
 pub struct PyDualArm {
     pub model: DualArmModel,
@@ -44,25 +65,7 @@ pub struct PyDualArm {
 
 #[pymethods]
 impl PyDualArm {
-    /// Builds a dual-arm system from two arms (each with its base pose in the world),
-    /// the payload and:
-    ///
-    /// - `grasps`: each tool frame (DH frame n, 4x4) in the object frame, a rigid grasp.
-    /// - `home`: one joint vector per arm, the *branch reference*. An arm generally
-    ///   reaches a pose in several ways (elbow up or down, wrist flipped, base turned);
-    ///   `joints`, `Plant` and the controllers' models take the inverse-kinematics
-    ///   solution nearest `home` (numeric arms: the solution the solver reaches from
-    ///   `home`). Choose it as a rough sketch of how the arm should hold the plate at
-    ///   `reference_pose`, e.g. the joints of a solution you found with `Arm.ik` /
-    ///   `Arm.ik_numeric`: within about 0.5 rad of it, away from joint singularities.
-    /// - `reference_pose`: an object pose `[x, y, z, roll, pitch, yaw]` both arms can
-    ///   hold from their `home` branches, not singular. The free object coordinates are
-    ///   computed there (null space of the system Jacobian, eq. 10), the controllers'
-    ///   default gains are scaled by the model's inertia there, and workspaces start
-    ///   there. Take the start of the motion you mean to simulate, or the middle of it.
-    ///
-    /// `DualArm.paper(...)` builds the presets (`arm="paper"`, `"puma560"`) with these
-    /// chosen; read them back with `home` and `reference_pose`.
+    // (pyo3 shows the class's doc for the constructor: its arguments are described there.)
     #[new]
     #[pyo3(signature = (*, arms, payload, grasps, home, reference_pose))]
     fn new(
@@ -105,9 +108,12 @@ impl PyDualArm {
     /// PUMA-560-like 6-DOF arms facing each other, robot 2 at (1.2, 0, 0) turned by pi,
     /// a 0.20 x 0.15 x 0.012 m, 1 kg plate held at its ends, reference pose
     /// `[0.6, 0, -0.15, 0, 0, 0]`: all six object coordinates free), or an `Arm` (a DH
-    /// table; then `home` and `reference_pose` are required, bases and grasps default to
+    /// table; then `home` and `reference_pose` are required, bases (not the `Arm`'s own
+    /// `base`: give `base1`, `base2`) and grasps default to
     /// the paper's). Every keyword replaces one part of the preset: `payload` (a
-    /// `Payload`), or `plate_mass` (kg), `plate_size` ((3,) m: a uniform cuboid) and
+    /// `Payload`), or `plate_mass` (kg), `plate_size` ((3,) m: a uniform cuboid of the
+    /// plate's mass, the preset's unless `plate_mass` is given; it sets the inertia
+    /// only: the grasps stay the preset's unless `grasps` moves them) and
     /// `plate_inertia` ((3, 3) about the centre of mass, kg m^2); `base1`, `base2` (each
     /// robot's base in the world) and `grasps` (tool frames in the object frame), each
     /// pose a (4, 4) transform or `[x, y, z, roll, pitch, yaw]`; `home`, `reference_pose`
