@@ -47,7 +47,7 @@ preset = "discrete"
 '''
 
 def case(name, description, *, disturbance="", uncertainty="payload_mass = 0.8\nlink_mass = 0.9",
-         control_period=0.001, plant_step=0.0005, noise="", expect="fails", duration=10.0):
+         control_period=0.001, plant_step=0.0005, noise="", expect="fails", duration=10.0, system=""):
     text = f'''# Control benchmark case "{name}" (coopctl bench-control; README, "Does the
 # adaptive-robust law keep its promises?"). The paper's path and initial error; T = {duration:g} s
 # so that the hold phase after the 4 s path is long enough to judge tracking.
@@ -57,7 +57,7 @@ name = "{name}"
 description = "{description}"
 system = "paper"
 gravity = 9.81
-
+{system}
 [trajectory]
 kind = "quintic"
 start = [0.12, 0.0, 0.2, 0.15, 0.0, 0.0]
@@ -89,8 +89,12 @@ for a, tag in ((0.1, "0.1"), (0.5, "0.5"), (1.0, "1.0")):
          disturbance=PAPER_D.format(a=a))
 case("additive", "Additive bounded disturbance: 1 N m at 2 Hz on every joint (robot 2's in antiphase, so it moves the plate) and a 0.5 N m step at 5 s",
      disturbance='[disturbance]\nkind = "none"\n\n[[disturbance.terms]]\nkind = "sinusoid"\namplitude = [1.0, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, -1.0, -1.0, -1.0]\nfrequency = 2.0\n\n[[disturbance.terms]]\nkind = "step"\namplitude = [0.5, 0.5, 0.5, 0.5, 0.5, -0.5, -0.5, -0.5, -0.5, -0.5]\nat = 5.0')
-case("heavy-plate-1.5", "A plate 1.5 times heavier than the controller believes", uncertainty="payload_mass = 0.6666666666666666\npayload_inertia = 0.6666666666666666")
-case("heavy-plate-2", "A plate 2 times heavier than the controller believes", uncertainty="payload_mass = 0.5\npayload_inertia = 0.5")
+# The plant's plate F times the paper's 0.25 kg (the paper's size: inertia F times too),
+# the controller believing the paper's plate: a plate small beside the arms changes M_bar
+# by under 0.05 %, so the mass itself must grow for the case to test anything.
+for f in (4, 10):
+    case(f"heavy-plate-{f}", f"A {0.25 * f:g} kg plate, {f} times what the controller believes (the paper's 0.25 kg)",
+         system=f"\n[system.plate]\nmass = {0.25 * f:g}\n", uncertainty=f"payload_mass = {1 / f:g}\npayload_inertia = {1 / f:g}")
 case("noise", "Measurement noise (seeded): 10 um / 10 urad on positions, 1 mm/s / 1 mrad/s on velocities; uncertain model",
      noise="\n[measurement_noise]\nposition = 1e-5\nvelocity = 1e-3\nseed = 7\n")
 for hz, cp, ps in ((500, 0.002, 0.0005), (1000, 0.001, 0.0005), (2000, 0.0005, 0.0005), (5000, 0.0002, 0.0002)):

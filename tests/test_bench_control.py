@@ -26,7 +26,7 @@ def only(s: scn.Scenario, *labels: str) -> scn.Scenario:
 def test_the_cases_cover_the_issue_and_share_one_roster() -> None:
     assert set(CASES) == {
         "paper", "exact", "paper-disturbance-0.1", "paper-disturbance-0.5", "paper-disturbance-1.0", "additive",
-        "heavy-plate-1.5", "heavy-plate-2", "noise", "rate-500hz", "rate-1000hz", "rate-2000hz", "rate-5000hz",
+        "heavy-plate-4", "heavy-plate-10", "noise", "rate-500hz", "rate-1000hz", "rate-2000hz", "rate-5000hz",
     }
     for name, path in CASES.items():
         s = scn.load(path)
