@@ -86,8 +86,25 @@ def test_discrete_beats_adaptive_in_the_hold_phase_under_disturbance(case: str) 
     rows = {row.controller: row for row in bc.rows_of(case, res)}
     a, d = rows["adaptive"], rows["ar-discrete"]
     assert d.hold_rms_pos_um < a.hold_rms_pos_um and d.hold_rms_rot_urad < a.hold_rms_rot_urad, (a, d)
-    # and at no more than half of adaptive's cost per sample (promise 1), measured in the loop
-    assert d.control_sample_us < a.control_sample_us
+    # (Its cost per sample against adaptive's, promise 1, is a wall-time figure: measured
+    # by bench-control's table and benches/, not asserted here, where a busy machine
+    # decides it.)
+
+
+def test_a_plate_ten_times_heavier_than_believed_leaves_the_discrete_laws_hold_as_exact(discrete_runs) -> None:
+    # The law adapts a bound, not the payload: a 2.5 kg plate believed 0.25 kg moves its
+    # hold error in position (x, z) and orientation (roll, pitch) by under 10 % of the
+    # exact model's (each coordinate by under 30 %), where computed torque's grows by
+    # over two orders of magnitude (README, promise 3).
+    exact = discrete_runs["exact"].runs[0].result.metrics["hold_rms_error"]
+    heavy = discrete_runs["heavy-plate-10"].runs[0].result.metrics["hold_rms_error"]
+    np.testing.assert_allclose(heavy, exact, rtol=0.3)
+    np.testing.assert_allclose([np.hypot(*heavy[:2]), np.hypot(*heavy[2:])], [np.hypot(*exact[:2]), np.hypot(*exact[2:])], rtol=0.1)
+    ct = {}
+    for case in ("exact", "heavy-plate-10"):
+        ct[case] = scn.run_scenario(only(scn.load(CASES[case]), "computed-torque")).runs[0].result.metrics["hold_rms_error"]
+    pair = {c: np.array([np.hypot(*v[:2]), np.hypot(*v[2:])]) for c, v in ct.items()}
+    assert np.all(pair["heavy-plate-10"] > 100 * pair["exact"]), ct
 
 
 def test_bench_control_writes_the_table_and_a_figure_per_case(tmp_path: Path, capsys) -> None:
