@@ -408,3 +408,22 @@ def test_a_static_or_python_laws_estimates_have_a_row_per_log_row() -> None:
     for law in (coopctl.Controller.pd(s), lambda t, m, r: (np.zeros(5), np.zeros(5))):
         r = coopctl.simulate(coopctl.Plant(s, x0), law, hold, duration=0.1)
         assert r.estimates.shape == (len(r), 0) == r.diagnostics.shape
+
+
+def test_compute_from_refuses_a_measurement_of_other_free_coordinates() -> None:
+    # It used its own model's free indices whatever the measurement said (object_model_at
+    # refused the same measurement).
+    s = coopctl.DualArm.paper()
+    x0 = [0.12, 0, 0.2, 0.15, 0, 0]
+    z5 = np.zeros(5)
+    ref = coopctl.Reference(np.asarray(x0)[s.free_indices], np.zeros(4), np.zeros(4))
+    pd = coopctl.Controller.pd(s)
+    for free in ([0, 1, 2, 3], [0, 2, 3, 5]):
+        m = coopctl.Measurement(0.0, x0, np.zeros(6), s.home[0], s.home[1], z5, z5, free=free)
+        with pytest.raises(ValueError, match=r"^measurement: expected robot 1 with 5 joints and the free indices \[0, 2, 3, 4\]"):
+            pd.compute_from(m, ref, 1e-3)
+        with pytest.raises(ValueError, match=r"^measurement: "):
+            s.object_model_at(m)
+    m = coopctl.Measurement(0.0, x0, np.zeros(6), s.home[0], s.home[1], z5, z5, free=[0, 2, 3, 4])
+    tau1, tau2 = pd.compute_from(m, ref, 1e-3)
+    assert np.all(np.isfinite(tau1)) and np.all(np.isfinite(tau2))

@@ -492,7 +492,22 @@ impl PyController {
             )));
         }
         let mut tau = vec![0.0; self.joints];
-        self.with(|c| c.compute(&m.as_core(), &r.as_core(), dt, &mut tau))?.py_err()?;
+        self.with(|c| {
+            // A measurement of another split of the joints, or naming other free
+            // coordinates, would be read against this law's model without a word.
+            if let Some(space) = c.object_space() {
+                let (n1, free) = (space.model.arms[0].dof(), &space.model.free.free);
+                if m.n1 != n1 || &m.free != free {
+                    return Err(crate::error::Error::Shape {
+                        what: "measurement",
+                        expected: format!("robot 1 with {n1} joints and the free indices {free:?} of the controller's system"),
+                        got: format!("robot 1 with {} joints and free indices {:?}", m.n1, m.free),
+                    });
+                }
+            }
+            c.compute(&m.as_core(), &r.as_core(), dt, &mut tau)
+        })?
+        .py_err()?;
         let n1 = m.n1;
         Ok((array1(py, &tau[..n1]), array1(py, &tau[n1..])))
     }
