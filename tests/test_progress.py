@@ -3,6 +3,7 @@ progress=True is quiet when stderr is not a terminal."""
 
 import dataclasses
 import sys
+import types
 
 import numpy as np
 import pytest
@@ -98,8 +99,9 @@ def gated_batch(tmp_path, name: str) -> tuple[list[scn.Scenario], object]:
     p = dataclasses.replace(scn.Scenario.paper(), duration=0.05, directory=str(tmp_path))
     gated = dataclasses.replace(p, name="gated", controllers=(scn.ControllerSpec(kind="python", callable=f"{name}:Gated"),))
     quick = dataclasses.replace(p, name="quick", controllers=(scn.ControllerSpec(kind="pd"),))
-    law = scn.load_callable(f"{name}:Gated", str(tmp_path))  # the module the run will use
-    return [gated, quick], sys.modules[law.__module__]
+    # What the run's own module holds (the directory's module, kept apart from sys.modules).
+    module = types.SimpleNamespace(**{k: scn.load_callable(f"{name}:{k}", str(tmp_path)) for k in ("released", "seen")})
+    return [gated, quick], module
 
 
 def test_run_batch_progress_counts_runs_as_they_finish(tmp_path) -> None:

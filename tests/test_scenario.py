@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import sys
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -457,7 +458,7 @@ class Law:
     for order in (scenarios, scenarios[::-1]):
         for r in scn.run_batch(order):
             got = scn.load_callable("samename_law_for_test:Law", r.scenario.directory)
-            assert got.__module__ != "samename_law_for_test"
+            assert got.__init__.__code__.co_filename.startswith(r.scenario.directory)
             assert r.runs[0].result.outcome == "completed"
         objs = [scn.load_callable("samename_law_for_test:Law", s.directory) for s in order]
         assert objs[0] is not objs[1]
@@ -489,6 +490,104 @@ def test_the_module_beside_a_scenario_wins_over_sys_path_and_the_current_directo
     # A missing attribute names the module and the file it was loaded from, not a private name.
     with pytest.raises(AttributeError, match=r"^whichlaw_for_test has no attribute 'law' \(the module loaded from .*scen/whichlaw_for_test\.py\)$"):
         scn.load_callable("whichlaw_for_test:law", str(beside))
+
+
+def test_runs_of_one_plain_function_run_side_by_side(tmp_path) -> None:
+    """A plain function keeps no state and simulate does not claim it: its runs must not
+    take turns (a lock on it made a batch of slow Python laws serial and starved the
+    other runs of the pool). Both runs meet at a barrier at their first sample: taking
+    turns, the first would wait there alone and fail."""
+    (tmp_path / "barrier_law_for_test.py").write_text(
+        """
+import threading
+import numpy as np
+
+MEET = threading.Barrier(2, timeout=20.0)
+
+
+def law(t, m, r):
+    if t == 0.0:
+        MEET.wait()
+    return np.zeros(5), np.zeros(5)
+"""
+    )
+    specs = tuple(scn.ControllerSpec(kind="python", callable="barrier_law_for_test:law", label=f"run{i}") for i in range(2))
+    s = dataclasses.replace(scn.Scenario.paper(), duration=0.05, controllers=specs, directory=str(tmp_path))
+    with ThreadPoolExecutor(2) as pool:
+        res = scn.run_batch([s], pool)[0]
+    assert [r.result.outcome for r in res.runs] == ["completed", "completed"], [r.result.error for r in res.runs]
+
+
+def test_each_scenario_directory_keeps_its_own_sibling_modules(tmp_path) -> None:
+    """A law importing a helper beside it: the second directory's law got the first
+    directory's helper (only the top-level module was kept apart), and the helper was
+    left in sys.modules for everyone."""
+    for here in ("A", "B"):
+        d = tmp_path / here
+        d.mkdir()
+        (d / "helper_sib_for_test.py").write_text(f"VALUE = {here!r}\n")
+        (d / "law_sib_for_test.py").write_text("import helper_sib_for_test\n\ndef f():\n    return helper_sib_for_test.VALUE\n")
+    for order in (("A", "B"), ("B", "A")):
+        for here in order:
+            assert scn.load_callable("law_sib_for_test:f", str(tmp_path / here))() == here
+    assert "helper_sib_for_test" not in sys.modules and "law_sib_for_test" not in sys.modules
+
+
+def test_a_module_that_loads_another_as_it_is_imported_does_not_hang(tmp_path) -> None:
+    # The directory lock was held across the import: load_callable inside the module's
+    # own import waited for itself forever.
+    (tmp_path / "other_reent_for_test.py").write_text("X = 5\n")
+    (tmp_path / "composer_reent_for_test.py").write_text(
+        "import os\nfrom coopctl.scenario import load_callable\nX = load_callable('other_reent_for_test:X', os.path.dirname(__file__))\n"
+    )
+    box: dict = {}
+    worker = threading.Thread(target=lambda: box.update(x=scn.load_callable("composer_reent_for_test:X", str(tmp_path))), daemon=True)
+    worker.start()
+    worker.join(20.0)
+    assert not worker.is_alive(), "load_callable deadlocked"
+    assert box["x"] == 5
+
+
+def test_a_module_beside_a_scenario_is_loaded_once_and_again_when_edited(tmp_path, monkeypatch) -> None:
+    """A script beside the scenario that imported the module saw its own copy run 0
+    times while the scenario ran a second, private one; an edited file kept running its
+    first version."""
+    (tmp_path / "edited_for_test.py").write_text("WHO = 'first'\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import edited_for_test  # the user's own import, from the same file
+
+    try:
+        edited_for_test.MARK = object()
+        assert scn.load_callable("edited_for_test:MARK", str(tmp_path)) is edited_for_test.MARK
+    finally:
+        del sys.modules["edited_for_test"]
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    (other / "edited2_for_test.py").write_text("WHO = 'first'\n")
+    assert scn.load_callable("edited2_for_test:WHO", str(other)) == "first"
+    import os
+    import time
+
+    (other / "edited2_for_test.py").write_text("WHO = 'second, edited'\n")
+    st = os.stat(other / "edited2_for_test.py")
+    os.utime(other / "edited2_for_test.py", ns=(st.st_atime_ns, st.st_mtime_ns + 2_000_000_000))  # a later mtime, whatever the clock's grain
+    assert scn.load_callable("edited2_for_test:WHO", str(other)) == "second, edited"
+
+
+def test_a_package_beside_a_scenario_imports_itself_by_its_own_name(tmp_path) -> None:
+    # Loaded under a private name, `from pkg import h` inside it failed with "No module
+    # named 'pkg'", and a missing submodule was named by the private name.
+    pkg = tmp_path / "pkg_self_for_test"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("H = 3\n")
+    (pkg / "absimp.py").write_text("from pkg_self_for_test import H\n\ndef f():\n    return H\n")
+    ns = tmp_path / "ns_for_test"
+    ns.mkdir()
+    (ns / "law.py").write_text("def f():\n    return 'ns'\n")
+    assert scn.load_callable("pkg_self_for_test.absimp:f", str(tmp_path))() == 3
+    assert scn.load_callable("ns_for_test.law:f", str(tmp_path))() == "ns"
+    with pytest.raises(ModuleNotFoundError, match=r"No module named 'pkg_self_for_test\.nosuch'"):
+        scn.load_callable("pkg_self_for_test.nosuch:f", str(tmp_path))
 
 
 def test_runs_of_one_module_level_controller_take_turns_on_a_thread_pool(tmp_path) -> None:

@@ -1671,45 +1671,89 @@ def build_system(scenario: Scenario) -> coopctl.DualArm:
     return system if scenario.gravity == system.gravity else system.with_gravity(scenario.gravity)
 
 
-#: Modules loaded from a scenario's directory (or the current one), by (directory,
-#: top-level name): each directory's own copy, so that two scenarios with a ``mylaw.py``
-#: each run their own (one ``sys.modules["mylaw"]`` ran the first one found for both).
-_DIRECTORY_MODULES: dict[tuple[str, str], Any] = {}
-_DIRECTORY_LOCK = threading.Lock()
+#: Each directory's own modules (its files and packages, under their own names, and
+#: what they imported from it), by absolute directory, with their files' mtimes: two
+#: scenarios with a ``mylaw.py`` (or a ``helper.py`` their laws import) beside each run
+#: each their own, where one ``sys.modules["mylaw"]`` ran the first one found for both.
+_DIRECTORY_MODULES: dict[str, dict[str, tuple[Any, int | None]]] = {}
+#: Re-entrant: a module that loads another with ``load_callable`` as it is imported.
+_DIRECTORY_LOCK = threading.RLock()
+
+
+def _directory_names(where: str, top: str) -> set[str]:
+    """The top-level names the modules and packages in ``where`` import as: its module
+    files, its packages (``__init__.py``), and ``top`` if it is a directory there (a
+    namespace package; other plain directories, ``docs/`` or ``tests/``, are not
+    modules)."""
+    import importlib.machinery
+
+    suffixes = tuple(importlib.machinery.all_suffixes())
+    names = set()
+    try:
+        entries = list(os.scandir(where))
+    except OSError:
+        return names
+    for e in entries:
+        name = e.name.partition(".")[0]
+        if not name.isidentifier():
+            continue
+        if e.is_file() and e.name.endswith(suffixes):
+            names.add(name)
+        elif e.is_dir() and (name == top or os.path.isfile(os.path.join(e.path, "__init__.py"))):
+            names.add(name)
+    return names
+
+
+def _module_file(module: Any) -> str | None:
+    f = getattr(module, "__file__", None) or next(iter(getattr(module, "__path__", None) or []), None)
+    return os.path.abspath(f) if isinstance(f, str) else None
+
+
+def _mtime(module: Any) -> int | None:
+    f = getattr(module, "__file__", None)
+    try:
+        return os.stat(f).st_mtime_ns if isinstance(f, str) else None
+    except OSError:
+        return None
 
 
 def _import_from_directory(directory: str, module_name: str) -> Any:
-    """``module_name`` imported from ``directory`` alone, or None if it is not there. The
-    top-level module or package is loaded under a private name (kept per directory); its
-    own imports of modules beside it see ``directory`` on ``sys.path`` while it loads."""
-    import hashlib
-    import importlib.machinery
-    import importlib.util
-
-    top, _, rest = module_name.partition(".")
+    """``module_name`` imported from ``directory``, or None if nothing there has its
+    top-level name. While it imports, the names of the directory's modules are the
+    directory's own (its earlier imports of them, or fresh ones: the process's modules
+    of those names are set aside and put back after), so the module and what it imports
+    from beside it are this directory's; they are kept apart for the next load. A module
+    already imported from this very directory under its name (a script beside the
+    scenario did ``import mylaw``) is that module; a file edited since it was loaded is
+    loaded again."""
     where = os.path.abspath(directory)
+    top = module_name.partition(".")[0]
+    inside = lambda m: (f := _module_file(m)) is not None and f.startswith(where + os.sep)  # noqa: E731
     with _DIRECTORY_LOCK:
-        module = _DIRECTORY_MODULES.get((where, top))
-        if module is None:
-            found = importlib.machinery.PathFinder.find_spec(top, [where])
-            if found is None or found.origin is None:
-                return None
-            private = f"_coopctl_scenario_{hashlib.sha1(where.encode()).hexdigest()[:12]}_{top}"
-            spec = importlib.util.spec_from_file_location(private, found.origin, submodule_search_locations=found.submodule_search_locations)
-            if spec is None or spec.loader is None:
-                return None
-            module = importlib.util.module_from_spec(spec)
-            sys.modules[private] = module
-            sys.path.insert(0, where)
-            try:
-                spec.loader.exec_module(module)
-            except BaseException:
-                del sys.modules[private]
-                raise
-            finally:
-                sys.path.remove(where)
-            _DIRECTORY_MODULES[(where, top)] = module
-    return importlib.import_module(f"{module.__name__}.{rest}") if rest else module
+        names = _directory_names(where, top)
+        if top not in names:
+            return None
+        current = sys.modules.get(top)
+        if current is not None and inside(current):
+            return importlib.import_module(module_name)
+        own = _DIRECTORY_MODULES.setdefault(where, {})
+        if any(_mtime(m) != t for m, t in own.values()):
+            own.clear()
+        belongs = lambda n: n.partition(".")[0] in names  # noqa: E731
+        displaced = {n: m for n, m in sys.modules.items() if belongs(n)}
+        for n in displaced:
+            del sys.modules[n]
+        sys.modules.update({n: m for n, (m, _) in own.items()})
+        sys.path.insert(0, where)
+        try:
+            return importlib.import_module(module_name)
+        finally:
+            sys.path.remove(where)
+            loaded = {n: m for n, m in sys.modules.items() if belongs(n)}
+            for n in loaded:
+                del sys.modules[n]
+            own.update({n: (m, _mtime(m)) for n, m in loaded.items() if inside(m) or n in own})
+            sys.modules.update(displaced)
 
 
 def load_callable(target: str, directory: str | None = None) -> Any:
@@ -1855,9 +1899,22 @@ def _note_run(exc: BaseException, scenario: Scenario, spec: ControllerSpec) -> N
 _SHARED_CONTROLLERS: dict[int, tuple[Any, threading.Lock]] = {}
 
 
-def _shared_controller_lock(controller: Any) -> threading.Lock:
-    owner = getattr(controller, "__self__", controller)  # a bound method: its instance
-    with _DIRECTORY_LOCK:
+_SHARED_CONTROLLERS_LOCK = threading.Lock()
+
+
+def _shared_controller_lock(controller: Any) -> threading.Lock | contextlib.nullcontext[None]:
+    """The lock of the object ``simulate`` claims for a run of ``controller`` (the core's
+    rule, ``pylaw::Claim``): a bound method's instance, any other callable object itself;
+    a plain function carries no state and is not claimed, so its runs need no turns."""
+    import types
+
+    if isinstance(controller, types.MethodType):
+        owner = controller.__self__
+    elif isinstance(controller, (types.FunctionType, types.BuiltinFunctionType, types.BuiltinMethodType)):
+        return contextlib.nullcontext()
+    else:
+        owner = controller
+    with _SHARED_CONTROLLERS_LOCK:
         entry = _SHARED_CONTROLLERS.get(id(owner))
         if entry is None or entry[0] is not owner:
             entry = _SHARED_CONTROLLERS[id(owner)] = (owner, threading.Lock())
@@ -1870,8 +1927,10 @@ def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None)
     (``kind = "python"``) that raises ends its run as "failed" at that sample, its
     ``error`` naming the exception, as a diverging law's does: one faulty controller does
     not take the batch, or ``coopctl run``'s other runs, with it. (``coopctl.simulate``
-    itself re-raises it, with that run as ``exc.result``.) Runs of one Python object that
-    a ``callable`` names (not a class) take turns, each from its ``reset()``."""
+    itself re-raises it, with that run as ``exc.result``.) Runs of one Python controller
+    object that a ``callable`` names (an instance or a bound method's instance; not a
+    class, which each run instantiates, nor a plain function, which keeps no state) take
+    turns, each from its ``reset()``; the wait is not counted in ``wall_time``."""
     t0 = time.perf_counter()
     try:
         system = build_system(scenario)
@@ -1882,7 +1941,9 @@ def run_controller(scenario: Scenario, spec: ControllerSpec, cancel: Any = None)
         _note_run(exc, scenario, spec)
         raise
     try:
+        asked = time.perf_counter()
         with _shared_controller_lock(controller) if shared else contextlib.nullcontext():
+            t0 += time.perf_counter() - asked  # the turn waited for is not this run's time
             result = _simulate_scenario(scenario, plant, controller, system, cancel)
     except KeyboardInterrupt as exc:
         # The run up to Ctrl-C, as a RunResult, for run_batch's exc.results.
