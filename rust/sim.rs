@@ -562,6 +562,11 @@ impl SimResult {
         }
         let per_second = |v: Vec<f64>| -> Vec<f64> { v.into_iter().map(|x| if span > 0.0 { x / span } else { f64::NAN }).collect() };
         let m = rows.len() as f64;
+        // A window that reaches the end of a failed run ends diverging, as the run's own
+        // metrics say: no coordinate settled in it.
+        if matches!(self.outcome, Outcome::Failed { .. }) && stop >= t_end - TIME_TOLERANCE {
+            settle.fill(f64::NAN);
+        }
         Ok(WindowMetrics {
             start,
             stop,

@@ -379,6 +379,10 @@ def test_a_path_of_no_coordinates_is_refused_where_it_is_made() -> None:
             make([0.0, 1.0], [[], []])
         with pytest.raises(ValueError, match=r"rows of no coordinates"):
             make([0.0, 1.0], np.zeros((2, 0)))
+        # ragged rows, the first empty: not "rows of no coordinates"
+        with pytest.raises((ValueError, TypeError)) as info:
+            make([0.0, 1.0], [[], [0.0, 0.0, 0.0, 0.0]])
+        assert "rows of no coordinates" not in str(info.value)
 
 
 def test_from_callable_says_which_two_returns_it_takes_and_when_f_raised() -> None:

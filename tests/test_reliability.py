@@ -180,8 +180,11 @@ def test_a_run_cancelled_before_it_starts_takes_no_step(system, hold) -> None:
 def test_cancel_stops_a_python_controllers_run_at_the_next_sample(system, hold) -> None:
     """The Python path looked at cancel only every 1000 plant steps: with a callable of
     10 ms a sample, 10 s after the flag was set (and Ctrl-C in `coopctl run`, whose
-    worker threads see only cancel, as late). Now the sample after the one that set it
-    is not taken."""
+    worker threads see only cancel, as late). Now it looks every 10 ms of wall time
+    (a flag in another process costs a round trip a look): a sample that sets the flag
+    and takes 15 ms is the last."""
+    import time
+
     cancel = threading.Event()
     calls = []
 
@@ -189,6 +192,7 @@ def test_cancel_stops_a_python_controllers_run_at_the_next_sample(system, hold) 
         calls.append(t)
         if len(calls) == 50:
             cancel.set()
+            time.sleep(0.015)
         return np.zeros(5), np.zeros(5)
 
     for control_period in (1e-3, 5e-3):

@@ -260,6 +260,9 @@ def test_a_failed_run_reports_no_coordinate_settled(system: coopctl.DualArm) -> 
     assert r.outcome == "failed" and r.failure_time == pytest.approx(0.2)
     assert np.all(np.abs(r.error_history) < 1e-4)  # in the band at every logged row
     assert np.all(np.isnan(r.metrics["settling_time"]))
+    # and so does a window that reaches the failure; one that ends before it settles at once
+    assert np.all(np.isnan(r.metrics_window(0.0)["settling_time"]))
+    np.testing.assert_array_equal(r.metrics_window(0.0, 0.1)["settling_time"], 0.0)
     # The same hold, completed, settles at once.
     done = coopctl.simulate(coopctl.Plant(system, START), pd, hold, duration=0.2)
     assert done.outcome == "completed"

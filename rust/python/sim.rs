@@ -22,6 +22,10 @@ use crate::trajectory::Trajectory;
 type Arr1<'py> = Bound<'py, numpy::PyArray1<f64>>;
 type Arr2<'py> = Bound<'py, numpy::PyArray2<f64>>;
 
+/// Wall time between two looks at a Python controller's run's `cancel` (its samples take
+/// what the callable takes: each is checked for Ctrl-C, the flag this often).
+const CANCEL_POLL: std::time::Duration = std::time::Duration::from_millis(10);
+
 /// Plant steps per GIL release: about 30-100 ms of wall time at 30-100 us per step,
 /// short enough for Ctrl-C (or `cancel`) to stop a run well within 0.5 s.
 const CHUNK: usize = 1000;
@@ -220,13 +224,18 @@ fn path_rows(obj: &Bound<'_, PyAny>, what: &'static str, m: usize, system: Optio
         // Ragged rows: array_arg says what numpy made of them.
         None => obj.get_item(0).and_then(|r| r.len()).unwrap_or(0),
     };
-    if width == 0 {
-        // (chunks(0) below panicked.)
+    // Rows that are all empty (numpy's shape (m, 0)); ragged rows, an empty one among
+    // them, are array_arg's to describe.
+    if width == 0 && shape.is_some() {
         return Err(PyValueError::new_err(format!(
             "{what}: rows of no coordinates; a path moves a system's free coordinates, 1 to 6 of them"
         )));
     }
     let flat = super::array_arg(obj, what, &[m, width])?;
+    if width == 0 {
+        // (chunks(0) below panicked.)
+        return Err(PyValueError::new_err(format!("{what}: expected {m} rows of the same length")));
+    }
     let rows: Vec<Vec<f64>> = flat.chunks(width).map(|c| c.to_vec()).collect();
     let Some(s) = system else {
         return Ok(rows);
@@ -769,9 +778,15 @@ fn simulate_callable(
     // native case.
     let per_sample = sim.schedule().control_every.max(1);
     let mut unreported = 0;
+    // cancel at most every CANCEL_POLL of wall time: a flag in another process (a
+    // Manager().Event()) costs a round trip of about 20 us a look.
+    let mut looked = None::<std::time::Instant>;
     let result = loop {
-        if let Some(stop) = cancel_stop(cancel) {
-            break stopped(py, stop, sim.finish(p, &law, traj), n1)?;
+        if looked.is_none_or(|at| at.elapsed() >= CANCEL_POLL) {
+            looked = Some(std::time::Instant::now());
+            if let Some(stop) = cancel_stop(cancel) {
+                break stopped(py, stop, sim.finish(p, &law, traj), n1)?;
+            }
         }
         let done = sim.advance(p, &mut law, traj, per_sample);
         unreported += per_sample;
