@@ -993,3 +993,34 @@ def test_the_reader_refuses_a_gains_key_that_is_no_keyword() -> None:
     assert '"k p" = 100.0' in text
     with pytest.raises(scn.ScenarioError, match=r"\[controllers #1\] gains: must be keyword arguments \(identifiers\), got the key 'k p'"):
         scn.loads(text)
+
+
+def test_scenario_round_trips_and_hashes_past_the_edges_a_fuzz_found() -> None:
+    """A 5e-324 plant step was an OverflowError naming nothing; a non-ASCII gains key
+    was written bare into TOML loads refused; a noise seed without deviations came back
+    0; equal gains 1 and 1.0 hashed apart; a tuple gain or numpy ints in a list, and 0-d
+    arrays in a trajectory, failed naming no field."""
+    base = scn.Scenario.paper()
+    with pytest.raises(scn.ScenarioError, match=r"duration = 5 s is inf plant steps of 4\.94066e-324 s; give a plant step"):
+        dataclasses.replace(base, plant_step=5e-324)
+    with pytest.raises(scn.ScenarioError, match=r"is inf plant steps"):
+        scn.loads(base.to_toml().replace("plant_step = 0.0005", "plant_step = 1e-320", 1))
+    s = dataclasses.replace(base, controllers=(scn.ControllerSpec(kind="python", callable="m:f", gains={"kα": 1.0}),))
+    assert scn.loads(s.to_toml()) == s
+    s = dataclasses.replace(base, measurement_noise=scn.MeasurementNoiseSpec(seed=7))
+    back = scn.loads(s.to_toml())
+    assert back == s and hash(back) == hash(s) and back.measurement_noise.seed == 7
+    a, b = scn.ControllerSpec(kind="pd", gains={"kp": 1}), scn.ControllerSpec(kind="pd", gains={"kp": 1.0})
+    assert a == b and hash(a) == hash(b) and len({a, b}) == 1
+    a, b = scn.ControllerSpec(kind="pd", gains={"kp": [1, 2, 3, 4]}), scn.ControllerSpec(kind="pd", gains={"kp": [1.0, 2.0, 3.0, 4.0]})
+    assert a == b and hash(a) == hash(b)
+    for kp in ((100.0,) * 4, [np.int64(100)] * 4):
+        c = scn.ControllerSpec(kind="pd", gains={"kp": kp})
+        assert c.gains["kp"] == [100.0] * 4
+        s = dataclasses.replace(base, controllers=(c,))
+        assert scn.loads(s.to_toml()) == s
+    start = (0.12, 0, 0.2, 0.15, 0, 0)
+    with pytest.raises(TypeError, match=r"^TrajectorySpec: points: "):
+        scn.TrajectorySpec(kind="via", start=start, points=np.array(2.0), times=[0, 1])
+    with pytest.raises(scn.ScenarioError, match=r"^TrajectorySpec: t: "):
+        scn.TrajectorySpec(kind="sampled", start=start, t=np.array(1.0), xi=[[0, 0, 0, 0]])

@@ -375,6 +375,9 @@ def _step_problem(v: float, step: float, key: str) -> str | None:
     """The core's rule (``SimConfig::schedule``) for ``key`` = ``v`` s against the plant
     step: None if it holds, else why not (the reader and ``Scenario`` say where)."""
     r = v / step
+    if not math.isfinite(r):
+        # (round() of an infinite ratio was an OverflowError naming nothing.)
+        return f"{key} = {v:g} s is {r} plant steps of {step:g} s; give a plant step that divides it a finite number of times"
     n = round(r)
     if n < 1:
         return f"the plant step {step:g} s is longer than {key} = {v:g} s; it must divide it"
@@ -384,11 +387,22 @@ def _step_problem(v: float, step: float, key: str) -> str | None:
 
 
 def _plain(v: Any) -> Any:
-    """A gain value with numpy scalars and arrays as Python numbers and lists."""
+    """A gain value with numpy scalars and arrays as Python numbers and lists, and a tuple
+    (or a list of numpy numbers) as a list of Python numbers."""
     if isinstance(v, np.generic):
         return v.item()
     if isinstance(v, np.ndarray):
         return v.tolist()
+    if isinstance(v, (list, tuple)):
+        return [x.item() if isinstance(x, np.generic) else x for x in v]
+    return v
+
+
+def _frozen(v: Any) -> Any:
+    """``v`` hashable, equal where ``v`` is equal (a list as a tuple): a hash of ``repr``
+    told 1 from 1.0, which compare equal."""
+    if isinstance(v, (list, tuple)):
+        return tuple(_frozen(x) for x in v)
     return v
 
 
@@ -473,7 +487,7 @@ class TrajectorySpec:
         needs = {"quintic": ("end",), "via": ("points", "times"), "sampled": ("t", "xi"), "callable": ("callable",)}
         for name in needs.get(self.kind, ()):
             v = getattr(self, name)
-            if v is None or (isinstance(v, (tuple, list, np.ndarray)) and len(v) == 0):
+            if _unset(v):
                 raise ScenarioError(f"TrajectorySpec: {name}: is required for a {self.kind} trajectory")
         # The reader's rules for the rows, stored as tuples of floats: a numpy array made
         # == raise ("operands could not be broadcast"), and strings or NaN rows ran.
@@ -489,9 +503,17 @@ class TrajectorySpec:
         own = _TRAJECTORY_KEYS[self.kind]
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            unset = v is None or (isinstance(v, (tuple, list, np.ndarray)) and len(v) == 0) or (f.name in ("duration", "dt") and v == f.default)
+            unset = _unset(v) or (f.name in ("duration", "dt") and v == f.default)
             if f.name != "kind" and f.name not in own and not unset:
                 raise ScenarioError(f"TrajectorySpec: {f.name}: {_not_a_trajectory_key(self.kind)}, got {v!r}")
+
+
+def _unset(v: Any) -> bool:
+    """A field left out: None or an empty sequence (a 0-d array is a value, for the rules
+    to name: len() of it was a TypeError naming nothing)."""
+    if isinstance(v, np.ndarray):
+        return v.ndim > 0 and v.size == 0
+    return v is None or (isinstance(v, (tuple, list)) and len(v) == 0)
 
 
 def _limits_problem(lower: float | None, upper: float | None) -> tuple[str, str] | None:
@@ -910,8 +932,9 @@ class ControllerSpec:
             raise ScenarioError(f"ControllerSpec: {problem[0]}: {problem[1]}")
 
     def __hash__(self) -> int:
-        # The gains are a dict: hashed by their items' reprs (equal specs, equal hashes).
-        gains = tuple(sorted((k, repr(v)) for k, v in self.gains.items()))
+        # The gains are a dict: hashed by their items, lists as tuples (equal specs, equal
+        # hashes: 1 and 1.0 compare equal and hash alike).
+        gains = tuple(sorted((k, _frozen(v)) for k, v in self.gains.items()))
         return hash((self.kind, self.label, gains, self.expect, self.squeeze, self.callable))
 
     @property
@@ -1360,7 +1383,8 @@ class _Reader:
         if problem is not None:
             given = "" if key in sim else f" (the default {key})"
             # A step longer than the period is the step's fault, if the file gave one.
-            where = "plant_step" if step_given and round(v / step) < 1 else key
+            # (An infinite ratio is the step's too: far too short.)
+            where = "plant_step" if step_given and not (math.isfinite(v / step) and round(v / step) >= 1) else key
             self.fail("simulation", where, problem + given)
 
     def check_start(self, spec: SystemSpec, traj: TrajectorySpec, error: Pose | None) -> None:
@@ -1487,6 +1511,12 @@ class _Reader:
 # --- writing -----------------------------------------------------------------------
 
 
+def _key(k: str) -> str:
+    """A TOML key: bare if TOML allows it (A-Za-z0-9_-), else quoted (an identifier such
+    as "kα" is a Python keyword argument a bare TOML key cannot be)."""
+    return k if re.fullmatch(r"[A-Za-z0-9_-]+", k) else _value(k)
+
+
 def _value(v: Any) -> str:
     if isinstance(v, np.generic):  # a numpy scalar (a seed from rng.integers, say) as its Python value
         v = v.item()
@@ -1575,7 +1605,8 @@ def _dump(s: Scenario) -> str:
         lines += ["[[disturbance.terms]]", f"kind = {_value(term.kind)}"]
         lines += [f"{k} = {_value(v)}" for k, v in term.fields().items()]
         lines.append("")
-    if not s.measurement_noise.is_none:
+    if s.measurement_noise != MeasurementNoiseSpec():
+        # (a seed without deviations too: loads(s.to_toml()) == s)
         m = s.measurement_noise
         lines += ["[measurement_noise]", f"position = {_value(m.position)}", f"velocity = {_value(m.velocity)}"]
         lines += [f"seed = {_value(m.seed)}", ""]
@@ -1595,7 +1626,7 @@ def _dump(s: Scenario) -> str:
         if c.callable is not None:
             lines.append(f"callable = {_value(c.callable)}")
         lines.append("[controllers.gains]")
-        lines += [f"{k} = {_value(v)}" for k, v in c.gains.items()]
+        lines += [f"{_key(k)} = {_value(v)}" for k, v in c.gains.items()]
     return "\n".join(lines) + "\n"
 
 
