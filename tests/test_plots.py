@@ -393,3 +393,52 @@ def test_every_coordinate_has_a_title(plots) -> None:
     ("...: y") because TITLES had no entry for them."""
     assert set(plots.TITLES) == set(plots.UNITS) == set(plots.ERROR_UNITS)
     assert "along Y" in plots.TITLES["y"] and "yaw" in plots.TITLES["yaw"]
+
+
+@pytest.fixture(scope="module")
+def chained_failed_run() -> scn.RunResult:
+    """A run whose plant clock starts at t0 = 1 s (``simulate`` called twice on one
+    plant) and that fails 0.5 s into it, at 1.5 s on the plant's clock."""
+    import coopctl
+
+    system = coopctl.DualArm.paper()
+    x0 = np.array([0.12, 0, 0.2, 0.15, 0, 0])
+    hold = coopctl.Trajectory.hold(x0[list(system.free_indices)])
+    pd = coopctl.Controller.pd(system)
+    plant = coopctl.Plant(system, x0)
+    coopctl.simulate(plant, pd, hold, duration=1.0)
+    kick = {"at": None}
+
+    def law(t, m, r):  # type: ignore[no-untyped-def]
+        tau1, tau2 = pd.compute_from(m, r, 1e-3)
+        kick["at"] = t if kick["at"] is None else kick["at"]
+        return (tau1 + 1e13, tau2) if t - kick["at"] >= 0.5 - 1e-9 else (tau1, tau2)
+
+    r = coopctl.simulate(plant, law, hold, duration=1.0)
+    assert r.outcome == "failed" and r.t0 == pytest.approx(1.0) and r.failure_time == pytest.approx(0.5, abs=0.02)
+    return scn.RunResult(spec=scn.ControllerSpec(kind="pd", label="chained"), result=r, wall_time=0.0, gains={})
+
+
+def test_a_chained_runs_figures_mark_its_failure_on_the_plant_clock(plots, chained_failed_run) -> None:
+    """A run whose clock starts at t0 > 0 drew its failure line at failure_time (counted
+    from the run's start), left of its axis, and shaded the whole axis as the time after
+    the failure. The line, the shading, the words and the legends sit at t0 +
+    failure_time, and the axis spans t0 .. t0 + duration."""
+    run = chained_failed_run
+    r = run.result
+    stop = r.t0 + r.failure_time
+    figs = [plots.tracking_figure(run, c) for c in r.free_coordinates] + [plots.torque_figure(run)]
+    for fig in figs:
+        assert _marks(fig, stop)
+        for ax in (a for a in fig.axes if a.get_visible() and a.lines):
+            assert ax.get_xlim() == pytest.approx((r.t0, r.t0 + r.config["duration"]))
+            (span,) = ax.patches
+            assert span.get_x() == pytest.approx(stop) and span.get_width() == pytest.approx(r.t0 + r.config["duration"] - stop)
+            assert any(f"run failed at {stop:.3g} s" in x.get_text() for x in ax.texts)
+        plots.plt.close(fig)
+    for fig in (plots.error_figure((run,)), plots.squeeze_figure((run,)), plots.overlay_figure((run,), "z")):
+        assert _marks(fig, stop)
+        assert f"chained (failed at {stop:.3g} s)" in [e.get_text() for e in fig.legends[0].get_texts()]
+        for ax in (a for a in fig.axes if a.get_visible() and a.lines):
+            assert ax.get_xlim() == pytest.approx((r.t0, r.t0 + r.config["duration"]))
+        plots.plt.close(fig)

@@ -89,8 +89,10 @@ def _slug(label: str) -> str:
 
 
 def _time_axis(ax: Axes, runs: Sequence[RunResult]) -> None:
-    """The time axis of a figure of ``runs``: from their first logged time over the
-    scenario's whole duration (``config["duration"]``, the same for every run of it), so
+    """The time axis of a figure of ``runs``: from their start on the plant's clock
+    (``t0``, ``_start_time``; a chained run's is where the one before it stopped; a
+    result without ``t0`` starts at its first logged time) over the scenario's whole
+    duration (``config["duration"]``, the same for every run of it), so
     that a failed run's figures span the same time as its completed neighbours' (the
     printed law's Figs. 5/7/9/11 stopped at 2.66 s while Figs. 4/6/8/10 ran to 5 s). A
     result without a duration keeps its logs' span."""
@@ -98,7 +100,7 @@ def _time_axis(ax: Axes, runs: Sequence[RunResult]) -> None:
     for run in runs:
         r = run.result
         t = np.asarray(r.t, dtype=float)
-        start = float(t[0]) if t.size else float(getattr(r, "t0", 0.0) or 0.0)
+        start = _start_time(r) if (t.size == 0 or getattr(r, "t0", None) is not None) else float(t[0])
         duration = (getattr(r, "config", None) or {}).get("duration")
         if duration:
             starts.append(start)
@@ -108,6 +110,23 @@ def _time_axis(ax: Axes, runs: Sequence[RunResult]) -> None:
             ends.append(float(t[-1]))
     if starts and max(ends) > min(starts):
         ax.set_xlim(min(starts), max(ends))
+
+
+def _start_time(r: Any) -> float:
+    """Where a run starts on the plant's clock, the clock of ``r.t``: ``r.t0`` (a chained
+    run, ``simulate`` called again on one plant, starts where the last one stopped), 0
+    for a result without one."""
+    return float(getattr(r, "t0", 0.0) or 0.0)
+
+
+def _failure_at(r: Any) -> float | None:
+    """Where a failed run stopped on its time axis (the plant's clock of ``r.t``), or
+    None: ``failure_time`` is counted from the run's start, so a chained run's failure is
+    ``t0 + failure_time`` (drawn at ``failure_time`` alone, it fell before the axis and
+    the whole axis was shaded as the time after it)."""
+    if r.outcome != "failed" or r.failure_time is None:
+        return None
+    return _start_time(r) + float(r.failure_time)
 
 
 def _failure_note(ax: Axes, run: RunResult, color: str = "red", label: bool = True) -> None:
@@ -120,8 +139,8 @@ def _failure_note(ax: Axes, run: RunResult, color: str = "red", label: bool = Tr
     r = run.result
     if label:
         _time_axis(ax, (run,))
-    if r.outcome == "failed" and r.failure_time is not None:
-        t = float(r.failure_time)
+    t = _failure_at(r)
+    if t is not None:
         ax.axvline(t, color=color, linestyle=":", linewidth=1.0)
         if label:
             lo, hi = ax.get_xlim()
@@ -147,9 +166,9 @@ def _legend_below(fig: Figure, ax: Axes, *, ncol: int, fontsize: float = 8) -> A
 
 def _legend_label(run: RunResult) -> str:
     """A run's name in a legend of several runs, with where it failed if it did."""
-    r = run.result
-    if r.outcome == "failed" and r.failure_time is not None:
-        return f"{run.label} (failed at {r.failure_time:.3g} s)"
+    t = _failure_at(run.result)
+    if t is not None:
+        return f"{run.label} (failed at {t:.3g} s)"
     return run.label
 
 
