@@ -442,3 +442,51 @@ def test_a_chained_runs_figures_mark_its_failure_on_the_plant_clock(plots, chain
         for ax in (a for a in fig.axes if a.get_visible() and a.lines):
             assert ax.get_xlim() == pytest.approx((r.t0, r.t0 + r.config["duration"]))
         plots.plt.close(fig)
+
+
+def test_every_controller_of_a_large_run_has_its_own_colour_and_line_style(plots, tmp_path: Path, monkeypatch) -> None:
+    """The 10th controller had the 1st's colour (9 colours, cycled): an 11-controller
+    run's legend showed two blues. Past the 9 colours each cycle has its own dash
+    pattern, the same in every figure; the robots' and the joints' colours stay none of
+    the controllers'."""
+    rgb = matplotlib.colors.to_rgb
+    base = dataclasses.replace(scn.load(ROOT / "examples" / "pd_quick.toml"), duration=0.05)
+    pd = base.controllers[0]
+    s = dataclasses.replace(base, controllers=tuple(dataclasses.replace(pd, label=f"c{k}") for k in range(11)))
+    result = scn.run_scenario(s)
+    figs = {}
+
+    def keep(fig, path):
+        figs[path.name] = fig
+        return path
+
+    monkeypatch.setattr(plots, "_save", keep)
+    with matplotlib.rc_context({"figure.max_open_warning": 0}):
+        plots.write_figures(result, tmp_path)
+
+    def key(line):  # type: ignore[no-untyped-def]
+        return rgb(line.get_color()), line._unscaled_dash_pattern
+
+    want = {}
+    for k in range(11):
+        ax = figs[f"track_c{k}_z.png"].axes[0]
+        (actual,) = [l for l in ax.lines if l.get_label().startswith("actual")]
+        want[f"c{k}"] = key(actual)
+    assert len(set(want.values())) == 11, want
+    for name in [f"compare_{c}.png" for c in result.runs[0].result.free_coordinates] + ["tracking_error.png", "squeeze.png"]:
+        fig = figs[name]
+        for ax in fig.axes:
+            drawn = {l.get_label(): key(l) for l in ax.lines if l.get_label() in want}
+            assert drawn in ({}, want), name
+        legend = {t.get_text(): key(h) for t, h in zip(fig.legends[0].get_texts(), fig.legends[0].legend_handles) if t.get_text() in want}
+        assert legend == want, name
+    for f in figs.values():
+        matplotlib.pyplot.close(f)
+    # Any number of controllers: every (colour, style) differs, and none is a robot's
+    # or a joint's colour.
+    keys = [key(matplotlib.lines.Line2D([], [], **plots.controller_style(k))) for k in range(60)]
+    assert len(set(keys)) == len(keys)
+    assert keys[:11] == list(want.values())
+    palette = {rgb(c) for c in plots.CONTROLLER_COLORS}
+    assert not palette & {rgb(c) for c in plots.JOINT_COLORS}
+    assert not palette & {rgb(st["color"]) for st in plots.ROBOT_STYLES}

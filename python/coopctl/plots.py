@@ -51,6 +51,12 @@ TITLES = {
 CONTROLLER_COLORS = (
     "tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan",
 )
+#: The line style of each cycle through ``CONTROLLER_COLORS``: the 10th controller is
+#: the 1st's blue, dashed, the 19th dotted, and so on (``controller_style``). The desired
+#: path is black dashes and the robots are black and gray, never a controller's colour.
+CONTROLLER_LINESTYLES: tuple[Any, ...] = (
+    "-", (0, (5, 2)), (0, (1, 1.5)), (0, (5, 2, 1, 2)), (0, (5, 2, 1, 2, 1, 2)), (0, (9, 2)), (0, (9, 2, 1, 2)), (0, (2, 3)),
+)
 #: The scene's robots: neutral colours and their own line styles, never a controller's.
 ROBOT_STYLES = ({"color": "black", "linestyle": "-"}, {"color": "0.5", "linestyle": "--"})
 #: The joints of a torque figure (one run's): Dark2, whose colours are none of the
@@ -80,8 +86,27 @@ PAPER_FIGURES = {
 
 def controller_color(index: int) -> str:
     """The colour of the controller at ``index`` of the scenario's controller list, the
-    same in every figure of the run (tracking, comparison, errors, squeeze, benchmark)."""
+    same in every figure of the run (tracking, comparison, errors, squeeze, benchmark).
+    It repeats every ``len(CONTROLLER_COLORS)`` controllers; ``controller_style`` (colour
+    and line style) tells every controller apart."""
     return CONTROLLER_COLORS[index % len(CONTROLLER_COLORS)]
+
+
+def controller_linestyle(index: int) -> Any:
+    """The line style of the controller at ``index``: solid for the first
+    ``len(CONTROLLER_COLORS)``, then one dash pattern per further cycle through the
+    colours (``CONTROLLER_LINESTYLES``, then longer dashes, one length per cycle), so
+    that no two controllers of a run share colour and style."""
+    cycle = index // len(CONTROLLER_COLORS)
+    if cycle < len(CONTROLLER_LINESTYLES):
+        return CONTROLLER_LINESTYLES[cycle]
+    return (0, (float(2 + cycle), 2.0) + (1.0, 2.0) * (cycle % 3))
+
+
+def controller_style(index: int) -> dict[str, Any]:
+    """The colour and line style of the controller at ``index`` (``controller_color``,
+    ``controller_linestyle``), as keywords of ``Axes.plot``: the same in every figure."""
+    return {"color": controller_color(index), "linestyle": controller_linestyle(index)}
 
 
 def _slug(label: str) -> str:
@@ -161,7 +186,9 @@ def _legend_below(fig: Figure, ax: Axes, *, ncol: int, fontsize: float = 8) -> A
     rows = -(-len(labels) // ncol)
     band = (0.08 + rows * 1.6 * fontsize / 72) / fig.get_figheight()  # a row: 1.6 font heights, in inches
     fig.tight_layout(rect=(0, band, 1, 1))
-    return fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=ncol, fontsize=fontsize, frameon=False)
+    # Handles long enough to show the dash patterns of the controllers past the 9th.
+    return fig.legend(handles, labels, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncol=ncol, fontsize=fontsize, frameon=False,
+                      handlelength=3.0)
 
 
 def _legend_label(run: RunResult) -> str:
@@ -182,16 +209,19 @@ def paper_figure_number(run: RunResult, scenario_name: str, coordinate: str) -> 
     return PAPER_FIGURES.get((coordinate, run.spec.kind))
 
 
-def tracking_figure(run: RunResult, coordinate: str, scenario_name: str = "", *, color: str | None = None) -> Figure:
+def tracking_figure(
+    run: RunResult, coordinate: str, scenario_name: str = "", *, color: str | None = None, linestyle: Any = None
+) -> Figure:
     """Desired and actual value of one free coordinate against time (Figs. 4-11). The
-    actual curve is drawn in ``color``, the controller's colour (``controller_color`` of
-    its position in the scenario's list; ``write_figures`` passes it), by default the
-    first controller's."""
+    actual curve is drawn in ``color`` and ``linestyle``, the controller's
+    (``controller_style`` of its position in the scenario's list; ``write_figures``
+    passes them), by default the first controller's."""
     r = run.result
     j = r.free_coordinates.index(coordinate)
     fig, ax = plt.subplots(figsize=(6.4, 4.3))
     ax.plot(r.t, r.xi_d[:, j], "--", label="desired", **DESIRED_STYLE)
-    ax.plot(r.t, r.xi[:, j], color=color or controller_color(0), linewidth=1.4, label=f"actual ({run.label})")
+    ax.plot(r.t, r.xi[:, j], color=color or controller_color(0), linestyle=linestyle or controller_linestyle(0), linewidth=1.4,
+            label=f"actual ({run.label})")
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(f"{coordinate} [{UNITS[coordinate]}]")
     fig_no = paper_figure_number(run, scenario_name, coordinate)
@@ -211,7 +241,7 @@ def overlay_figure(runs: tuple[RunResult, ...], coordinate: str, scenario_name: 
     ax.plot(first.t, first.xi_d[:, j], "--", label="desired", **DESIRED_STYLE)
     for k, run in enumerate(runs):
         color = controller_color(k)
-        ax.plot(run.result.t, run.result.xi[:, j], color=color, linewidth=1.1, label=_legend_label(run))
+        ax.plot(run.result.t, run.result.xi[:, j], **controller_style(k), linewidth=1.1, label=_legend_label(run))
         _failure_note(ax, run, color=color, label=False)
     _time_axis(ax, runs)
     ax.set_xlabel("time t [s]")
@@ -254,7 +284,7 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
         errors = [scale * run.result.error_history[:, j] for run in runs]
         for k, (run, e) in enumerate(zip(runs, errors)):
             color = controller_color(k)
-            ax.plot(run.result.t, e, label=_legend_label(run), linewidth=1.2, color=color)
+            ax.plot(run.result.t, e, label=_legend_label(run), linewidth=1.2, **controller_style(k))
             _failure_note(ax, run, color=color, label=False)
         _time_axis(ax, runs)
         linthresh = _linthresh(errors)
@@ -337,7 +367,7 @@ def squeeze_figure(runs: tuple[RunResult, ...]) -> Figure:
     fig, ax = plt.subplots(figsize=(6.4, 4.6))
     for k, run in enumerate(runs):
         color = controller_color(k)
-        ax.plot(run.result.t, run.result.squeeze, label=_legend_label(run), linewidth=1.2, color=color)
+        ax.plot(run.result.t, run.result.squeeze, label=_legend_label(run), linewidth=1.2, **controller_style(k))
         _failure_note(ax, run, color=color, label=False)
     _time_axis(ax, runs)
     ax.set_xlabel("time t [s]")
@@ -502,7 +532,7 @@ def benchmark_case_figure(case: str, result: ScenarioResult, path: Path) -> Path
         rot = [j for j, n in enumerate(names) if n not in ("x", "y", "z")]
         e = r.error_history
         for ax, idx, scale in ((axes[0], pos, 1e3), (axes[1], rot, 1e3)):
-            ax.semilogy(r.t, np.maximum(scale * np.linalg.norm(e[:, idx], axis=1), 1e-9), label=run.label, linewidth=1.1, color=controller_color(k))
+            ax.semilogy(r.t, np.maximum(scale * np.linalg.norm(e[:, idx], axis=1), 1e-9), label=run.label, linewidth=1.1, **controller_style(k))
     hold = result.scenario.trajectory.duration
     for ax, unit in ((axes[0], "position error |(x, z)| [mm]"), (axes[1], "orientation error |(roll, pitch)| [mrad]")):
         _time_axis(ax, result.runs)
@@ -689,7 +719,7 @@ def write_figures(result: ScenarioResult, out_dir: str | Path, fmt: str = "png")
     for k, run in enumerate(runs):
         slug = _slug(run.label)
         for coord in run.result.free_coordinates:
-            paths.append(_save(tracking_figure(run, coord, name, color=controller_color(k)), out / f"track_{slug}_{coord}.{fmt}"))
+            paths.append(_save(tracking_figure(run, coord, name, **controller_style(k)), out / f"track_{slug}_{coord}.{fmt}"))
         paths.append(_save(torque_figure(run), out / f"torques_{slug}.{fmt}"))
         if run.result.estimates.shape[1] > 0 and len(run.result) > 0:
             paths.append(_save(estimates_figure(run), out / f"estimates_{slug}.{fmt}"))
@@ -706,6 +736,8 @@ def write_figures(result: ScenarioResult, out_dir: str | Path, fmt: str = "png")
 __all__ = [
     "benchmark_case_figure",
     "controller_color",
+    "controller_linestyle",
+    "controller_style",
     "diagnostics_figure",
     "error_figure",
     "estimate_names",
