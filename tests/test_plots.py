@@ -125,7 +125,8 @@ def test_estimates_are_labelled(plots, paper_short) -> None:
     d = plots.estimate_names(by["adaptive-robust-discrete"], 8)
     assert d[4:] == ["beta_hat_x", "beta_hat_z", "beta_hat_roll", "beta_hat_pitch"]
     f = plots.estimates_figure(by["adaptive"])
-    legend = [t.get_text() for t in f.axes[1].get_legend().get_texts()]
+    (box,) = f.legends  # below the axes (test_the_estimates_legend_hides_no_data)
+    legend = [t.get_text() for t in box.get_texts()]
     assert len(legend) == plots.TOP_PARAMETERS and all(n in names for n in legend)
 
 
@@ -490,3 +491,22 @@ def test_every_controller_of_a_large_run_has_its_own_colour_and_line_style(plots
     palette = {rgb(c) for c in plots.CONTROLLER_COLORS}
     assert not palette & {rgb(c) for c in plots.JOINT_COLORS}
     assert not palette & {rgb(st["color"]) for st in plots.ROBOT_STYLES}
+
+
+def test_the_estimates_legend_hides_no_data(plots, paper_short) -> None:
+    """The estimates figures' legends sat inside the axes, over the curves (the PUMA
+    pair's beta_hat_yaw rise; the adaptive law's moving parameters): one legend per
+    figure, naming every estimate drawn, in a band below every axes."""
+    by = {r.label: r for r in paper_short.runs}
+    for label, count in (("adaptive-robust-discrete", 8), ("adaptive-robust", 4), ("adaptive", plots.TOP_PARAMETERS)):
+        fig = plots.estimates_figure(by[label])
+        fig.canvas.draw()
+        renderer = fig.canvas.get_renderer()
+        assert not [ax for ax in fig.axes if ax.get_legend() is not None], label
+        (legend,) = fig.legends
+        assert len(legend.get_texts()) == count
+        box = legend.get_window_extent(renderer)
+        assert box.y0 >= 0 and box.x0 >= 0 and box.x1 <= fig.bbox.width, label
+        for ax in fig.axes:
+            assert not box.overlaps(ax.get_tightbbox(renderer)), (label, ax.get_title())
+        plots.plt.close(fig)

@@ -415,20 +415,21 @@ def estimates_figure(run: RunResult) -> Figure:
             axes[1].plot(r.t, change[:, c], linewidth=1.0, label=names[c])
         axes[1].set_ylabel("rho_hat_i(t) - rho_hat_i(0) [SI]")
         axes[1].set_title(f"the {len(top)} parameters that move most", fontsize=10)
-        axes[1].legend(fontsize=7)
     else:
         fig, ax = plt.subplots(figsize=(6.4, 4.0))
         axes = np.array([ax])
         for c in range(est.shape[1]):
             ax.plot(r.t, est[:, c], linewidth=1.0, label=names[c])
         ax.set_ylabel("estimate [SI units of each]")
-        ax.legend(fontsize=7)
     for ax in np.ravel(axes):
         ax.set_xlabel("time t [s]")
         ax.grid(True, alpha=0.3)
         _failure_note(ax, run)
     fig.suptitle(f"{run.label}: adaptive estimates ({est.shape[1]})", fontsize=10)
-    fig.tight_layout()
+    # The legend below the axes, where it hides no estimate (inside, it covered
+    # beta_hat_yaw's rise on the PUMA pair, and the moving parameters' dip).
+    named = axes[1] if est.shape[1] > 12 else axes[0]
+    _legend_below(fig, named, ncol=max(1, min(3 if est.shape[1] > 12 else 4, len(named.get_legend_handles_labels()[1]))), fontsize=7)
     return fig
 
 
