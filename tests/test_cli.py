@@ -505,3 +505,33 @@ def test_a_failed_run_has_not_settled_in_the_table_or_the_npz(printed_law_3s, tm
     data = np.load(tmp_path / "results.npz")
     assert np.isnan(data[f"{failed.label}/metrics/settling_time"]).all()
     np.testing.assert_array_equal(data[f"{ok.label}/metrics/settling_time"], ok.result.metrics["settling_time"])
+
+
+def failed_at_start_file(tmp_path: Path) -> Path:
+    """The PD example with an adaptive law whose gains overflow its first update: that
+    run fails at t = 0, with no plant step and no logged row."""
+    s = dataclasses.replace(scn.load(ROOT / "examples" / "pd_quick.toml"), duration=0.05)
+    boom = scn.ControllerSpec(kind="adaptive", label="boom", gains={"a": 1e160}, expect="fails")
+    s = dataclasses.replace(s, controllers=(s.controllers[0], boom))
+    path = tmp_path / "boom.toml"
+    path.write_text(s.to_toml())
+    return path
+
+
+def test_a_run_without_a_step_has_no_peaks_in_the_table_or_the_results(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A run that failed at t = 0 read "peak torque 0", "peak |squeeze| 0" and "max
+    constraint violation 0.00e+00": it has no such values (n/a; NaN in results.npz),
+    while the completed run beside it keeps its numbers."""
+    out = tmp_path / "out"
+    assert cli.main(["run", str(failed_at_start_file(tmp_path)), "--out", str(out), "--no-plots"]) == 0
+    table = {line.split(" | ")[0].lstrip("| "): line.strip(" |").split(" | ")[1:] for line in capsys.readouterr().out.splitlines() if line.startswith("| ")}
+    assert table["outcome"][1].startswith("failed at t = 0.0000 s")
+    for key in ("peak torque, largest joint [N m]", "peak torque per joint [N m]", "peak |squeeze| [N]", "max constraint violation [m, rad]"):
+        pd, boom = table[key]
+        assert boom == "n/a", (key, boom)
+        assert pd != "n/a" and not pd.startswith("0"), (key, pd)
+    data = np.load(out / "results.npz")
+    assert int(data["boom/metrics/samples"]) == 0
+    for key in ("peak_tau", "peak_squeeze", "max_violation"):
+        assert np.all(np.isnan(data[f"boom/metrics/{key}"])), key
+        assert np.all(np.isfinite(data[f"pd/metrics/{key}"])) and np.max(data[f"pd/metrics/{key}"]) > 0, key

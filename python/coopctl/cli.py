@@ -171,6 +171,25 @@ def settling_times(r: coopctl.SimResult) -> np.ndarray:
     return st if r.outcome == "completed" else np.full_like(st, np.nan)
 
 
+#: Metrics the core gives as 0 for a run with no plant step (a run that failed at
+#: t = 0): peaks, the largest violation and the mean control time over no samples.
+NO_STEP_METRICS = ("peak_tau", "peak_squeeze", "max_violation", "control_time")
+
+
+def reported_metrics(r: coopctl.SimResult) -> dict[str, Any]:
+    """The metrics coopctl reports, in the table and in results.npz: the core's
+    ``metrics``, with NaN (none) for the peak torques, the peak squeeze, the largest
+    constraint violation and the control time of a run with no plant step (failed at
+    t = 0), where the core says 0: the table read "peak torque 0", "peak |squeeze| 0",
+    "max constraint violation 0.00e+00" for a run that never moved."""
+    m = dict(r.metrics)
+    if r.steps == 0:
+        for k in NO_STEP_METRICS:
+            if k in m:
+                m[k] = np.full(np.shape(m[k]), np.nan) if np.ndim(m[k]) else float("nan")
+    return m
+
+
 def _vec(v: Any, fmt: str = "{:g}") -> str:
     return "[" + ", ".join(fmt.format(float(x)) for x in np.asarray(v).ravel()) + "]"
 
@@ -275,10 +294,11 @@ def metrics_table(result: scn.ScenarioResult, shortened: bool = False) -> list[s
         row(f"settling time {n} [s]", [_num(settling_times(r.result)[j]) for r in runs])
     row("torque variation, largest joint [N m/s]", [_num(np.max(r.result.metrics["torque_variation"])) for r in runs])
     row("torque chatter, largest joint [N m/s]", [_num(np.max(r.result.metrics["torque_chatter"])) for r in runs])
-    row("peak torque, largest joint [N m]", [_num(np.max(r.result.metrics["peak_tau"])) for r in runs])
-    row("peak torque per joint [N m]", [_vec(r.result.metrics["peak_tau"], "{:.3g}") for r in runs])
-    row("peak |squeeze| [N]", [_num(r.result.metrics["peak_squeeze"]) for r in runs])
-    row("max constraint violation [m, rad]", [f"{r.result.metrics['max_violation']:.2e}" for r in runs])
+    reported = [reported_metrics(r.result) for r in runs]  # none for a run without a step
+    row("peak torque, largest joint [N m]", [_num(np.max(m["peak_tau"])) for m in reported])
+    row("peak torque per joint [N m]", ["n/a" if np.all(np.isnan(m["peak_tau"])) else _vec(m["peak_tau"], "{:.3g}") for m in reported])
+    row("peak |squeeze| [N]", [_num(m["peak_squeeze"]) for m in reported])
+    row("max constraint violation [m, rad]", [_num(m["max_violation"], "{:.2e}") for m in reported])
     row("simulated time [s]", [f"{r.result.steps * r.result.config['plant_step']:.4g}" for r in runs])
     row("run time [s]", [f"{r.wall_time:.3f}" for r in runs])
     return lines
@@ -356,7 +376,7 @@ def write_npz(result: scn.ScenarioResult, out: Path) -> Path:
             # that np.load needs no pickle.
             arrays[f"{run.label}/gains/{k}"] = a if a.dtype != object else np.asarray(repr(v), dtype=str)
         arrays[f"{run.label}/diagnostic_names"] = np.asarray(r.diagnostic_names, dtype=str)
-        for k, v in r.metrics.items():
+        for k, v in reported_metrics(r).items():  # NaN, not 0, for the peaks of a run without a step
             arrays[f"{run.label}/metrics/{k}"] = np.asarray(v)
         arrays[f"{run.label}/metrics/settling_time"] = settling_times(r)  # a run that stopped has not settled
     path = out / "results.npz"
