@@ -510,3 +510,38 @@ def test_the_estimates_legend_hides_no_data(plots, paper_short) -> None:
         for ax in fig.axes:
             assert not box.overlaps(ax.get_tightbbox(renderer)), (label, ax.get_title())
         plots.plt.close(fig)
+
+
+def test_a_run_without_rows_keeps_the_comparison_figures_and_is_named_in_them(plots, tmp_path: Path, monkeypatch) -> None:
+    """One run that failed at t = 0 (no logged rows: an adaptive law whose gains overflow
+    its first update) dropped compare_*, tracking_error and squeeze for every controller,
+    silently. They are drawn with the runs that have rows, and their legends name the
+    run that has none."""
+    base = dataclasses.replace(scn.load(ROOT / "examples" / "pd_quick.toml"), duration=0.05)
+    boom = scn.ControllerSpec(kind="adaptive", label="boom", gains={"a": 1e160}, expect="fails")
+    result = scn.run_scenario(dataclasses.replace(base, controllers=(boom, base.controllers[0])))
+    empty, full = result.runs
+    assert len(empty.result) == 0 and empty.result.outcome == "failed" and len(full.result) > 0
+    figs = {}
+
+    def keep(fig, path):
+        figs[path.name] = fig
+        return path
+
+    monkeypatch.setattr(plots, "_save", keep)
+    with matplotlib.rc_context({"figure.max_open_warning": 0}):
+        plots.write_figures(result, tmp_path)
+    coords = full.result.free_coordinates
+    for name in [f"compare_{c}.png" for c in coords] + ["tracking_error.png", "squeeze.png"]:
+        assert name in figs, sorted(figs)
+        fig = figs[name]
+        entries = [t.get_text() for t in fig.legends[0].get_texts()]
+        assert "boom (failed at 0 s, no logged rows)" in entries and full.label in entries, (name, entries)
+        for ax in (a for a in fig.axes if a.get_visible()):
+            (line,) = [l for l in ax.lines if l.get_label() == full.label]
+            assert len(line.get_xdata()) == len(full.result)
+            assert ax.get_xlim() == pytest.approx((0.0, base.duration))
+    desired = [l for l in figs["compare_z.png"].axes[0].lines if l.get_label() == "desired"]
+    assert len(desired[0].get_xdata()) == len(full.result)  # the path of a run with rows
+    for f in figs.values():
+        matplotlib.pyplot.close(f)

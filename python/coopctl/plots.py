@@ -192,11 +192,21 @@ def _legend_below(fig: Figure, ax: Axes, *, ncol: int, fontsize: float = 8) -> A
 
 
 def _legend_label(run: RunResult) -> str:
-    """A run's name in a legend of several runs, with where it failed if it did."""
-    t = _failure_at(run.result)
-    if t is not None:
-        return f"{run.label} (failed at {t:.3g} s)"
-    return run.label
+    """A run's name in a legend of several runs, with where it failed if it did, and
+    "no logged rows" for a run that has none (failed at its start): its entry is the
+    only sign of it in the figure."""
+    r = run.result
+    t = _failure_at(r)
+    notes = [f"failed at {t:.3g} s"] if t is not None else []
+    if len(r) == 0:
+        notes.append("no logged rows")
+    return f"{run.label} ({', '.join(notes)})" if notes else run.label
+
+
+def _with_rows(runs: Sequence[RunResult]) -> RunResult:
+    """The first of ``runs`` that has logged rows (the figures of several runs take the
+    desired path and the coordinates from it)."""
+    return next((run for run in runs if len(run.result) > 0), runs[0])
 
 
 def paper_figure_number(run: RunResult, scenario_name: str, coordinate: str) -> int | None:
@@ -234,9 +244,10 @@ def tracking_figure(
 
 
 def overlay_figure(runs: tuple[RunResult, ...], coordinate: str, scenario_name: str = "") -> Figure:
-    """One free coordinate of every controller over the desired path."""
+    """One free coordinate of every controller over the desired path (a run without
+    logged rows is named in the legend only)."""
     fig, ax = plt.subplots(figsize=(7.0, 4.8))
-    first = runs[0].result
+    first = _with_rows(runs).result
     j = first.free_coordinates.index(coordinate)
     ax.plot(first.t, first.xi_d[:, j], "--", label="desired", **DESIRED_STYLE)
     for k, run in enumerate(runs):
@@ -273,8 +284,8 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
     """Tracking error xi - xi_d of every controller, one panel per free coordinate, in mm
     and mrad on a symmetric-log axis. Each panel is linear only within a band below the
     smallest run's typical error (at most 1 um or 1 urad, at least 1e-9 of them), which
-    the panel's label gives."""
-    names = runs[0].result.free_coordinates
+    the panel's label gives. A run without logged rows is named in the legend only."""
+    names = _with_rows(runs).result.free_coordinates
     cols = 2
     rows = (len(names) + 1) // 2
     fig, axes = plt.subplots(rows, cols, figsize=(10, 3.0 * rows + 0.5), squeeze=False)
@@ -726,7 +737,9 @@ def write_figures(result: ScenarioResult, out_dir: str | Path, fmt: str = "png")
             paths.append(_save(estimates_figure(run), out / f"estimates_{slug}.{fmt}"))
         if run.result.diagnostics.shape[1] > 0 and len(run.result) > 0:
             paths.append(_save(diagnostics_figure(run), out / f"diagnostics_{slug}.{fmt}"))
-    if runs and all(len(r.result) > 0 for r in runs):
+    # The comparisons are drawn when any run has rows; a run without (failed at its
+    # start) says so in their legends (one such run dropped them for every controller).
+    if any(len(r.result) > 0 for r in runs):
         for coord in runs[0].result.free_coordinates:
             paths.append(_save(overlay_figure(runs, coord, name), out / f"compare_{coord}.{fmt}"))
         paths.append(_save(error_figure(runs, name), out / f"tracking_error.{fmt}"))
