@@ -545,3 +545,31 @@ def test_a_run_without_rows_keeps_the_comparison_figures_and_is_named_in_them(pl
     assert len(desired[0].get_xdata()) == len(full.result)  # the path of a run with rows
     for f in figs.values():
         matplotlib.pyplot.close(f)
+
+
+def _labelled_ticks(ax) -> list[str]:  # type: ignore[no-untyped-def]
+    """The y tick labels of ``ax`` in view, drawn."""
+    ax.figure.canvas.draw()
+    lo, hi = ax.get_ylim()
+    return [t.get_text() for t, v in zip(ax.get_yticklabels(), ax.get_yticks()) if lo <= v <= hi and t.get_text()]
+
+
+@pytest.mark.parametrize("controllers", [2, 1])
+def test_an_error_panel_within_one_decade_has_readable_ticks(plots, controllers: int) -> None:
+    """pd_quick's x error (3 -> 0.8 -> 1.6 mm) stays within a decade: its symlog panel had
+    the single tick 10^0, and with one controller none. Every panel has at least three
+    labelled ticks in view, and the panels that span decades keep their powers of ten."""
+    s = scn.load(ROOT / "examples" / "pd_quick.toml")
+    s = dataclasses.replace(s, controllers=s.controllers[:controllers])
+    result = scn.run_scenario(s)
+    fig = plots.error_figure(result.runs)
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    for ax in panels:
+        labels = _labelled_ticks(ax)
+        assert len(labels) >= 3, (ax.get_ylabel(), labels)
+        assert ax.get_yscale() == "symlog"
+    x = _labelled_ticks(panels[0])
+    assert all("10^" not in t for t in x) and "1" in x, x
+    roll = _labelled_ticks(panels[2])  # roll: 10 mrad down through zero to -1 mrad
+    assert any("10^" in t for t in roll), roll
+    plots.plt.close(fig)

@@ -280,6 +280,27 @@ def _linthresh(errors: list[np.ndarray]) -> float:
     return float(10.0 ** np.clip(np.floor(np.log10(min(typical))), -9, -3))
 
 
+def _readable_symlog_ticks(ax: Axes, least: int = 3) -> None:
+    """Readable y ticks on a symmetric-log panel whose data stay within about a decade:
+    its decade ticks leave one label in view (pd_quick's x error, 3 -> 0.8 -> 1.6 mm,
+    had only 10^0) or none (one run between two powers of ten). Such a panel gets
+    "nice" plain numbers instead (1, 1.5, 2, ...), at least ``least`` of them; a panel
+    spanning decades keeps its powers of ten."""
+    from matplotlib.ticker import FixedLocator, FuncFormatter, MaxNLocator, NullLocator
+
+    lo, hi = ax.get_ylim()
+    if not (np.isfinite(lo) and np.isfinite(hi)) or hi <= lo:
+        return
+    if sum(lo <= t <= hi for t in ax.get_yticks()) >= least:
+        return
+    ticks = [t for t in MaxNLocator(nbins=6, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi) if lo <= t <= hi]
+    if len(ticks) < 2:
+        return
+    ax.yaxis.set_major_locator(FixedLocator(ticks))
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:.3g}"))
+    ax.yaxis.set_minor_locator(NullLocator())
+
+
 def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure:
     """Tracking error xi - xi_d of every controller, one panel per free coordinate, in mm
     and mrad on a symmetric-log axis. Each panel is linear only within a band below the
@@ -300,6 +321,7 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
         _time_axis(ax, runs)
         linthresh = _linthresh(errors)
         ax.set_yscale("symlog", linthresh=linthresh)
+        _readable_symlog_ticks(ax)
         ax.set_xlabel("time t [s]")
         ax.set_ylabel(f"{name} error [{unit}]")
         ax.text(0.01, 0.01, f"linear within ±{linthresh:.0e}", transform=ax.transAxes, fontsize=7, color="0.4", va="bottom")
