@@ -533,6 +533,21 @@ def test_each_scenario_directory_keeps_its_own_sibling_modules(tmp_path) -> None
     assert "helper_sib_for_test" not in sys.modules and "law_sib_for_test" not in sys.modules
 
 
+def test_a_module_named_like_the_standard_librarys_beside_a_scenario_leaves_it_alone(tmp_path) -> None:
+    # The directory's names were set aside whoever's they were: a random.py or types.py
+    # beside a scenario took the standard library's module out of sys.modules.
+    import random
+    import types
+
+    for name in ("random", "types", "json"):
+        (tmp_path / f"{name}.py").write_text("MINE = True\n")
+    (tmp_path / "uses_random_for_test.py").write_text("import random\n\ndef f():\n    return random.random\n")
+    before = {n: sys.modules[n] for n in ("random", "types", "json") if n in sys.modules}
+    got = scn.load_callable("uses_random_for_test:f", str(tmp_path))()
+    assert got is random.random  # an imported library module is the library's, as for a script
+    assert {n: sys.modules.get(n) for n in before} == before and sys.modules["types"] is types
+
+
 def test_a_module_that_loads_another_as_it_is_imported_does_not_hang(tmp_path) -> None:
     # The directory lock was held across the import: load_callable inside the module's
     # own import waited for itself forever.

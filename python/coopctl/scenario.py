@@ -1748,12 +1748,32 @@ def _mtime(module: Any) -> int | None:
         return None
 
 
+def _library_prefixes() -> tuple[str, ...]:
+    import site
+
+    places = {sys.prefix, sys.base_prefix, sys.exec_prefix, sys.base_exec_prefix}
+    try:
+        places.update(site.getsitepackages())
+        places.add(site.getusersitepackages())
+    except AttributeError:  # a virtualenv's old site module
+        pass
+    return tuple(os.path.join(os.path.abspath(p), "") for p in places if p)
+
+
+def _library_module(module: Any) -> bool:
+    """A module of the standard library or an installed package (or a built-in one):
+    not one of the user's files."""
+    f = _module_file(module)
+    return f is None or f.startswith(_library_prefixes())
+
+
 def _import_from_directory(directory: str, module_name: str) -> Any:
     """``module_name`` imported from ``directory``, or None if nothing there has its
     top-level name. While it imports, the names of the directory's modules are the
-    directory's own (its earlier imports of them, or fresh ones: the process's modules
-    of those names are set aside and put back after), so the module and what it imports
-    from beside it are this directory's; they are kept apart for the next load. A module
+    directory's own (its earlier imports of them, or fresh ones: the user's modules of
+    those names, another directory's, are set aside and put back after; the standard
+    library's and installed packages' stay), so the module and what it imports from
+    beside it are this directory's; they are kept apart for the next load. A module
     already imported from this very directory under its name (a script beside the
     scenario did ``import mylaw``) is that module; a file edited since it was loaded is
     loaded again."""
@@ -1771,7 +1791,14 @@ def _import_from_directory(directory: str, module_name: str) -> Any:
         if any(_mtime(m) != t for m, t in own.values()):
             own.clear()
         belongs = lambda n: n.partition(".")[0] in names  # noqa: E731
-        displaced = {n: m for n, m in sys.modules.items() if belongs(n)}
+        # Set aside the module asked for (the scenario names the file beside it, a
+        # code.py too) and the user's own modules of the directory's names (another
+        # directory's helper.py); the standard library's and installed packages' other
+        # names stay, as they do for a script beside a random.py, which Python too lets
+        # shadow only what is not imported yet.
+        displaced = {
+            n: m for n, m in sys.modules.items() if belongs(n) and (n.partition(".")[0] == top or not _library_module(m))
+        }
         for n in displaced:
             del sys.modules[n]
         sys.modules.update({n: m for n, (m, _) in own.items()})
@@ -1780,10 +1807,10 @@ def _import_from_directory(directory: str, module_name: str) -> Any:
             return importlib.import_module(module_name)
         finally:
             sys.path.remove(where)
-            loaded = {n: m for n, m in sys.modules.items() if belongs(n)}
+            loaded = {n: m for n, m in sys.modules.items() if belongs(n) and inside(m)}
             for n in loaded:
                 del sys.modules[n]
-            own.update({n: (m, _mtime(m)) for n, m in loaded.items() if inside(m) or n in own})
+            own.update({n: (m, _mtime(m)) for n, m in loaded.items()})
             sys.modules.update(displaced)
 
 
