@@ -283,24 +283,66 @@ def test_each_controller_has_one_colour_in_every_figure_and_the_robots_none_of_t
     assert len({(rgb(l.get_color()), l.get_linestyle()) for l in robots}) == 2
 
 
+def _assert_one_legend_outside_every_axes(fig, name: str) -> None:  # type: ignore[no-untyped-def]
+    """``fig`` has one legend, a figure legend within the figure, outside the area of
+    every visible axes (ticks and labels included), and no axes has one of its own."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    assert not [ax for ax in fig.axes if ax.get_legend() is not None], name
+    (legend,) = fig.legends
+    box = legend.get_window_extent(renderer)
+    assert box.y0 >= 0 and box.x0 >= 0 and box.x1 <= fig.bbox.width, name
+    for ax in fig.axes:
+        if ax.get_visible():
+            assert not box.overlaps(ax.get_tightbbox(renderer)), (name, ax.get_title())
+
+
 def test_legends_sit_outside_every_axes(plots, paper_short, figures_of_a_run) -> None:
     """No legend covers data: the tracking-error figure's legends sat in the middle of
     the x, z and roll panels (the sampled law's curve near 1e-1 mm hidden from 0.7 to
-    2.5 s). Each figure of several runs, and each tracking and torque figure, has one
+    2.5 s), and the diagnostics figures' four legends over their panels' curves. Each
+    figure of several runs, and each tracking, torque and diagnostics figure, has one
     legend, outside the area of every axes (ticks and labels included)."""
-    names = [n for n in figures_of_a_run if n.startswith(("track_", "compare_", "torques_")) or n in ("tracking_error.png", "squeeze.png")]
-    assert len(names) == 4 * 4 + 4 + 4 + 2
+    names = [
+        n for n in figures_of_a_run
+        if n.startswith(("track_", "compare_", "torques_", "diagnostics_")) or n in ("tracking_error.png", "squeeze.png")
+    ]
+    assert len(names) == 4 * 4 + 4 + 4 + 2 + 3
     for name in names:
-        fig = figures_of_a_run[name]
-        fig.canvas.draw()
-        renderer = fig.canvas.get_renderer()
-        assert not [ax for ax in fig.axes if ax.get_legend() is not None], name
+        _assert_one_legend_outside_every_axes(figures_of_a_run[name], name)
+
+
+def test_the_diagnostics_legend_names_every_series_once_each_in_its_own_colour(plots, paper_short) -> None:
+    """The four panels' legends, now one below them: every series is named, and no two
+    series share a colour and style (a blue in the legend was both eta_hat and
+    ||sigma||)."""
+    rgb = matplotlib.colors.to_rgb
+    for run in paper_short.runs[1:]:
+        fig = plots.diagnostics_figure(run)
         (legend,) = fig.legends
-        box = legend.get_window_extent(renderer)
-        assert box.y0 >= 0 and box.x0 >= 0 and box.x1 <= fig.bbox.width, name
-        for ax in fig.axes:
-            if ax.get_visible():
-                assert not box.overlaps(ax.get_tightbbox(renderer)), (name, ax.get_title())
+        drawn = [l for ax in fig.axes for l in ax.lines if not l.get_label().startswith("_")]
+        assert [t.get_text() for t in legend.get_texts()] == [l.get_label() for l in drawn]
+        assert len(drawn) == 8
+        assert len({(rgb(l.get_color()), l.get_linestyle()) for l in drawn}) == len(drawn), run.label
+        plots.plt.close(fig)
+
+
+def test_the_benchmark_figure_legend_hides_no_error_curve(plots, paper_short, tmp_path: Path, monkeypatch) -> None:
+    """bench-control's case figure kept its legend inside the orientation panel
+    (loc="best", over some controller's curve): one legend below both panels, naming
+    every controller."""
+    figs = []
+
+    def keep(fig, path):
+        figs.append(fig)
+        return path
+
+    monkeypatch.setattr(plots, "_save", keep)
+    plots.benchmark_case_figure("paper", paper_short, tmp_path / "paper.png")
+    (fig,) = figs
+    _assert_one_legend_outside_every_axes(fig, "paper.png")
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == [run.label for run in paper_short.runs]
+    plots.plt.close(fig)
 
 
 def test_every_figure_of_a_run_spans_the_scenarios_duration(plots, paper_short, figures_of_a_run) -> None:

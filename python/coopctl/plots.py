@@ -177,12 +177,18 @@ def _failure_note(ax: Axes, run: RunResult, color: str = "red", label: bool = Tr
                     transform=ax.get_xaxis_transform(), fontsize=8, clip_on=True)
 
 
-def _legend_below(fig: Figure, ax: Axes, *, ncol: int, fontsize: float = 8) -> Any:
-    """One legend for the whole figure (``ax``'s entries), in a band below every axes,
-    where it hides no data: a legend inside the axes covered curves (the sampled law's
-    error near 1e-1 mm behind it from 0.7 to 2.5 s). Lays the figure out with the band
-    kept free and returns the legend."""
-    handles, labels = ax.get_legend_handles_labels()
+def _legend_below(fig: Figure, ax: Axes | Sequence[Axes], *, ncol: int, fontsize: float = 8) -> Any:
+    """One legend for the whole figure (the entries of ``ax``, or of each axes of a
+    sequence in turn, a label once), in a band below every axes, where it hides no
+    data: a legend inside the axes covered curves (the sampled law's error near 1e-1 mm
+    behind it from 0.7 to 2.5 s). Lays the figure out with the band kept free and
+    returns the legend."""
+    handles, labels = [], []
+    for a in ([ax] if isinstance(ax, Axes) else ax):
+        for h, label in zip(*a.get_legend_handles_labels()):
+            if label not in labels:
+                handles.append(h)
+                labels.append(label)
     rows = -(-len(labels) // ncol)
     band = (0.08 + rows * 1.6 * fontsize / 72) / fig.get_figheight()  # a row: 1.6 font heights, in inches
     fig.tight_layout(rect=(0, band, 1, 1))
@@ -528,27 +534,31 @@ def diagnostics_figure(run: RunResult) -> Figure:
         units = [f"{u} on {', '.join(cs)}" for u, cs in (("N s/m", pos), ("N m s/rad", rot)) if cs]
         ax.set_ylabel("g [" + ("; ".join(units) if units else "N s/m or N m s/rad") + "]", fontsize=8)
         ax.set_title("robust gain g and its sampled limit", fontsize=10)
-    ax.semilogy(r.t, d[:, col[gain]], label=f"{gain}: {what}", linewidth=1.2)
+    # One legend below the panels for all of them: each series has its own colour
+    # (Dark2, none of the controllers'; the limit red), since inside the panels the
+    # legends covered data (the gain panel's over the gain's rise, the Lyapunov
+    # panel's over V_eps).
+    c = iter(JOINT_COLORS)
+    ax.semilogy(r.t, d[:, col[gain]], label=f"{gain}: {what}", linewidth=1.2, color=next(c))
     ax.semilogy(r.t, d[:, col[gain + "_limit"]], "--", color="red", label=f"{gain}_limit: {limit}", linewidth=1.0)
     ax = axes[0][1]
-    ax.plot(r.t, d[:, col["eta_hat"]], label="eta_hat", linewidth=1.2)
-    ax.plot(r.t, d[:, col["eps"]], label="eps", linewidth=1.0)
+    ax.plot(r.t, d[:, col["eta_hat"]], label="eta_hat", linewidth=1.2, color=next(c))
+    ax.plot(r.t, d[:, col["eps"]], label="eps", linewidth=1.0, color=next(c))
     ax.set_title("bound estimate eta_hat = S theta_hat, and eps", fontsize=10)
     ax = axes[1][0]
-    ax.semilogy(r.t, np.linalg.norm(d[:, sig], axis=1), label="||sigma||", linewidth=1.2)
-    ax.semilogy(r.t, np.linalg.norm(d[:, u0], axis=1), label="||u0||", linewidth=1.0)
+    ax.semilogy(r.t, np.linalg.norm(d[:, sig], axis=1), label="||sigma||", linewidth=1.2, color=next(c))
+    ax.semilogy(r.t, np.linalg.norm(d[:, u0], axis=1), label="||u0||", linewidth=1.0, color=next(c))
     ax.set_title("filtered error and robust force", fontsize=10)
     ax = axes[1][1]
-    ax.semilogy(r.t, d[:, col["V_sigma"]], label="V_sigma = 1/2 sigma^T M_hat sigma", linewidth=1.2)
-    ax.semilogy(r.t, np.maximum(d[:, col["V_eps"]], 1e-300), label="V_eps = eps / k_eps", linewidth=1.0)
+    ax.semilogy(r.t, d[:, col["V_sigma"]], label="V_sigma = 1/2 sigma^T M_hat sigma", linewidth=1.2, color=next(c))
+    ax.semilogy(r.t, np.maximum(d[:, col["V_eps"]], 1e-300), label="V_eps = eps / k_eps", linewidth=1.0, color=next(c))
     ax.set_title("Lyapunov function (59), parts without the true bound", fontsize=10)
     for ax in axes.ravel():
         ax.set_xlabel("time t [s]")
         ax.grid(True, alpha=0.3)
         _failure_note(ax, run)
-        ax.legend(fontsize=8)
     fig.suptitle(f"{run.label}: adaptive-robust internals")
-    fig.tight_layout()
+    _legend_below(fig, list(axes.ravel()), ncol=2)  # a column of two panels each
     return fig
 
 
@@ -574,9 +584,10 @@ def benchmark_case_figure(case: str, result: ScenarioResult, path: Path) -> Path
         ax.set_xlabel("time t [s]")
         ax.set_ylabel(unit)
         ax.grid(True, which="both", alpha=0.3)
-    axes[1].legend(fontsize=8, loc="best")
     fig.suptitle(f"benchmark case {case}: {result.scenario.description}", fontsize=10)
-    fig.tight_layout()
+    # Below the panels, where it hides no error curve (inside, "best" still sat over
+    # some controller's hold-phase error).
+    _legend_below(fig, axes[1], ncol=max(1, min(len(axes[1].get_legend_handles_labels()[1]), 4)))
     return _save(fig, path)
 
 
