@@ -113,7 +113,28 @@ def test_the_error_axis_is_linear_only_below_every_runs_typical_error(plots, pap
             e = 1e3 * np.abs(run.result.error_history[:, j])
             tail = e[len(e) // 2 :]
             assert linthresh <= max(np.median(tail), 1e-9), (run.label, j, linthresh)
-        assert any(f"±{linthresh:.0e}" in t.get_text() for t in ax.texts)
+        assert f"±{linthresh:.0e}" in ax.get_title()
+
+
+def test_the_linear_band_note_overlaps_no_data(plots, paper_short) -> None:
+    """The "linear within ±1e-05" note sat in each error panel's bottom-left corner,
+    over the curves that start there (the z, roll and pitch errors start near their
+    panels' bottom). It is written once per panel, outside the area of every axes, where
+    no curve is drawn."""
+    from matplotlib.text import Text
+
+    fig = plots.error_figure(paper_short.runs)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    panels = [ax for ax in fig.axes if ax.get_visible()]
+    notes = [t for t in fig.findobj(Text) if "linear within" in t.get_text() and t.get_visible()]
+    assert len(notes) == len(panels), [t.get_text() for t in notes]
+    for note in notes:
+        box = note.get_window_extent(renderer)
+        assert box.y0 >= 0 and box.x0 >= 0 and box.x1 <= fig.bbox.width and box.y1 <= fig.bbox.height
+        for ax in panels:
+            assert not box.overlaps(ax.get_window_extent(renderer)), (note.get_text(), ax.get_ylabel())
+    plots.plt.close(fig)
 
 
 def test_estimates_are_labelled(plots, paper_short) -> None:

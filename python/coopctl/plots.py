@@ -311,7 +311,7 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
     """Tracking error xi - xi_d of every controller, one panel per free coordinate, in mm
     and mrad on a symmetric-log axis. Each panel is linear only within a band below the
     smallest run's typical error (at most 1 um or 1 urad, at least 1e-9 of them), which
-    the panel's label gives. A run without logged rows is named in the legend only."""
+    the panel's title gives. A run without logged rows is named in the legend only."""
     names = _with_rows(runs).result.free_coordinates
     cols = 2
     rows = (len(names) + 1) // 2
@@ -330,7 +330,9 @@ def error_figure(runs: tuple[RunResult, ...], scenario_name: str = "") -> Figure
         _readable_symlog_ticks(ax)
         ax.set_xlabel("time t [s]")
         ax.set_ylabel(f"{name} error [{unit}]")
-        ax.text(0.01, 0.01, f"linear within ±{linthresh:.0e}", transform=ax.transAxes, fontsize=7, color="0.4", va="bottom")
+        # The linear band in the panel's title, above the axes: in their bottom-left
+        # corner it sat over the curves that start there (z, roll and pitch errors).
+        ax.set_title(f"{name} error (symmetric log, linear within ±{linthresh:.0e} {unit})", fontsize=8, color="0.3")
         ax.grid(True, alpha=0.3)
     for j in range(len(names), rows * cols):
         axes[j // cols][j % cols].set_visible(False)
