@@ -867,6 +867,27 @@ def test_disturbance_and_noise_specs_made_in_python_keep_the_readers_rules(make,
         make()
 
 
+def test_a_paper_term_made_in_python_has_the_readers_default_amplitude() -> None:
+    """DisturbanceSpec(kind="paper") had amplitude 0.0, no disturbance, where the same
+    term read from TOML without an amplitude has 0.1: a term not given one now takes
+    the kind's default (DISTURBANCE_KINDS, the reader's) and reads back equal."""
+    read = scn.loads(scn.Scenario.paper().to_toml() + '\n[[disturbance.terms]]\nkind = "paper"\n').disturbance_terms
+    made = scn.DisturbanceSpec(kind="paper")
+    assert read == (made,) and made.amplitude == 0.1 == scn.DISTURBANCE_KINDS["paper"][1]["amplitude"]
+    assert scn.DisturbanceSpec(kind="paper", amplitude=None) == made
+    assert scn.DisturbanceSpec(kind="paper", amplitude=0.0).amplitude == 0.0  # an explicit 0 stays
+    for term in (made, scn.DisturbanceSpec(kind="paper", amplitude=0.0), scn.DisturbanceSpec(kind="noise", std=0.1, bandwidth=5.0)):
+        s = dataclasses.replace(scn.Scenario.paper(), disturbance_terms=(term,))
+        assert scn.loads(s.to_toml()) == s, term
+    # The kinds that need one (the reader requires it) say so instead of running 0.
+    for kind in ("sinusoid", "step"):
+        with pytest.raises(scn.ScenarioError, match=rf"^DisturbanceSpec: amplitude: is required for a {kind} term"):
+            scn.DisturbanceSpec(kind=kind, frequency=1.0) if kind == "sinusoid" else scn.DisturbanceSpec(kind=kind, at=1.0)
+    # A kind change needs only the new kind's fields (None: amplitude not given).
+    noise = dataclasses.replace(scn.DisturbanceSpec(kind="step", amplitude=1.0, at=0.0), kind="noise", amplitude=None, std=0.1, bandwidth=5.0)
+    assert noise == scn.DisturbanceSpec(kind="noise", std=0.1, bandwidth=5.0) and noise.amplitude is None
+
+
 def test_a_disturbance_term_with_numpy_values_writes_and_reads_back() -> None:
     term = scn.DisturbanceSpec(kind="step", amplitude=np.full(10, 0.5), at=np.float64(0.25))
     assert term.amplitude == (0.5,) * 10 and term.at == 0.25 and type(term.at) is float

@@ -823,10 +823,12 @@ class DisturbanceSpec:
     ``noise``: std (N m), bandwidth (Hz), seed. Amplitudes and std are one number for
     every joint or one per joint. The fields are checked where the term is made, by the
     ``[[disturbance.terms]]`` reader's rules; the fields of other kinds keep their
-    defaults."""
+    defaults. ``amplitude=None`` (the default) is "not given", as a missing key is to
+    the reader: a paper term's is then ``DISTURBANCE_KINDS``' 0.1, the reader's (it
+    was 0.0, no disturbance at all), and a sinusoid or step term needs one."""
 
     kind: str
-    amplitude: JointValue = 0.0
+    amplitude: JointValue | None = None
     frequency: float = 0.0
     phase: float = 0.0
     at: float = 0.0
@@ -839,11 +841,17 @@ class DisturbanceSpec:
         # fields() and to_toml raised KeyError; a field of another kind, which to_toml
         # does not write, is refused (it would not come back).
         _check_fields(self, {"kind": _rule_disturbance_kind})
-        _check_fields(self, _DISTURBANCE_RULES[self.kind])
         required, optional = DISTURBANCE_KINDS[self.kind]
+        if self.amplitude is None:  # not given: the kind's default, where the reader has one
+            if "amplitude" in required:
+                raise ScenarioError(f"DisturbanceSpec: amplitude: is required for a {self.kind} term")
+            if "amplitude" in optional:
+                object.__setattr__(self, "amplitude", optional["amplitude"])
+        _check_fields(self, _DISTURBANCE_RULES[self.kind])
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            if f.name != "kind" and f.name not in (*required, *optional) and not (isinstance(v, (int, float)) and v == f.default):
+            unset = v is None or (isinstance(v, (int, float)) and v == f.default)
+            if f.name != "kind" and f.name not in (*required, *optional) and not unset:
                 raise ScenarioError(
                     f"DisturbanceSpec: {f.name}: is not a key of a {self.kind} term (its keys: {', '.join((*required, *optional))}), got {v!r}"
                 )
@@ -1151,7 +1159,7 @@ def loads(text: str, source: str = "<string>", directory: str | os.PathLike[str]
             r.fail("disturbance", "amplitude", "is given but kind is 'none'")
         amplitude = 0.0
     elif dkind == "paper":
-        amplitude = r.number(dist, "disturbance", "amplitude", 0.1)
+        amplitude = r.number(dist, "disturbance", "amplitude", DISTURBANCE_KINDS["paper"][1]["amplitude"])
     else:
         r.fail("disturbance", "kind", f"must be 'none' or 'paper', got {dkind!r}")
     terms = r.disturbance_terms(dist.get("terms"), system_spec.joints)
