@@ -1004,6 +1004,28 @@ def test_a_trajectory_spec_refuses_a_duration_or_dt_its_kind_does_not_take() -> 
     assert scn.loads(s.to_toml()) == s
 
 
+def test_a_trajectory_kind_change_needs_only_none_for_the_old_kinds_fields() -> None:
+    """None is "not given" for duration and dt as for the row fields: a quintic over 2 s
+    became a hold only with duration set back to the default 4.0 (None was a TypeError).
+    None is the reader's default for a key left out, and the spec reads back equal."""
+    t = scn.Scenario.paper().trajectory
+    q = dataclasses.replace(t, duration=2.0)
+    held = dataclasses.replace(q, kind="hold", end=None, duration=None)
+    assert held == scn.TrajectorySpec(kind="hold", start=t.start) and held.duration == 4.0 and held.dt == 0.01
+    s = dataclasses.replace(scn.Scenario.paper(), trajectory=held)
+    assert scn.loads(s.to_toml()) == s
+    assert scn.loads(s.to_toml()).trajectory == scn.TrajectorySpec(kind="hold", start=t.start, duration=None, dt=None)
+    assert dataclasses.replace(q, duration=None).duration == 4.0 and dataclasses.replace(q, dt=None) == q
+    # and back, with the new kind's fields only
+    assert dataclasses.replace(held, kind="quintic", end=t.end) == dataclasses.replace(t, duration=4.0)
+    c = scn.TrajectorySpec(kind="callable", start=t.start, callable="m:f", duration=2.0, dt=0.05)
+    assert dataclasses.replace(c, kind="quintic", callable=None, end=t.end, dt=None) == dataclasses.replace(t, duration=2.0)
+    # A callable trajectory's duration is required, as the reader requires it.
+    with pytest.raises(scn.ScenarioError, match=r"^TrajectorySpec: duration: is required for a callable trajectory"):
+        dataclasses.replace(q, kind="callable", end=None, callable="m:f", duration=None)
+    assert scn.TrajectorySpec(kind="callable", start=t.start, callable="m:f", duration=2.0).dt == 0.01
+
+
 @pytest.mark.parametrize(
     ("gains", "error", "message"),
     [

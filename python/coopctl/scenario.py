@@ -442,6 +442,12 @@ _TRAJECTORY_KEYS = {
 }
 
 
+#: The defaults of a trajectory's ``duration`` (s) and ``dt`` (s), for a key not given
+#: (the reader's and ``TrajectorySpec``'s, where None is "not given"); a callable
+#: trajectory has no default duration (the span it is sampled over).
+_TRAJECTORY_DEFAULTS = {"duration": 4.0, "dt": 0.01}
+
+
 def _not_a_trajectory_key(kind: str) -> str:
     return f"is not a key of a {kind} trajectory (its keys: kind, {', '.join(_TRAJECTORY_KEYS[kind])})"
 
@@ -456,12 +462,16 @@ class TrajectorySpec:
     (``coopctl.Trajectory.from_callable``: sampled every ``dt`` s over ``duration``).
     ``start`` is where the plant starts (plus the initial error). The fields are checked
     where the spec is made, by the ``[trajectory]`` reader's rules (rows stored as tuples
-    of floats; the keys of another kind left at their defaults)."""
+    of floats; the keys of another kind left at their defaults). None is "not given",
+    for ``duration`` and ``dt`` too: the default (4 s, 0.01 s), as a missing key is to
+    the reader (which requires a callable's duration), so that a kind change needs only
+    None for the old kind's fields, e.g. ``replace(q, kind="hold", end=None,
+    duration=None)``."""
 
     start: Pose
     end: Pose | None = None
-    #: s, the time of the motion (it then rests at ``end``).
-    duration: float = 4.0
+    #: s, the time of the motion (it then rests at ``end``); None: 4 s.
+    duration: float | None = None
     kind: str = "quintic"
     #: via: the via-point poses and their times (s).
     points: tuple[Pose, ...] = ()
@@ -470,9 +480,9 @@ class TrajectorySpec:
     t: tuple[float, ...] = ()
     xi: tuple[tuple[float, ...], ...] = ()
     #: callable: ``"module:attribute"`` of ``f(t) -> xi`` (or ``(xi, xi_dot, xi_ddot)``)
-    #: and its sampling step (s).
+    #: and its sampling step (s; None: 0.01 s).
     callable: str | None = None
-    dt: float = 0.01
+    dt: float | None = None
 
     def __post_init__(self) -> None:
         # An unknown kind ran a quintic, and a missing field failed late (AssertionError,
@@ -483,6 +493,13 @@ class TrajectorySpec:
                 object.__setattr__(self, name, ())
         if self.kind not in TRAJECTORY_KINDS:
             raise ScenarioError(f"TrajectorySpec: kind: must be one of {', '.join(TRAJECTORY_KINDS)}, got {self.kind!r}")
+        # None: not given, the default (duration=None was a TypeError, and a kind change
+        # had to know to set the old kind's duration back to 4.0).
+        if self.kind == "callable" and self.duration is None:
+            raise ScenarioError("TrajectorySpec: duration: is required for a callable trajectory (the span it is sampled over, s)")
+        for name, default in _TRAJECTORY_DEFAULTS.items():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default)
         _check_fields(self, {"start": _rule_pose, "end": _rule_pose, "duration": _rule_positive, "dt": _rule_positive}, optional=("end",))
         needs = {"quintic": ("end",), "via": ("points", "times"), "sampled": ("t", "xi"), "callable": ("callable",)}
         for name in needs.get(self.kind, ()):
@@ -499,11 +516,11 @@ class TrajectorySpec:
             _check_fields(self, {"t": _rule_numbers(len(self.xi))})
         _check_fields(self, {"callable": _rule_target}, optional=("callable",))
         # A key of another kind: to_toml drops it (or writes one loads refuses).
-        # (duration and dt have defaults: another kind's must keep them.)
+        # (duration and dt have defaults: another kind's must keep them, or be None.)
         own = _TRAJECTORY_KEYS[self.kind]
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            unset = _unset(v) or (f.name in ("duration", "dt") and v == f.default)
+            unset = _unset(v) or (f.name in _TRAJECTORY_DEFAULTS and v == _TRAJECTORY_DEFAULTS[f.name])
             if f.name != "kind" and f.name not in own and not unset:
                 raise ScenarioError(f"TrajectorySpec: {f.name}: {_not_a_trajectory_key(self.kind)}, got {v!r}")
 
@@ -1458,8 +1475,8 @@ class _Reader:
             if "duration" not in tr:
                 self.fail(sec, "duration", "is required for a callable trajectory (the span it is sampled over, s)")
         return TrajectorySpec(
-            kind=kind, start=start, end=end, duration=self.positive(tr, sec, "duration", 4.0),
-            points=points, times=times, t=ts, xi=xi, callable=target, dt=self.positive(tr, sec, "dt", 0.01),
+            kind=kind, start=start, end=end, duration=self.positive(tr, sec, "duration", None),
+            points=points, times=times, t=ts, xi=xi, callable=target, dt=self.positive(tr, sec, "dt", None),
         )
 
     def string(self, t: Mapping[str, Any], section: str, key: str, default: str) -> str:
