@@ -463,7 +463,7 @@ class Law:
         objs = [scn.load_callable("samename_law_for_test:Law", s.directory) for s in order]
         assert objs[0] is not objs[1]
         assert [o(coopctl.DualArm.paper(), "x").gains["here"] for o in objs] == [s.name[1] for s in order]
-    assert sys.path == path_before and "samename_law_for_test" not in sys.modules
+    assert sys.path == path_before and "samename_law_for_test" not in sys.modules  # kept under private names
     with pytest.raises(ModuleNotFoundError, match=r"No module named 'samename_law_for_test' \(looked in sys.path, '"):
         scn.load_callable("samename_law_for_test:Law", None)
 
@@ -518,19 +518,30 @@ def law(t, m, r):
     assert [r.result.outcome for r in res.runs] == ["completed", "completed"], [r.result.error for r in res.runs]
 
 
-def test_each_scenario_directory_keeps_its_own_sibling_modules(tmp_path) -> None:
-    """A law importing a helper beside it: the second directory's law got the first
-    directory's helper (only the top-level module was kept apart), and the helper was
-    left in sys.modules for everyone."""
+def test_a_law_whose_sibling_the_process_has_from_elsewhere_is_refused_naming_both(tmp_path) -> None:
+    """A law importing a helper beside it: the second directory's law silently got the
+    first directory's helper (Python keeps one module per name; only the top-level
+    module is loaded under a private name per directory). Now that load is refused,
+    naming both files, rather than run with another directory's code; a law whose
+    helper is its own directory's, or not yet taken, loads."""
     for here in ("A", "B"):
         d = tmp_path / here
         d.mkdir()
         (d / "helper_sib_for_test.py").write_text(f"VALUE = {here!r}\n")
-        (d / "law_sib_for_test.py").write_text("import helper_sib_for_test\n\ndef f():\n    return helper_sib_for_test.VALUE\n")
-    for order in (("A", "B"), ("B", "A")):
-        for here in order:
-            assert scn.load_callable("law_sib_for_test:f", str(tmp_path / here))() == here
-    assert "helper_sib_for_test" not in sys.modules and "law_sib_for_test" not in sys.modules
+        (d / "law_sib_for_test.py").write_text(
+            "import helper_sib_for_test\n\n\ndef f():\n    from helper_sib_for_test import VALUE\n    return VALUE\n"
+        )
+    try:
+        f = scn.load_callable("law_sib_for_test:f", str(tmp_path / "A"))
+        assert f() == "A"
+        with pytest.raises(ImportError, match=r"B/law_sib_for_test\.py imports 'helper_sib_for_test', which lies beside it, but this process already has a module 'helper_sib_for_test' from .*A/helper_sib_for_test\.py"):
+            scn.load_callable("law_sib_for_test:f", str(tmp_path / "B"))
+        assert f() == "A"  # and a function importing its sibling at run time finds it
+        # A second module of A using the same helper: its own directory's, loaded.
+        (tmp_path / "A" / "law2_sib_for_test.py").write_text("import helper_sib_for_test\n\ndef f():\n    return helper_sib_for_test.VALUE\n")
+        assert scn.load_callable("law2_sib_for_test:f", str(tmp_path / "A"))() == "A"
+    finally:
+        sys.modules.pop("helper_sib_for_test", None)
 
 
 def test_a_module_named_like_the_standard_librarys_beside_a_scenario_leaves_it_alone(tmp_path) -> None:
@@ -581,25 +592,38 @@ def test_a_module_beside_a_scenario_is_loaded_once_and_again_when_edited(tmp_pat
     (other / "edited2_for_test.py").write_text("WHO = 'first'\n")
     assert scn.load_callable("edited2_for_test:WHO", str(other)) == "first"
     import os
-    import time
 
-    (other / "edited2_for_test.py").write_text("WHO = 'second, edited'\n")
-    st = os.stat(other / "edited2_for_test.py")
-    os.utime(other / "edited2_for_test.py", ns=(st.st_atime_ns, st.st_mtime_ns + 2_000_000_000))  # a later mtime, whatever the clock's grain
-    assert scn.load_callable("edited2_for_test:WHO", str(other)) == "second, edited"
+    for who in ("second", "thirdd"):  # the same size, within the same second: a .pyc would pass as fresh
+        st = os.stat(other / "edited2_for_test.py")
+        (other / "edited2_for_test.py").write_text(f"WHO = {who!r}\n")
+        os.utime(other / "edited2_for_test.py", ns=(st.st_atime_ns, st.st_mtime_ns + 1))
+        assert scn.load_callable("edited2_for_test:WHO", str(other)) == who
 
 
-def test_a_package_beside_a_scenario_imports_itself_by_its_own_name(tmp_path) -> None:
-    # Loaded under a private name, `from pkg import h` inside it failed with "No module
-    # named 'pkg'", and a missing submodule was named by the private name.
+def test_a_module_that_raises_as_it_is_imported_is_a_scenario_error_naming_it(tmp_path) -> None:
+    # A ZeroDivisionError (or sys.exit) at import escaped run_batch and coopctl run as a
+    # raw traceback (only ImportError and AttributeError were named).
+    (tmp_path / "raises_at_import_for_test.py").write_text("X = 1 / 0\n")
+    (tmp_path / "exits_at_import_for_test.py").write_text("import sys\nsys.exit('bad config')\n")
+    for module, raised in (("raises_at_import_for_test", "ZeroDivisionError"), ("exits_at_import_for_test", "SystemExit")):
+        spec = scn.ControllerSpec(kind="python", callable=f"{module}:Law")
+        s = dataclasses.replace(scn.Scenario.paper(), duration=0.02, controllers=(spec,), directory=str(tmp_path))
+        with pytest.raises(scn.ScenarioError, match=rf"callable = '{module}:Law': its module raised {raised} as it was imported"):
+            scn.run_batch([s])
+
+
+def test_a_package_beside_a_scenario_loads_with_its_submodules(tmp_path) -> None:
+    # A namespace package beside a scenario was "not found"; a missing submodule was named
+    # by its private name. (A package loads under a private name: it imports itself
+    # relatively, `from . import h`.)
     pkg = tmp_path / "pkg_self_for_test"
     pkg.mkdir()
     (pkg / "__init__.py").write_text("H = 3\n")
-    (pkg / "absimp.py").write_text("from pkg_self_for_test import H\n\ndef f():\n    return H\n")
+    (pkg / "relimp.py").write_text("from . import H\n\ndef f():\n    return H\n")
     ns = tmp_path / "ns_for_test"
     ns.mkdir()
     (ns / "law.py").write_text("def f():\n    return 'ns'\n")
-    assert scn.load_callable("pkg_self_for_test.absimp:f", str(tmp_path))() == 3
+    assert scn.load_callable("pkg_self_for_test.relimp:f", str(tmp_path))() == 3
     assert scn.load_callable("ns_for_test.law:f", str(tmp_path))() == "ns"
     with pytest.raises(ModuleNotFoundError, match=r"No module named 'pkg_self_for_test\.nosuch'"):
         scn.load_callable("pkg_self_for_test.nosuch:f", str(tmp_path))

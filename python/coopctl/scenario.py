@@ -1727,48 +1727,36 @@ def build_system(scenario: Scenario) -> coopctl.DualArm:
     return system if scenario.gravity == system.gravity else system.with_gravity(scenario.gravity)
 
 
-#: Each directory's own modules (its files and packages, under their own names, and
-#: what they imported from it), by absolute directory, with their files' mtimes: two
-#: scenarios with a ``mylaw.py`` (or a ``helper.py`` their laws import) beside each run
-#: each their own, where one ``sys.modules["mylaw"]`` ran the first one found for both.
-_DIRECTORY_MODULES: dict[str, dict[str, tuple[Any, int | None]]] = {}
-#: Re-entrant: a module that loads another with ``load_callable`` as it is imported.
-_DIRECTORY_LOCK = threading.RLock()
-
-
-def _directory_names(where: str, top: str) -> set[str]:
-    """The top-level names the modules and packages in ``where`` import as: its module
-    files, its packages (``__init__.py``), and ``top`` if it is a directory there (a
-    namespace package; other plain directories, ``docs/`` or ``tests/``, are not
-    modules)."""
-    import importlib.machinery
-
-    suffixes = tuple(importlib.machinery.all_suffixes())
-    names = set()
-    try:
-        entries = list(os.scandir(where))
-    except OSError:
-        return names
-    for e in entries:
-        name = e.name.partition(".")[0]
-        if not name.isidentifier():
-            continue
-        if e.is_file() and e.name.endswith(suffixes):
-            names.add(name)
-        elif e.is_dir() and (name == top or os.path.isfile(os.path.join(e.path, "__init__.py"))):
-            names.add(name)
-    return names
+#: Modules loaded from a scenario's directory (or the current one), by (directory,
+#: top-level name), with their file's mtime: each directory's own copy under a private
+#: name, so that two scenarios with a ``mylaw.py`` each run their own (one
+#: ``sys.modules["mylaw"]`` ran the first one found for both); an edited file is loaded
+#: again.
+_DIRECTORY_MODULES: dict[tuple[str, str], tuple[Any, int | None]] = {}
+#: One lock per (directory, name), taken only while that module loads (a global lock
+#: held across a user's import deadlocked against a module that loads another as it
+#: loads); _KEY_LOCKS_LOCK guards the table for an instant.
+_KEY_LOCKS: dict[tuple[str, str], threading.RLock] = {}
+_KEY_LOCKS_LOCK = threading.Lock()
 
 
 def _module_file(module: Any) -> str | None:
     f = getattr(module, "__file__", None) or next(iter(getattr(module, "__path__", None) or []), None)
-    return os.path.abspath(f) if isinstance(f, str) else None
+    return os.path.realpath(f) if isinstance(f, str) else None
 
 
-def _mtime(module: Any) -> int | None:
-    f = getattr(module, "__file__", None)
+def _module_home(module: Any) -> str | None:
+    """The directory a module was imported from (a package's: the one holding it)."""
+    f = _module_file(module)
+    if f is None:
+        return None
+    home = os.path.dirname(f)
+    return os.path.dirname(home) if getattr(module, "__path__", None) is not None else home
+
+
+def _mtime(path: str | None) -> int | None:
     try:
-        return os.stat(f).st_mtime_ns if isinstance(f, str) else None
+        return os.stat(path).st_mtime_ns if path else None
     except OSError:
         return None
 
@@ -1782,7 +1770,7 @@ def _library_prefixes() -> tuple[str, ...]:
         places.add(site.getusersitepackages())
     except AttributeError:  # a virtualenv's old site module
         pass
-    return tuple(os.path.join(os.path.abspath(p), "") for p in places if p)
+    return tuple(os.path.join(os.path.realpath(p), "") for p in places if p)
 
 
 def _library_module(module: Any) -> bool:
@@ -1792,51 +1780,112 @@ def _library_module(module: Any) -> bool:
     return f is None or f.startswith(_library_prefixes())
 
 
+def _sibling_conflict(where: str, top: str, origin: str) -> str | None:
+    """Why a module about to load from ``where`` would run another file than the one
+    beside it, or None: it imports a module that lies beside it, but the process
+    already has a user module of that name from elsewhere (another scenario's directory,
+    the current one), and Python keeps one module per name. Read from the file's own
+    import statements (those inside functions too)."""
+    import ast
+
+    try:
+        with open(origin, "rb") as fh:
+            tree = ast.parse(fh.read(), origin)
+    except (OSError, SyntaxError, ValueError):
+        return None  # its import says what is wrong with it
+    imported = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            imported.update(a.name.partition(".")[0] for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            imported.add(node.module.partition(".")[0])
+    for name in sorted(imported - {top}):
+        here = os.path.join(where, name)
+        if not (os.path.isfile(here + ".py") or os.path.isdir(here)):
+            continue
+        other = sys.modules.get(name)
+        if other is None or _library_module(other) or _module_home(other) == where:
+            continue
+        return (
+            f"{os.path.join(where, os.path.basename(origin))} imports {name!r}, which lies beside it, but this process "
+            f"already has a module {name!r} from {_module_file(other)}: Python keeps one module per name, so it would "
+            "run that one; rename one of the two (or run these scenarios in separate processes)"
+        )
+    return None
+
+
 def _import_from_directory(directory: str, module_name: str) -> Any:
-    """``module_name`` imported from ``directory``, or None if nothing there has its
-    top-level name. While it imports, the names of the directory's modules are the
-    directory's own (its earlier imports of them, or fresh ones: the user's modules of
-    those names, another directory's, are set aside and put back after; the standard
-    library's and installed packages' stay), so the module and what it imports from
-    beside it are this directory's; they are kept apart for the next load. A module
-    already imported from this very directory under its name (a script beside the
-    scenario did ``import mylaw``) is that module; a file edited since it was loaded is
-    loaded again."""
-    where = os.path.abspath(directory)
-    top = module_name.partition(".")[0]
-    inside = lambda m: (f := _module_file(m)) is not None and f.startswith(where + os.sep)  # noqa: E731
-    with _DIRECTORY_LOCK:
-        names = _directory_names(where, top)
-        if top not in names:
+    """``module_name`` imported from ``directory`` alone, or None if it is not there. The
+    top-level module or package is loaded under a private name (kept per directory, and
+    loaded again when its file changes, from its source); its own imports of modules
+    beside it see ``directory`` on ``sys.path`` while it loads, and one that the process
+    already has from another file is refused rather than run in its place. A module the
+    process already imported from that very directory under its name (a script beside
+    the scenario did ``import mylaw``) is that module."""
+    import hashlib
+    import importlib.machinery
+    import importlib.util
+
+    top, _, rest = module_name.partition(".")
+    where = os.path.realpath(directory)
+    current = sys.modules.get(top)
+    if current is not None and _module_home(current) == where:
+        return importlib.import_module(module_name)
+    with _KEY_LOCKS_LOCK:
+        lock = _KEY_LOCKS.setdefault((where, top), threading.RLock())
+    with lock:
+        found = importlib.machinery.PathFinder.find_spec(top, [where])
+        if found is None:
             return None
-        current = sys.modules.get(top)
-        if current is not None and inside(current):
-            return importlib.import_module(module_name)
-        own = _DIRECTORY_MODULES.setdefault(where, {})
-        if any(_mtime(m) != t for m, t in own.values()):
-            own.clear()
-        belongs = lambda n: n.partition(".")[0] in names  # noqa: E731
-        # Set aside the module asked for (the scenario names the file beside it, a
-        # code.py too) and the user's own modules of the directory's names (another
-        # directory's helper.py); the standard library's and installed packages' other
-        # names stay, as they do for a script beside a random.py, which Python too lets
-        # shadow only what is not imported yet.
-        displaced = {
-            n: m for n, m in sys.modules.items() if belongs(n) and (n.partition(".")[0] == top or not _library_module(m))
-        }
-        for n in displaced:
-            del sys.modules[n]
-        sys.modules.update({n: m for n, (m, _) in own.items()})
-        sys.path.insert(0, where)
-        try:
-            return importlib.import_module(module_name)
-        finally:
-            sys.path.remove(where)
-            loaded = {n: m for n, m in sys.modules.items() if belongs(n) and inside(m)}
-            for n in loaded:
-                del sys.modules[n]
-            own.update({n: (m, _mtime(m)) for n, m in loaded.items()})
-            sys.modules.update(displaced)
+        cached = _DIRECTORY_MODULES.get((where, top))
+        if found.origin is None:
+            # A namespace package (a directory without __init__.py): nothing to run,
+            # its submodules load through its path.
+            if cached is None:
+                private = f"_coopctl_scenario_{hashlib.sha1(where.encode()).hexdigest()[:12]}_{top}"
+                spec = importlib.machinery.ModuleSpec(private, None, is_package=True)
+                spec.submodule_search_locations = list(found.submodule_search_locations or [])
+                sys.modules[private] = importlib.util.module_from_spec(spec)
+                cached = _DIRECTORY_MODULES[(where, top)] = (sys.modules[private], None)
+            module = cached[0]
+            return importlib.import_module(f"{module.__name__}.{rest}") if rest else module
+        if cached is not None and cached[1] == _mtime(found.origin):
+            module = cached[0]
+        else:
+            problem = _sibling_conflict(where, top, found.origin) if found.origin.endswith(".py") else None
+            if problem is not None:
+                raise ImportError(problem, name=top, path=found.origin)
+            private = f"_coopctl_scenario_{hashlib.sha1(where.encode()).hexdigest()[:12]}_{top}"
+            spec = importlib.util.spec_from_file_location(private, found.origin, submodule_search_locations=found.submodule_search_locations)
+            if spec is None or spec.loader is None:
+                return None
+            module = importlib.util.module_from_spec(spec)
+            sys.modules[private] = module
+            sys.path.insert(0, where)
+            try:
+                if found.origin.endswith(".py"):
+                    # From the source itself: a cached .pyc of an edited file of the same
+                    # size within the same second would run the old code.
+                    with open(found.origin, "rb") as fh:
+                        code = compile(fh.read(), found.origin, "exec")
+                    exec(code, module.__dict__)
+                else:
+                    spec.loader.exec_module(module)
+            except BaseException:
+                sys.modules.pop(private, None)
+                raise
+            finally:
+                sys.path.remove(where)
+            _DIRECTORY_MODULES[(where, top)] = (module, _mtime(found.origin))
+    if not rest:
+        return module
+    try:
+        return importlib.import_module(f"{module.__name__}.{rest}")
+    except ModuleNotFoundError as exc:
+        if exc.name is None or not exc.name.startswith(module.__name__):
+            raise
+        real = top + exc.name[len(module.__name__) :]
+        raise ModuleNotFoundError(f"No module named {real!r} (in {where})", name=real) from None
 
 
 def load_callable(target: str, directory: str | None = None) -> Any:
@@ -1844,9 +1893,13 @@ def load_callable(target: str, directory: str | None = None) -> Any:
     module is looked for in ``directory`` first (a scenario's: ``Scenario.directory``;
     the module beside a scenario is the one it means, whatever else is on ``sys.path``:
     the same file however coopctl is launched), then on ``sys.path``, then in the
-    current directory; each directory's copy is its own, so two scenarios with a
-    same-named module beside each run each their own. A ``target`` that is not such a
-    string raises ``TypeError`` (not a str) or ``ValueError``."""
+    current directory; each directory's copy of the module named is its own (under a
+    private name), so two scenarios with a same-named module beside each run each their
+    own, and it is loaded again when its file changes. The modules it imports are
+    Python's, one per name: one beside it that the process already has from another
+    file is refused (``ImportError`` naming both) rather than run in its place. A
+    ``target`` that is not such a string raises ``TypeError`` (not a str) or
+    ``ValueError``."""
     try:
         _rule_target(target)
     except _Invalid as exc:
@@ -1888,6 +1941,8 @@ def build_python_controller(scenario: Scenario, spec: ControllerSpec, belief: co
         obj = load_callable(spec.callable, scenario.directory)
     except (ImportError, AttributeError) as exc:
         raise ScenarioError(f"{where}: callable = {spec.callable!r} cannot be loaded: {exc}") from None
+    except (Exception, SystemExit) as exc:  # the module raised as it was imported: its bug, named
+        raise ScenarioError(f"{where}: callable = {spec.callable!r}: its module raised {type(exc).__name__} as it was imported: {exc}") from exc
     if isinstance(obj, type):
         try:
             obj = obj(belief, **dict(spec.gains))
@@ -1946,6 +2001,8 @@ def build_trajectory(scenario: Scenario, system: coopctl.DualArm) -> coopctl.Tra
             f = load_callable(t.callable, scenario.directory)
         except (ImportError, AttributeError) as exc:
             raise ScenarioError(f"{where} = {t.callable!r} cannot be loaded: {exc}") from None
+        except (Exception, SystemExit) as exc:  # the module raised as it was imported
+            raise ScenarioError(f"{where} = {t.callable!r}: its module raised {type(exc).__name__} as it was imported: {exc}") from exc
         if not callable(f):
             raise ScenarioError(f"{where}: {t.callable} is not callable as f(t)")
         return coopctl.Trajectory.from_callable(f, t.duration, dt=t.dt)
@@ -1977,11 +2034,11 @@ def _note_run(exc: BaseException, scenario: Scenario, spec: ControllerSpec) -> N
 
 
 #: One lock per Python controller object that runs share (a module-level instance or
-#: function a ``callable`` names, not a class each run instantiates), with the object
-#: kept: runs of it on a thread pool take turns instead of failing with BusyError.
-_SHARED_CONTROLLERS: dict[int, tuple[Any, threading.Lock]] = {}
-
-
+#: a bound method's instance a ``callable`` names, not a class each run instantiates),
+#: by id, with a weak reference to the object where it takes one (an object of a
+#: reloaded module is let go): runs of it on a thread pool take turns instead of
+#: failing with BusyError.
+_SHARED_CONTROLLERS: dict[int, tuple[Callable[[], Any], threading.Lock]] = {}
 _SHARED_CONTROLLERS_LOCK = threading.Lock()
 
 
@@ -1990,6 +2047,7 @@ def _shared_controller_lock(controller: Any) -> threading.Lock | contextlib.null
     rule, ``pylaw::Claim``): a bound method's instance, any other callable object itself;
     a plain function carries no state and is not claimed, so its runs need no turns."""
     import types
+    import weakref
 
     if isinstance(controller, types.MethodType):
         owner = controller.__self__
@@ -1997,10 +2055,15 @@ def _shared_controller_lock(controller: Any) -> threading.Lock | contextlib.null
         return contextlib.nullcontext()
     else:
         owner = controller
+    key = id(owner)
     with _SHARED_CONTROLLERS_LOCK:
-        entry = _SHARED_CONTROLLERS.get(id(owner))
-        if entry is None or entry[0] is not owner:
-            entry = _SHARED_CONTROLLERS[id(owner)] = (owner, threading.Lock())
+        entry = _SHARED_CONTROLLERS.get(key)
+        if entry is None or entry[0]() is not owner:
+            try:
+                ref: Callable[[], Any] = weakref.ref(owner, lambda _: _SHARED_CONTROLLERS.pop(key, None))
+            except TypeError:  # no weak references: kept
+                ref = lambda: owner  # noqa: E731
+            entry = _SHARED_CONTROLLERS[key] = (ref, threading.Lock())
     return entry[1]
 
 
