@@ -559,6 +559,62 @@ def test_a_module_named_like_the_standard_librarys_beside_a_scenario_leaves_it_a
     assert {n: sys.modules.get(n) for n in before} == before and sys.modules["types"] is types
 
 
+def test_a_directory_module_loads_as_python_would_load_it(tmp_path) -> None:
+    """Cases a tester found in the loader: annotations came back as strings (the loader's
+    own `from __future__ import annotations` was inherited); a namespace package or a
+    symlinked file beside the law, imported by two of its laws, was refused as another
+    directory's; a package's submodule could not import a module beside the package; an
+    import under `if TYPE_CHECKING:`, which never runs, was refused."""
+    import os
+
+    d = tmp_path / "d"
+    d.mkdir()
+    (d / "annotated_for_test.py").write_text("def f(x: int) -> int:\n    return x\n")
+    assert scn.load_callable("annotated_for_test:f", str(d)).__annotations__ == {"x": int, "return": int}
+    (d / "nsshared_for_test").mkdir()
+    (d / "nsshared_for_test" / "gains.py").write_text("K = 7\n")
+    (tmp_path / "real_common_for_test.py").write_text("C = 8\n")
+    os.symlink(tmp_path / "real_common_for_test.py", d / "linked_common_for_test.py")
+    for i in (1, 2):
+        (d / f"law{i}_ns_for_test.py").write_text(
+            "from nsshared_for_test.gains import K\nimport linked_common_for_test\n\ndef f():\n    return K + linked_common_for_test.C\n"
+        )
+    try:
+        assert scn.load_callable("law1_ns_for_test:f", str(d))() == 15
+        assert scn.load_callable("law2_ns_for_test:f", str(d))() == 15
+    finally:
+        for name in ("nsshared_for_test", "nsshared_for_test.gains", "linked_common_for_test"):
+            sys.modules.pop(name, None)
+    pkg = d / "subpkg_for_test"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (d / "besidepkg_for_test.py").write_text("B = 9\n")
+    (pkg / "laws.py").write_text("import besidepkg_for_test\n\ndef f():\n    return besidepkg_for_test.B\n")
+    try:
+        assert scn.load_callable("subpkg_for_test.laws:f", str(d))() == 9
+    finally:
+        sys.modules.pop("besidepkg_for_test", None)
+    # A helper the process has from elsewhere, imported only for type checking: not refused.
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "tchelper_for_test.py").write_text("X = 1\n")
+    (d / "tchelper_for_test.py").write_text("X = 2\n")
+    sys.path.insert(0, str(other))
+    try:
+        import tchelper_for_test  # noqa: F401
+
+        (d / "typed_for_test.py").write_text(
+            "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    import tchelper_for_test\n\ndef f():\n    return 3\n"
+        )
+        assert scn.load_callable("typed_for_test:f", str(d))() == 3
+        (d / "untyped_for_test.py").write_text("import tchelper_for_test\n")
+        with pytest.raises(ImportError, match=r"imports 'tchelper_for_test', which lies beside it"):
+            scn.load_callable("untyped_for_test:X", str(d))
+    finally:
+        sys.path.remove(str(other))
+        sys.modules.pop("tchelper_for_test", None)
+
+
 def test_a_module_that_loads_another_as_it_is_imported_does_not_hang(tmp_path) -> None:
     # The directory lock was held across the import: load_callable inside the module's
     # own import waited for itself forever.

@@ -1746,12 +1746,15 @@ def _module_file(module: Any) -> str | None:
 
 
 def _module_home(module: Any) -> str | None:
-    """The directory a module was imported from (a package's: the one holding it)."""
+    """The directory a module was imported from (a package's: the one holding it; a
+    namespace package's ``__path__`` is its own directory)."""
     f = _module_file(module)
     if f is None:
         return None
     home = os.path.dirname(f)
-    return os.path.dirname(home) if getattr(module, "__path__", None) is not None else home
+    if getattr(module, "__path__", None) is not None and not os.path.isdir(f):
+        return os.path.dirname(home)
+    return home
 
 
 def _mtime(path: str | None) -> int | None:
@@ -1780,31 +1783,47 @@ def _library_module(module: Any) -> bool:
     return f is None or f.startswith(_library_prefixes())
 
 
-def _sibling_conflict(where: str, top: str, origin: str) -> str | None:
-    """Why a module about to load from ``where`` would run another file than the one
-    beside it, or None: it imports a module that lies beside it, but the process
-    already has a user module of that name from elsewhere (another scenario's directory,
-    the current one), and Python keeps one module per name. Read from the file's own
-    import statements (those inside functions too)."""
+def _imported_names(origin: str) -> set[str]:
+    """The top-level module names a source file imports absolutely (in functions too;
+    not under ``if TYPE_CHECKING:``, which never runs)."""
     import ast
 
     try:
         with open(origin, "rb") as fh:
             tree = ast.parse(fh.read(), origin)
     except (OSError, SyntaxError, ValueError):
-        return None  # its import says what is wrong with it
+        return set()  # its import says what is wrong with it
+    skipped: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
+            skipped.update(id(n) for b in node.body for n in ast.walk(b))
     imported = set()
     for node in ast.walk(tree):
+        if id(node) in skipped:
+            continue
         if isinstance(node, ast.Import):
             imported.update(a.name.partition(".")[0] for a in node.names)
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
             imported.add(node.module.partition(".")[0])
-    for name in sorted(imported - {top}):
+    return imported
+
+
+def _sibling_conflict(where: str, top: str, origin: str) -> str | None:
+    """Why a module about to load from ``where`` would run another file than the one
+    beside it, or None: it imports a module that lies beside it, but the process
+    already has a user module of that name from elsewhere (another scenario's directory,
+    the current one), and Python keeps one module per name. Read from the file's own
+    import statements (those inside functions too)."""
+    for name in sorted(_imported_names(origin) - {top}):
         here = os.path.join(where, name)
-        if not (os.path.isfile(here + ".py") or os.path.isdir(here)):
+        beside = here + ".py" if os.path.isfile(here + ".py") else here if os.path.isdir(here) else None
+        if beside is None:
             continue
         other = sys.modules.get(name)
         if other is None or _library_module(other) or _module_home(other) == where:
+            continue
+        mine = os.path.realpath(beside if not os.path.isfile(os.path.join(here, "__init__.py")) else os.path.join(here, "__init__.py"))
+        if _module_file(other) == mine:  # the same file, reached through a link
             continue
         return (
             f"{os.path.join(where, os.path.basename(origin))} imports {name!r}, which lies beside it, but this process "
@@ -1847,8 +1866,7 @@ def _import_from_directory(directory: str, module_name: str) -> Any:
                 spec.submodule_search_locations = list(found.submodule_search_locations or [])
                 sys.modules[private] = importlib.util.module_from_spec(spec)
                 cached = _DIRECTORY_MODULES[(where, top)] = (sys.modules[private], None)
-            module = cached[0]
-            return importlib.import_module(f"{module.__name__}.{rest}") if rest else module
+            return _submodule(cached[0], where, top, rest)
         if cached is not None and cached[1] == _mtime(found.origin):
             module = cached[0]
         else:
@@ -1865,20 +1883,34 @@ def _import_from_directory(directory: str, module_name: str) -> Any:
             try:
                 if found.origin.endswith(".py"):
                     # From the source itself: a cached .pyc of an edited file of the same
-                    # size within the same second would run the old code.
+                    # size within the same second would run the old code. (Without this
+                    # file's own __future__ imports: dont_inherit.)
                     with open(found.origin, "rb") as fh:
-                        code = compile(fh.read(), found.origin, "exec")
+                        code = compile(fh.read(), found.origin, "exec", dont_inherit=True)
                     exec(code, module.__dict__)
                 else:
                     spec.loader.exec_module(module)
+                # Checked again after it ran: another thread's load, its directory on
+                # sys.path at the same time, may have given it that directory's module.
+                problem = _sibling_conflict(where, top, found.origin) if found.origin.endswith(".py") else None
+                if problem is not None:
+                    raise ImportError(problem, name=top, path=found.origin)
             except BaseException:
                 sys.modules.pop(private, None)
-                raise
-            finally:
                 sys.path.remove(where)
+                raise
+            sys.path.remove(where)
             _DIRECTORY_MODULES[(where, top)] = (module, _mtime(found.origin))
+        return _submodule(module, where, top, rest)
+
+
+def _submodule(module: Any, where: str, top: str, rest: str) -> Any:
+    """``module`` (a directory's, under its private name) or its submodule ``rest``,
+    imported with the directory on sys.path while it loads, as its package had; a
+    missing one is named as written, not by the private name."""
     if not rest:
         return module
+    sys.path.insert(0, where)
     try:
         return importlib.import_module(f"{module.__name__}.{rest}")
     except ModuleNotFoundError as exc:
@@ -1886,6 +1918,8 @@ def _import_from_directory(directory: str, module_name: str) -> Any:
             raise
         real = top + exc.name[len(module.__name__) :]
         raise ModuleNotFoundError(f"No module named {real!r} (in {where})", name=real) from None
+    finally:
+        sys.path.remove(where)
 
 
 def load_callable(target: str, directory: str | None = None) -> Any:
