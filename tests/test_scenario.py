@@ -963,8 +963,21 @@ def test_a_paper_term_made_in_python_has_the_readers_default_amplitude() -> None
     for kind in ("sinusoid", "step"):
         with pytest.raises(scn.ScenarioError, match=rf"^DisturbanceSpec: amplitude: is required for a {kind} term"):
             scn.DisturbanceSpec(kind=kind, frequency=1.0) if kind == "sinusoid" else scn.DisturbanceSpec(kind=kind, at=1.0)
-    # A kind change needs only the new kind's fields (None: amplitude not given).
-    noise = dataclasses.replace(scn.DisturbanceSpec(kind="step", amplitude=1.0, at=0.0), kind="noise", amplitude=None, std=0.1, bandwidth=5.0)
+    # Every key the reader requires is required here too (a sinusoid made without a
+    # frequency ran at 0 Hz, a step without `at` stepped at t = 0, noise without a
+    # bandwidth failed in the core), and a kind's optional keys take its defaults.
+    for make, key in (
+        (lambda: scn.DisturbanceSpec(kind="sinusoid", amplitude=1.0), "frequency"),
+        (lambda: scn.DisturbanceSpec(kind="step", amplitude=1.0), "at"),
+        (lambda: scn.DisturbanceSpec(kind="noise", std=0.1), "bandwidth"),
+        (lambda: scn.DisturbanceSpec(kind="noise", bandwidth=5.0), "std"),
+    ):
+        with pytest.raises(scn.ScenarioError, match=rf"^DisturbanceSpec: {key}: is required for a"):
+            make()
+    sine = scn.DisturbanceSpec(kind="sinusoid", amplitude=1.0, frequency=2.0)
+    assert sine.phase == 0.0 and scn.DisturbanceSpec(kind="noise", std=0.1, bandwidth=5.0).seed == 0
+    # A kind change gives the new kind's fields and None for the old kind's.
+    noise = dataclasses.replace(scn.DisturbanceSpec(kind="step", amplitude=1.0, at=0.0), kind="noise", amplitude=None, at=None, std=0.1, bandwidth=5.0)
     assert noise == scn.DisturbanceSpec(kind="noise", std=0.1, bandwidth=5.0) and noise.amplitude is None
 
 

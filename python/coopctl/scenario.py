@@ -840,18 +840,19 @@ class DisturbanceSpec:
     ``noise``: std (N m), bandwidth (Hz), seed. Amplitudes and std are one number for
     every joint or one per joint. The fields are checked where the term is made, by the
     ``[[disturbance.terms]]`` reader's rules; the fields of other kinds keep their
-    defaults. ``amplitude=None`` (the default) is "not given", as a missing key is to
-    the reader: a paper term's is then ``DISTURBANCE_KINDS``' 0.1, the reader's (it
-    was 0.0, no disturbance at all), and a sinusoid or step term needs one."""
+    defaults. Every field's default, None, is "not given", as a missing key is to the
+    reader: an optional key then takes ``DISTURBANCE_KINDS``' default, the reader's (a
+    paper term's amplitude 0.1: it was 0.0, no disturbance at all), and a required one
+    is refused (a sinusoid made without a frequency ran at 0 Hz)."""
 
     kind: str
     amplitude: JointValue | None = None
-    frequency: float = 0.0
-    phase: float = 0.0
-    at: float = 0.0
-    std: JointValue = 0.0
-    bandwidth: float = 0.0
-    seed: int = 0
+    frequency: float | None = None
+    phase: float | None = None
+    at: float | None = None
+    std: JointValue | None = None
+    bandwidth: float | None = None
+    seed: int | None = None
 
     def __post_init__(self) -> None:
         # The [[disturbance.terms]] reader's rules: an unknown kind was accepted and
@@ -859,16 +860,16 @@ class DisturbanceSpec:
         # does not write, is refused (it would not come back).
         _check_fields(self, {"kind": _rule_disturbance_kind})
         required, optional = DISTURBANCE_KINDS[self.kind]
-        if self.amplitude is None:  # not given: the kind's default, where the reader has one
-            if "amplitude" in required:
-                raise ScenarioError(f"DisturbanceSpec: amplitude: is required for a {self.kind} term")
-            if "amplitude" in optional:
-                object.__setattr__(self, "amplitude", optional["amplitude"])
+        for name in required:
+            if getattr(self, name) is None:
+                raise ScenarioError(f"DisturbanceSpec: {name}: is required for a {self.kind} term")
+        for name, default in optional.items():  # not given: the kind's default, the reader's
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default)
         _check_fields(self, _DISTURBANCE_RULES[self.kind])
         for f in dataclasses.fields(self):
             v = getattr(self, f.name)
-            unset = v is None or (isinstance(v, (int, float)) and v == f.default)
-            if f.name != "kind" and f.name not in (*required, *optional) and not unset:
+            if f.name != "kind" and f.name not in (*required, *optional) and v is not None:
                 raise ScenarioError(
                     f"DisturbanceSpec: {f.name}: is not a key of a {self.kind} term (its keys: {', '.join((*required, *optional))}), got {v!r}"
                 )
