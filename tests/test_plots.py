@@ -259,9 +259,9 @@ def plots_slug(label: str) -> str:
     return plots._slug(label)
 
 
-@pytest.fixture()
-def figures_of_a_run(plots, paper_short, tmp_path: Path, monkeypatch):
-    """Every figure ``write_figures`` draws for ``paper_short``, by file name, unsaved."""
+def drawn_figures(plots, result, tmp_path: Path, monkeypatch) -> dict:
+    """Every figure ``write_figures`` draws for ``result``, by file name, kept open and
+    unsaved."""
     figs = {}
 
     def keep(fig, path):
@@ -270,7 +270,14 @@ def figures_of_a_run(plots, paper_short, tmp_path: Path, monkeypatch):
 
     monkeypatch.setattr(plots, "_save", keep)
     with matplotlib.rc_context({"figure.max_open_warning": 0}):  # some 34 figures, kept open
-        plots.write_figures(paper_short, tmp_path)
+        plots.write_figures(result, tmp_path)
+    return figs
+
+
+@pytest.fixture()
+def figures_of_a_run(plots, paper_short, tmp_path: Path, monkeypatch):
+    """Every figure ``write_figures`` draws for ``paper_short``, by file name, unsaved."""
+    figs = drawn_figures(plots, paper_short, tmp_path, monkeypatch)
     yield figs
     for f in figs.values():
         matplotlib.pyplot.close(f)
@@ -518,15 +525,7 @@ def test_every_controller_of_a_large_run_has_its_own_colour_and_line_style(plots
     pd = base.controllers[0]
     s = dataclasses.replace(base, controllers=tuple(dataclasses.replace(pd, label=f"c{k}") for k in range(11)))
     result = scn.run_scenario(s)
-    figs = {}
-
-    def keep(fig, path):
-        figs[path.name] = fig
-        return path
-
-    monkeypatch.setattr(plots, "_save", keep)
-    with matplotlib.rc_context({"figure.max_open_warning": 0}):
-        plots.write_figures(result, tmp_path)
+    figs = drawn_figures(plots, result, tmp_path, monkeypatch)
 
     def key(line):  # type: ignore[no-untyped-def]
         return rgb(line.get_color()), line._unscaled_dash_pattern
@@ -585,15 +584,7 @@ def test_a_run_without_rows_keeps_the_comparison_figures_and_is_named_in_them(pl
     result = scn.run_scenario(dataclasses.replace(base, controllers=(boom, base.controllers[0])))
     empty, full = result.runs
     assert len(empty.result) == 0 and empty.result.outcome == "failed" and len(full.result) > 0
-    figs = {}
-
-    def keep(fig, path):
-        figs[path.name] = fig
-        return path
-
-    monkeypatch.setattr(plots, "_save", keep)
-    with matplotlib.rc_context({"figure.max_open_warning": 0}):
-        plots.write_figures(result, tmp_path)
+    figs = drawn_figures(plots, result, tmp_path, monkeypatch)
     coords = full.result.free_coordinates
     for name in [f"compare_{c}.png" for c in coords] + ["tracking_error.png", "squeeze.png"]:
         assert name in figs, sorted(figs)

@@ -318,12 +318,11 @@ def _rule_label(v: Any) -> str:
 
 
 def _rule_squeeze(v: Any) -> float:
-    """A controller's target squeeze force (N)."""
-    if isinstance(v, bool) or not isinstance(v, numbers.Real):
-        raise _Invalid(f"must be a finite number of N, got {v!r}", type_error=True)
-    if not _finite(v):
-        raise _Invalid(f"must be a finite number of N, got {v!r}")
-    return float(v)
+    """A controller's target squeeze force (N): ``_rule_number``, its unit named."""
+    try:
+        return _rule_number(v)
+    except _Invalid as exc:
+        raise _Invalid(f"must be a finite number of N, got {v!r}", type_error=exc.type_error) from None
 
 
 def _rule_gains(v: Any) -> dict[str, Any]:

@@ -638,16 +638,11 @@ macro_rules! deref_frozen {
         }
     };
 }
+deref_frozen!(SystemArg, dual::PyDualArm);
 deref_frozen!(PayloadArg, payload::PyPayload);
 deref_frozen!(MeasurementArg, pylaw::PyMeasurement);
 deref_frozen!(ReferenceArg, pylaw::PyReference);
 
-impl std::ops::Deref for SystemArg<'_> {
-    type Target = dual::PyDualArm;
-    fn deref(&self) -> &dual::PyDualArm {
-        self.0.get()
-    }
-}
 
 impl<'py> std::ops::Deref for PlantArg<'py> {
     type Target = Bound<'py, dual::PyPlant>;
