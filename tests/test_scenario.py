@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
@@ -300,9 +301,7 @@ def test_run_batch_names_a_bad_executor(bad: object) -> None:
 @pytest.mark.parametrize(
     ("changes", "exc"),
     [
-        ({"initial_error": (0.0, 0.0, 5.0, 0.0, 0.0, 0.0)}, coopctl.UnreachableError),  # the plant cannot start there
         ({"controllers": (scn.ControllerSpec(kind="pd", gains={"nope": 1.0}),)}, scn.ScenarioError),  # the controller
-        ({"system_spec": scn.SystemSpec(plate_inertia=(-1.0, 1.0, 1.0))}, scn.ScenarioError),  # the system (the core refuses it)
     ],
 )
 def test_a_set_up_error_in_a_batch_names_its_scenario_and_controller(changes: dict, exc: type) -> None:
@@ -314,6 +313,30 @@ def test_a_set_up_error_in_a_batch_names_its_scenario_and_controller(changes: di
         scn.run_batch([good, bad])
     assert type(info.value) is exc
     assert f"in scenario 'bad7', controller '{bad.controllers[0].name}'" in info.value.__notes__
+
+
+@pytest.mark.parametrize(
+    ("changes", "field", "says"),
+    [
+        # The path starts where the arms reach; the initial error takes the plate out.
+        ({"initial_error": (0.0, 0.0, 5.0, 0.0, 0.0, 0.0)}, "initial_error", "start + error"),
+        # The path's own start is out of reach: that, not the error, is what to change.
+        ({"trajectory": scn.TrajectorySpec(kind="hold", start=(3.0, 0.0, 0.2, 0.15, 0.0, 0.0))}, "trajectory.start", "not one the arms can hold"),
+        ({"system_spec": scn.SystemSpec(plate_inertia=(-1.0, 1.0, 1.0))}, "system_spec", "plate"),  # the core refuses the system
+    ],
+)
+def test_a_scenario_made_in_python_is_refused_where_its_plant_could_not_be_built(changes: dict, field: str, says: str) -> None:
+    """The reader's start check (and the core's system check) hold for a scenario made
+    or changed in Python: refused where it is made, naming the field, not at its first
+    run. The same pose read from a file is refused by the reader."""
+    good = one_controller()
+    with pytest.raises(scn.ScenarioError, match=rf"^Scenario: {re.escape(field)}: .*{re.escape(says)}"):
+        dataclasses.replace(good, **changes)
+    # The unreachable pose is the core's verdict, not a rule of the dataclass.
+    if field != "system_spec":
+        pose = np.asarray(changes.get("trajectory", good.trajectory).start) + np.asarray(changes.get("initial_error", good.initial_error))
+        with pytest.raises(coopctl.UnreachableError):
+            coopctl.Plant(coopctl.DualArm.paper(), pose)
 
 
 def long_runs(n: int) -> list[scn.Scenario]:
@@ -415,9 +438,10 @@ def test_an_executor_shut_down_mid_batch_ends_the_batch_naming_the_cancelled_run
 
 def test_a_failing_run_keeps_the_finished_runs_of_the_batch() -> None:
     good = one_controller()
-    bad = dataclasses.replace(good, name="bad", initial_error=(0.0, 0.0, 5.0, 0.0, 0.0, 0.0))
+    # A controller the run cannot build (a gain PD does not have).
+    bad = dataclasses.replace(good, name="bad", controllers=(scn.ControllerSpec(kind="pd", gains={"nope": 1.0}),))
     for executor in (None, ThreadPoolExecutor(1)):
-        with pytest.raises(coopctl.UnreachableError) as info:
+        with pytest.raises(scn.ScenarioError, match="nope") as info:
             scn.run_batch([good, bad, good], executor)
         results = info.value.results
         assert len(results) == 3 and results[1] is None

@@ -969,6 +969,14 @@ class ControllerSpec:
 
 @dataclass(frozen=True)
 class Scenario:
+    """A whole run description: the system, the path, the controllers to compare, the
+    simulation's steps, the disturbance, uncertainty and measurement noise (the TOML
+    file's sections; ``load``/``loads`` read one, ``to_toml`` writes it). It is checked
+    where it is made (the constructor, ``dataclasses.replace``) by the reader's rules:
+    every field, the steps against each other, and the plant's start (the path's start
+    plus ``initial_error``), which the arms must be able to hold: a ``ScenarioError``
+    names the field."""
+
     trajectory: TrajectorySpec
     controllers: tuple[ControllerSpec, ...]
     name: str = "scenario"
@@ -1065,6 +1073,16 @@ class Scenario:
             problem = _step_problem(getattr(self, key), self.plant_step, key)
             if problem is not None:
                 raise ScenarioError(f"Scenario: {key}: {problem}")
+        # The plant's start, as the reader checks it: an unreachable one is refused where
+        # the scenario is made, not when its first run builds the plant.
+        try:
+            system = _spec_system(self.system_spec)
+        except (ValueError, TypeError) as exc:
+            raise ScenarioError(f"Scenario: system_spec: {exc}") from None
+        start = _start_problem(system, self.trajectory.start, self.initial_error)
+        if start is not None:
+            key, why = start
+            raise ScenarioError(f"Scenario: {'trajectory.start' if key == 'start' else 'initial_error'}: {why}")
 
     def build_disturbance(self) -> coopctl.Disturbance | None:
         """The run's ``coopctl.Disturbance`` (None without any term)."""
@@ -1415,22 +1433,10 @@ class _Reader:
     def check_start(self, spec: SystemSpec, traj: TrajectorySpec, error: Pose | None) -> None:
         """The plant's start pose (path start plus [initial] error) must be one the arms
         can take; the core says why not, this says which key."""
-        system = spec.build() if not spec.is_default else _paper_system()
-        start = np.asarray(traj.start) + (np.asarray(error) if error is not None else 0.0)
-        try:
-            system.joints(start)
-        except coopctl.CoopctlError as exc:
-            if error is None or not any(error):
-                self.fail("trajectory", "start", f"the plate pose is not one the arms can hold: {exc}")
-            free = system.free_coordinates
-            moved = [n for n, e in zip(("x", "y", "z", "roll", "pitch", "yaw"), error) if e != 0.0 and n not in free]
-            why = (
-                f"it moves {', '.join(moved)}, which this system's closed chain does not leave free "
-                f"(free coordinates: {', '.join(free)}); "
-                if moved
-                else ""
-            )
-            self.fail("initial", "error", f"the plant's start pose {[round(float(x), 6) for x in start]} (start + error) cannot be held: {why}{exc}")
+        problem = _start_problem(_spec_system(spec), traj.start, error)
+        if problem is not None:
+            key, why = problem
+            self.fail(*(("trajectory", "start") if key == "start" else ("initial", "error")), why)
 
     def trajectory(self, tr: Mapping[str, Any]) -> TrajectorySpec:
         sec = "trajectory"
@@ -1693,6 +1699,38 @@ def available_controllers() -> list[str]:
 
 
 _PAPER_SYSTEM: list[coopctl.DualArm] = []
+
+
+def _spec_system(spec: SystemSpec) -> coopctl.DualArm:
+    """The system of ``spec`` (the default's built once)."""
+    return spec.build() if not spec.is_default else _paper_system()
+
+
+def _start_problem(system: coopctl.DualArm, start: Pose, error: Pose | None) -> tuple[str, str] | None:
+    """Why the plant's start pose (the path start plus the initial error) is not one the
+    arms of ``system`` can hold, as (``"start"`` or ``"error"``: the key to blame, the
+    reason), or None if they can: the reader's rule and the ``Scenario``'s, one home."""
+    pose = np.asarray(start, dtype=float) + (np.asarray(error, dtype=float) if error is not None else 0.0)
+    try:
+        system.joints(pose)
+    except coopctl.CoopctlError as exc:
+        if error is None or not any(error):
+            return "start", f"the plate pose is not one the arms can hold: {exc}"
+        try:
+            system.joints(np.asarray(start, dtype=float))
+        except coopctl.CoopctlError as alone:
+            # The path's own start is out: the error is not what to change.
+            return "start", f"the plate pose is not one the arms can hold: {alone}"
+        free = system.free_coordinates
+        moved = [n for n, e in zip(("x", "y", "z", "roll", "pitch", "yaw"), error) if e != 0.0 and n not in free]
+        why = (
+            f"it moves {', '.join(moved)}, which this system's closed chain does not leave free "
+            f"(free coordinates: {', '.join(free)}); "
+            if moved
+            else ""
+        )
+        return "error", f"the plant's start pose {[round(float(x), 6) for x in pose]} (start + error) cannot be held: {why}{exc}"
+    return None
 
 
 def _paper_system() -> coopctl.DualArm:
