@@ -509,7 +509,7 @@ fn disturbance_arg(obj: Option<Bound<'_, PyAny>>) -> PyResult<Disturbance> {
 /// `disturbance`: None, "none", "paper", a float (the paper law's amplitude) or a
 /// `Disturbance`; `measurement_noise`: a `MeasurementNoise` or None;
 /// `settling_tolerance` (m or rad) sets the band of `metrics["settling_time"]`;
-/// `max_joint_speed` (rad/s, default 50: ten times what the paper path needs) ends the
+/// `max_joint_speed` (rad/s, default 50: about 100 times the paper path's 0.5 rad/s) ends the
 /// run as diverged when a joint moves faster at the end of a plant step (raise it for
 /// fast motions). Raises
 /// ValueError for an invalid set-up; a run that fails (divergence, a singularity, a
