@@ -318,7 +318,7 @@ pub(crate) fn prepare_after_poses(model: &DualArmModel, data: &mut PlantData, qd
     let s = linalg::gram_lower6(data.zt.as_slice());
     data.s_chol = Cholesky6::new(&s).ok_or_else(|| Error::Singular {
         during: "plant dynamics",
-        detail: "the grasp constraints are singular (an arm is at a singular configuration)".into(),
+        detail: "the grasp constraints are singular (Phi M^-1 Phi^T is not positive definite in floating point): an arm is at a singular configuration, or the bodies' masses are too far apart for double precision (e.g. a plate 1e20 times a link's)".into(),
     })?;
     Ok(())
 }

@@ -79,6 +79,26 @@ impl Start {
     }
 }
 
+/// Why stage `s` (0-based) of a step of `dt` could not be evaluated, when its state is
+/// not finite: the step overflowed it (a step far too long for the accelerations), which
+/// the evaluation would report only as a singular mass matrix of NaN angles. `None` for
+/// a finite stage state (the evaluation's own error stands).
+#[cold]
+fn stage_overflow(s: usize, dt: f64, q: &[f64], qd: &[f64]) -> Option<crate::Error> {
+    let (what, j) = match q.iter().position(|v| !v.is_finite()) {
+        Some(j) => ("angle", j),
+        None => ("rate", qd.iter().position(|v| !v.is_finite())?),
+    };
+    Some(crate::Error::InvalidArgument {
+        what: "dt",
+        reason: format!(
+            "the step of {} s overflowed the state: joint {j}'s {what} is not finite at RK4 stage {} of 4; take a shorter step",
+            crate::error::Num(dt),
+            s + 1
+        ),
+    })
+}
+
 /// The classical fourth-order Runge-Kutta method: four evaluations a step, global error
 /// O(dt^4) (a passive run's energy drift falls ~16x when dt halves, plant.rs tests).
 #[derive(Debug, Clone)]
@@ -141,7 +161,9 @@ impl Integrator for Rk4 {
                 sq[r] = q[r] + c[s] * kq_prev[r];
                 sqd[r] = qd[r] + c[s] * kv[r];
             }
-            evaluate(model, data, self.stage_q.as_slice(), self.kq[s].as_slice(), tau)?;
+            if let Err(e) = evaluate(model, data, self.stage_q.as_slice(), self.kq[s].as_slice(), tau) {
+                return Err(stage_overflow(s, dt, self.stage_q.as_slice(), self.kq[s].as_slice()).unwrap_or(e));
+            }
             self.kv[s].as_mut_slice().copy_from_slice(data.qdd.as_slice());
         }
         let k0 = &qd.as_slice()[..n];
@@ -218,6 +240,23 @@ mod tests {
             p.step(&tau, dt).unwrap();
         }
         p.state.q.clone()
+    }
+
+    /// A step so long that a stage's state overflows says so, naming dt, instead of the
+    /// "mass matrix not positive definite" the NaN angles would give; the state is
+    /// unchanged. A long step whose stages stay finite keeps its own error (the runaway).
+    #[test]
+    fn a_step_that_overflows_its_stage_state_names_dt() {
+        let model = DualArmModel::paper().unwrap();
+        let mut p = Plant::new(model, &PAPER_INITIAL_POSE, &[0.0; 6], None).unwrap();
+        let tau = vec![0.0; p.joint_count()];
+        let q0 = p.state.q.clone();
+        let e = p.step(&tau, 1e300).unwrap_err().to_string();
+        assert!(e.contains("dt: the step of 1e300 s overflowed the state") && e.contains("take a shorter step"), "{e}");
+        assert_eq!(p.state.q, q0);
+        // 10 s under gravity: finite stages, a rate beyond the runaway bound.
+        let e = p.step(&tau, 10.0).unwrap_err().to_string();
+        assert!(!e.contains("overflowed") && e.contains("ran away"), "{e}");
     }
 
     /// The orders the docs claim, measured against a fine RK4 reference: halving the

@@ -88,3 +88,21 @@ def test_failures_name_the_robot_and_its_joint() -> None:
     res = coopctl.simulate(coopctl.Plant(system, X0), kick, path, duration=1.0)
     assert res.outcome == "failed"
     assert re.search(r"robot[12] joint [1-5] moves at", str(res.error)), res.error
+
+
+def test_a_step_that_overflows_the_state_says_so_and_names_dt() -> None:
+    """An RK4 step of 1e300 s overflows its stages' angles: the message names dt, not a
+    'mass matrix not positive definite' of the NaN angles; the state is kept."""
+    plant = coopctl.Plant(coopctl.DualArm.paper(), X0)
+    q0 = np.concatenate([plant.state["q1"], plant.state["q2"]])
+    with pytest.raises(coopctl.DivergenceError, match=r"dt: the step of 1e300 s overflowed the state: joint \d+'s (angle|rate) is not finite at RK4 stage [234] of 4"):
+        plant.step(np.zeros(5), np.zeros(5), 1e300)
+    assert np.array_equal(np.concatenate([plant.state["q1"], plant.state["q2"]]), q0) and plant.t == 0.0
+
+
+def test_a_plate_too_heavy_for_double_precision_is_not_blamed_on_a_singular_arm() -> None:
+    """A 1e20 kg plate on 1 kg links makes Phi M^-1 Phi^T singular in floating point at
+    a regular configuration: the message says both possible reasons."""
+    plant = coopctl.Plant(coopctl.DualArm.paper(plate_mass=1e20), X0)
+    with pytest.raises(coopctl.DivergenceError, match=r"grasp constraints are singular .*or the bodies' masses are too far apart"):
+        plant.step(np.zeros(5), np.zeros(5), 1e-3)
