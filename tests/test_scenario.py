@@ -1199,3 +1199,33 @@ def test_scenario_round_trips_and_hashes_past_the_edges_a_fuzz_found() -> None:
         scn.TrajectorySpec(kind="via", start=start, points=np.array(2.0), times=[0, 1])
     with pytest.raises(scn.ScenarioError, match=r"^TrajectorySpec: t: "):
         scn.TrajectorySpec(kind="sampled", start=start, t=np.array(1.0), xi=[[0, 0, 0, 0]])
+
+
+def test_the_run_defaults_and_gravity_have_one_home_the_core() -> None:
+    """simulate's defaults, the Scenario's and the TOML reader's are SimConfig::default()
+    and spatial::GRAVITY, as the core exports them; the signature help() shows and the
+    stub (stubtest compares the two) say the same numbers."""
+    import inspect
+
+    d = coopctl._core.SIM_DEFAULTS
+    assert set(d) == {"duration", "plant_step", "control_period", "log_period", "max_joint_speed", "settling_tolerance", "max_log_bytes"}
+    fields = {f.name: f.default for f in dataclasses.fields(scn.Scenario)}
+    for key in ("duration", "plant_step", "control_period", "log_period", "settling_tolerance"):
+        assert fields[key] == d[key], key
+    assert fields["gravity"] == coopctl._core.GRAVITY == coopctl.DualArm.paper().gravity
+    # A file that sets nothing reads back the same defaults.
+    bare = scn.loads('[trajectory]\nkind = "hold"\nstart = [0.12, 0.0, 0.2, 0.15, 0.0, 0.0]\n[[controllers]]\nkind = "pd"\n')
+    for key in ("duration", "plant_step", "control_period", "log_period", "settling_tolerance", "gravity"):
+        assert getattr(bare, key) == fields[key], key
+    # help(simulate)'s signature is a copy for readers: it must agree.
+    shown = inspect.signature(coopctl.simulate).parameters
+    for key in ("plant_step", "control_period", "log_period", "max_joint_speed", "settling_tolerance"):
+        assert shown[key].default == d[key], key
+    # What simulate applies when an argument is left out: the run of a hold path with
+    # no plant_step given takes duration / plant_step steps.
+    system = coopctl.DualArm.paper()
+    x0 = [0.12, 0.0, 0.2, 0.15, 0.0, 0.0]
+    path = coopctl.Trajectory.hold(np.asarray(x0)[system.free_indices])
+    r = coopctl.simulate(coopctl.Plant(system, x0), coopctl.Controller.pd(system), path, duration=0.05)
+    assert r.steps == round(0.05 / d["plant_step"])
+    assert len(r) == round(0.05 / d["log_period"]) + 1

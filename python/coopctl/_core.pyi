@@ -52,8 +52,13 @@ class InternalError(CoopctlError): ...
 
 #: Largest gravity magnitude a system takes, m/s^2 (the model's bound).
 MAX_GRAVITY: float
+#: Gravity along world -z of a system built without one, m/s^2.
+GRAVITY: float
+#: ``simulate``'s defaults (and a scenario's): duration, plant_step, control_period,
+#: log_period (s), max_joint_speed (rad/s), settling_tolerance (m or rad), max_log_bytes.
+SIM_DEFAULTS: dict[str, float | int]
 
-__all__ += ["MAX_GRAVITY"]
+__all__ += ["MAX_GRAVITY", "GRAVITY", "SIM_DEFAULTS"]
 
 @final
 class DH:

@@ -73,7 +73,9 @@ from typing import Any, NoReturn
 import numpy as np
 
 import coopctl
+from coopctl._core import GRAVITY as _GRAVITY
 from coopctl._core import MAX_GRAVITY as _MAX_GRAVITY
+from coopctl._core import SIM_DEFAULTS as _SIM_DEFAULTS
 from coopctl._core import CoopctlError as _CoopctlError
 
 #: Controller kinds a scenario may name (the constructors of ``coopctl.Controller``).
@@ -984,26 +986,27 @@ class Scenario:
     system: str = "paper"
     #: The ``[system]`` table: arm, plate, bases, grasps, home, reference pose.
     system_spec: SystemSpec = field(default_factory=SystemSpec)
-    #: m/s^2 along world -z.
-    gravity: float = 9.81
+    #: m/s^2 along world -z (the core's default, 9.81).
+    gravity: float = _GRAVITY
     #: Offset of the plant's initial pose from the path start (m, rad).
     initial_error: Pose = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    #: s, the paper's T (also the T of its disturbance).
-    duration: float = 5.0
-    #: s, RK4 step of the plant.
-    plant_step: float = 1e-3
+    # The run's defaults are the core's (``coopctl._core.SIM_DEFAULTS``, one home).
+    #: s, the paper's T (also the T of its disturbance): 5 s by default.
+    duration: float = _SIM_DEFAULTS["duration"]
+    #: s, RK4 step of the plant: 1 ms by default.
+    plant_step: float = _SIM_DEFAULTS["plant_step"]
     #: s, controller period (1 kHz by default, DESIGN.md §4).
-    control_period: float = 1e-3
-    #: s, period of the logs.
-    log_period: float = 1e-2
+    control_period: float = _SIM_DEFAULTS["control_period"]
+    #: s, period of the logs: 10 ms by default.
+    log_period: float = _SIM_DEFAULTS["log_period"]
     #: Amplitude a of the applied torque (1 + a sin(pi t / T)) tau; 0 switches it off.
     disturbance: float = 0.0
     uncertainty: Uncertainty = field(default_factory=Uncertainty)
     #: Further disturbance terms (``[[disturbance.terms]]``), combined with the above.
     disturbance_terms: tuple[DisturbanceSpec, ...] = ()
     measurement_noise: MeasurementNoiseSpec = field(default_factory=MeasurementNoiseSpec)
-    #: m or rad, the band of ``metrics["settling_time"]`` (the core's default).
-    settling_tolerance: float = 1e-4
+    #: m or rad, the band of ``metrics["settling_time"]`` (the core's default, 1e-4).
+    settling_tolerance: float = _SIM_DEFAULTS["settling_tolerance"]
     #: Bytes each run's native log may take (``simulate``'s ``max_log_bytes``); ``None``:
     #: the core's default, 2 GiB.
     max_log_bytes: int | None = None
@@ -1204,9 +1207,9 @@ def loads(text: str, source: str = "<string>", directory: str | os.PathLike[str]
         seed=r.seed(mn, "measurement_noise", "seed"),
     )
     controllers = r.controllers(doc.get("controllers"))
-    plant_step = r.positive(sim, "simulation", "plant_step", 1e-3)
-    for key, default in (("duration", 5.0), ("control_period", 1e-3), ("log_period", 1e-2)):
-        r.multiple_of_step(sim, key, default, plant_step, "plant_step" in sim)
+    plant_step = r.positive(sim, "simulation", "plant_step", _SIM_DEFAULTS["plant_step"])
+    for key in ("duration", "control_period", "log_period"):
+        r.multiple_of_step(sim, key, _SIM_DEFAULTS[key], plant_step, "plant_step" in sim)
     r.check_start(system_spec, traj, r.pose(ini, "initial", "error") if "error" in ini else None)
     return Scenario(
         name=r.string(sc, "scenario", "name", "scenario"),
@@ -1216,14 +1219,14 @@ def loads(text: str, source: str = "<string>", directory: str | os.PathLike[str]
         gravity=r.gravity(sc),
         trajectory=traj,
         initial_error=r.pose(ini, "initial", "error") if "error" in ini else (0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
-        duration=r.positive(sim, "simulation", "duration", 5.0),
-        plant_step=r.positive(sim, "simulation", "plant_step", 1e-3),
-        control_period=r.positive(sim, "simulation", "control_period", 1e-3),
-        log_period=r.positive(sim, "simulation", "log_period", 1e-2),
+        duration=r.positive(sim, "simulation", "duration", _SIM_DEFAULTS["duration"]),
+        plant_step=plant_step,
+        control_period=r.positive(sim, "simulation", "control_period", _SIM_DEFAULTS["control_period"]),
+        log_period=r.positive(sim, "simulation", "log_period", _SIM_DEFAULTS["log_period"]),
         disturbance=amplitude,
         disturbance_terms=terms,
         measurement_noise=noise,
-        settling_tolerance=r.positive(sim, "simulation", "settling_tolerance", 1e-4),
+        settling_tolerance=r.positive(sim, "simulation", "settling_tolerance", _SIM_DEFAULTS["settling_tolerance"]),
         max_log_bytes=r.byte_count(sim, "simulation", "max_log_bytes"),
         uncertainty=Uncertainty(
             payload_mass=r.positive(unc, "uncertainty", "payload_mass", 1.0),
@@ -1277,7 +1280,7 @@ class _Reader:
     def gravity(self, sc: Mapping[str, Any]) -> float:
         """``[scenario] gravity``: the magnitude of g along world -z (a signed -9.81 would
         turn the world upside down)."""
-        return self.rule(_rule_gravity, sc.get("gravity", 9.81), "scenario", "gravity")  # type: ignore[no-any-return]
+        return self.rule(_rule_gravity, sc.get("gravity", _GRAVITY), "scenario", "gravity")  # type: ignore[no-any-return]
 
     def byte_count(self, t: Mapping[str, Any], section: str, key: str) -> int | None:
         if key not in t:

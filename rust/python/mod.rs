@@ -569,6 +569,19 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InternalError", py.get_type::<InternalError>())?;
     // The bound's one home is the model; Python's scenario checks read it from here.
     m.add("MAX_GRAVITY", crate::model::arm::MAX_GRAVITY)?;
+    // Likewise the defaults: gravity's home is `spatial::GRAVITY`, a run's is
+    // `SimConfig::default()`; the scenario's dataclass and reader take theirs from here.
+    m.add("GRAVITY", crate::spatial::GRAVITY)?;
+    let d = crate::sim::SimConfig::default();
+    let defaults = pyo3::types::PyDict::new(py);
+    defaults.set_item("duration", d.duration)?;
+    defaults.set_item("plant_step", d.plant_step)?;
+    defaults.set_item("control_period", d.control_period)?;
+    defaults.set_item("log_period", d.log_period)?;
+    defaults.set_item("max_joint_speed", d.max_joint_speed)?;
+    defaults.set_item("settling_tolerance", d.settling_tolerance)?;
+    defaults.set_item("max_log_bytes", d.max_log_bytes)?;
+    m.add("SIM_DEFAULTS", defaults)?;
     m.add_function(wrap_pyfunction!(_test_panic, m)?)?;
     m.add_class::<arm::PyDh>()?;
     m.add_class::<arm::PyLink>()?;

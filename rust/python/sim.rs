@@ -558,8 +558,8 @@ fn simulate(
     }
     let d = SimConfig::default();
     let duration = real_arg(duration, "duration")?;
-    let plant_step = opt_real(plant_step.as_ref(), "plant_step")?.unwrap_or(1e-3);
-    let control_period = opt_real(control_period.as_ref(), "control_period")?.unwrap_or(1e-3);
+    let plant_step = opt_real(plant_step.as_ref(), "plant_step")?.unwrap_or(d.plant_step);
+    let control_period = opt_real(control_period.as_ref(), "control_period")?.unwrap_or(d.control_period);
     let log_period = opt_real(log_period.as_ref(), "log_period")?.unwrap_or(d.log_period);
     let max_joint_speed = opt_real(max_joint_speed.as_ref(), "max_joint_speed")?.unwrap_or(d.max_joint_speed);
     let settling_tolerance = opt_real(settling_tolerance.as_ref(), "settling_tolerance")?.unwrap_or(d.settling_tolerance);
