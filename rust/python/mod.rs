@@ -574,12 +574,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GRAVITY", crate::spatial::GRAVITY)?;
     let d = crate::sim::SimConfig::default();
     let defaults = pyo3::types::PyDict::new(py);
-    defaults.set_item("duration", d.duration)?;
-    defaults.set_item("plant_step", d.plant_step)?;
-    defaults.set_item("control_period", d.control_period)?;
-    defaults.set_item("log_period", d.log_period)?;
-    defaults.set_item("max_joint_speed", d.max_joint_speed)?;
-    defaults.set_item("settling_tolerance", d.settling_tolerance)?;
+    let seconds = [("duration", d.duration), ("plant_step", d.plant_step), ("control_period", d.control_period), ("log_period", d.log_period)];
+    for (key, value) in seconds.into_iter().chain([("max_joint_speed", d.max_joint_speed), ("settling_tolerance", d.settling_tolerance)]) {
+        defaults.set_item(key, value)?;
+    }
     defaults.set_item("max_log_bytes", d.max_log_bytes)?;
     m.add("SIM_DEFAULTS", defaults)?;
     m.add_function(wrap_pyfunction!(_test_panic, m)?)?;
