@@ -76,10 +76,12 @@ import coopctl
 from coopctl._core import GRAVITY as _GRAVITY
 from coopctl._core import MAX_GRAVITY as _MAX_GRAVITY
 from coopctl._core import SIM_DEFAULTS as _SIM_DEFAULTS
+from coopctl._core import Controller as _Controller
 from coopctl._core import CoopctlError as _CoopctlError
 
-#: Controller kinds a scenario may name (the constructors of ``coopctl.Controller``).
-CONTROLLER_KINDS = ("pd", "computed_torque", "robust", "adaptive", "adaptive_robust")
+#: Controller kinds a scenario may name (the constructors of ``coopctl.Controller``): the
+#: core's list, ``Controller.kinds()``, its one home.
+CONTROLLER_KINDS = tuple(_Controller.kinds())
 #: The kind of a controller written in Python: ``callable = "module:attribute"`` names it.
 PYTHON_KIND = "python"
 SYSTEMS = ("paper",)
