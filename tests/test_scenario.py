@@ -436,6 +436,33 @@ def test_an_executor_shut_down_mid_batch_ends_the_batch_naming_the_cancelled_run
     assert exc.results[0] is not None and exc.results[0].result.outcome == "interrupted"
 
 
+def test_an_executor_shut_down_while_the_batch_submits_ends_it_naming_the_run_not_submitted() -> None:
+    """An executor shut down between two of the batch's submits: the next submit raises
+    RuntimeError. The batch ends with CancelledError naming the first run it could not
+    submit, and the run already in flight is stopped and kept in exc.results (before, the
+    RuntimeError escaped with no results and the run in flight was left running)."""
+    from concurrent.futures import CancelledError
+
+    class ShutsDownAfterOne(ThreadPoolExecutor):
+        submitted = 0
+
+        def submit(self, *args, **kwargs):  # type: ignore[no-untyped-def, override]
+            if self.submitted == 1:
+                self.shutdown(wait=False, cancel_futures=True)
+            self.submitted += 1
+            return super().submit(*args, **kwargs)
+
+    pool = ShutsDownAfterOne(1)
+    with pytest.raises(CancelledError) as info:
+        scn.run_batch(long_runs(3), pool)
+    msg = str(info.value)
+    assert msg.startswith("run_batch: run 2 of 3 (scenario 'long1', controller 'pd') was cancelled by the executor before it ran"), msg
+    assert "shut down before the batch could submit it" in msg, msg
+    results = info.value.results  # type: ignore[attr-defined]
+    assert results[1:] == [None, None]
+    assert results[0] is not None and results[0].result.outcome == "interrupted"
+
+
 def test_a_failing_run_keeps_the_finished_runs_of_the_batch() -> None:
     good = one_controller()
     # A controller the run cannot build (a gain PD does not have).
@@ -1229,3 +1256,16 @@ def test_the_run_defaults_and_gravity_have_one_home_the_core() -> None:
     r = coopctl.simulate(coopctl.Plant(system, x0), coopctl.Controller.pd(system), path, duration=0.05)
     assert r.steps == round(0.05 / d["plant_step"])
     assert len(r) == round(0.05 / d["log_period"]) + 1
+
+
+def test_runs_of_one_system_share_its_build_and_other_systems_get_their_own() -> None:
+    """A DualArm is immutable, so the runs of a batch share the system of their spec
+    (built once, not once per run under the GIL); another spec or gravity is another
+    system."""
+    s = one_controller()
+    a = scn.build_system(s)
+    assert scn.build_system(dataclasses.replace(s, name="other", duration=0.2)) is a
+    heavy = scn.build_system(dataclasses.replace(s, system_spec=scn.SystemSpec(plate_mass=1.0)))
+    assert heavy is not a and heavy.payload.mass == 1.0 and a.payload.mass == coopctl.DualArm.paper().payload.mass
+    moon = scn.build_system(dataclasses.replace(s, gravity=1.62))
+    assert moon.gravity == 1.62 and a.gravity == coopctl._core.GRAVITY

@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import importlib
 import math
 import numbers
@@ -1703,12 +1704,12 @@ def available_controllers() -> list[str]:
     return [k for k in CONTROLLER_KINDS if hasattr(coopctl.Controller, k)]
 
 
-_PAPER_SYSTEM: list[coopctl.DualArm] = []
-
-
+@functools.lru_cache(maxsize=64)
 def _spec_system(spec: SystemSpec) -> coopctl.DualArm:
-    """The system of ``spec`` (the default's built once)."""
-    return spec.build() if not spec.is_default else _paper_system()
+    """The system of ``spec``, built once per spec (a ``DualArm`` is immutable, so runs,
+    threads and the start checks share it; a batch's runs of one system no longer each
+    build it under the GIL)."""
+    return spec.build()
 
 
 def _start_problem(system: coopctl.DualArm, start: Pose, error: Pose | None) -> tuple[str, str] | None:
@@ -1738,13 +1739,6 @@ def _start_problem(system: coopctl.DualArm, start: Pose, error: Pose | None) -> 
     return None
 
 
-def _paper_system() -> coopctl.DualArm:
-    """``DualArm.paper()``, built once (immutable)."""
-    if not _PAPER_SYSTEM:
-        _PAPER_SYSTEM.append(coopctl.DualArm.paper())
-    return _PAPER_SYSTEM[0]
-
-
 def check_controllers(scenario: Scenario) -> None:
     """Raises ``ScenarioError`` if a controller kind has no constructor in this build."""
     have = available_controllers()
@@ -1764,7 +1758,7 @@ def build_system(scenario: Scenario) -> coopctl.DualArm:
     if scenario.system != "paper":
         raise ScenarioError(f"scenario {scenario.name!r}: unknown system {scenario.system!r}")
     try:
-        system = scenario.system_spec.build()
+        system = _spec_system(scenario.system_spec)
     except (ValueError, TypeError) as exc:
         raise ScenarioError(f"scenario {scenario.name!r}: [system]: {exc}") from None
     return system if scenario.gravity == system.gravity else system.with_gravity(scenario.gravity)
@@ -2309,8 +2303,9 @@ def run_batch(
     finished are left. The exception is re-raised with ``exc.results``: one entry per run,
     scenario by scenario in the order given, each scenario's controllers in order, the
     ``RunResult`` of each run that finished and ``None`` for the others. An executor shut
-    down under the batch (``shutdown(cancel_futures=True)``) ends it with
-    ``CancelledError`` naming the first run it cancelled."""
+    down under the batch (``shutdown(cancel_futures=True)``, or any shutdown while the
+    batch is still submitting) ends it with ``CancelledError`` naming the first run it
+    cancelled or that could not be submitted."""
     from coopctl._progress import reporter
 
     items = _batch_items(scenarios)
@@ -2357,16 +2352,26 @@ def run_batch(
                     raise
                 progressed(k + 1)
         else:
-            futures = [executor.submit(run_controller, s, c, run_cancel) for s, c in jobs]
+            def cancelled(k: int, why: str) -> CancelledError:
+                s, c = jobs[k]
+                return CancelledError(
+                    f"run_batch: run {k + 1} of {len(jobs)} (scenario {s.name!r}, controller {c.name!r}) was cancelled by the executor before it ran ({why})"
+                )
+
+            for s, c in jobs:
+                # Appended one by one: if the executor is shut down while the batch is
+                # still submitting, the runs already submitted are stopped and kept below.
+                try:
+                    futures.append(executor.submit(run_controller, s, c, run_cancel))
+                except RuntimeError as exc:
+                    if "shutdown" not in str(exc):
+                        raise
+                    raise cancelled(len(futures), f"the executor was shut down before the batch could submit it: {exc}") from None
             index = {f: k for k, f in enumerate(futures)}
             for done, f in enumerate(_as_finished(futures), start=1):
                 k = index[f]
                 if f.cancelled():
-                    s, c = jobs[k]
-                    raise CancelledError(
-                        f"run_batch: run {k + 1} of {len(jobs)} (scenario {s.name!r}, controller {c.name!r}) was cancelled by "
-                        "the executor before it ran (an executor shut down with cancel_futures=True cancels what it has not started)"
-                    )
+                    raise cancelled(k, "an executor shut down with cancel_futures=True cancels what it has not started")
                 runs[k] = f.result()
                 progressed(done)
     except BaseException as exc:
