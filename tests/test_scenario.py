@@ -1235,6 +1235,8 @@ def test_the_run_defaults_and_gravity_have_one_home_the_core() -> None:
     import inspect
 
     d = coopctl._core.SIM_DEFAULTS
+    with pytest.raises(TypeError):
+        d["plant_step"] = 1.0  # type: ignore[index]  # read-only: one home, not a setting
     assert set(d) == {"duration", "plant_step", "control_period", "log_period", "max_joint_speed", "settling_tolerance", "max_log_bytes"}
     fields = {f.name: f.default for f in dataclasses.fields(scn.Scenario)}
     for key in ("duration", "plant_step", "control_period", "log_period", "settling_tolerance"):

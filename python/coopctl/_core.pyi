@@ -5,7 +5,7 @@ Every section that adds a public name to the module also appends it to ``__all__
 stubtest compares the two. pyo3 classes cannot be subclassed, hence ``@final``.
 """
 
-from typing import Any, Callable, Sequence, final
+from typing import Any, Callable, Mapping, Sequence, final
 
 import numpy as np
 import numpy.typing as npt
@@ -56,7 +56,7 @@ MAX_GRAVITY: float
 GRAVITY: float
 #: ``simulate``'s defaults (and a scenario's): duration, plant_step, control_period,
 #: log_period (s), max_joint_speed (rad/s), settling_tolerance (m or rad), max_log_bytes.
-SIM_DEFAULTS: dict[str, float | int]
+SIM_DEFAULTS: Mapping[str, float | int]
 
 __all__ += ["MAX_GRAVITY", "GRAVITY", "SIM_DEFAULTS"]
 

@@ -579,7 +579,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
         defaults.set_item(key, value)?;
     }
     defaults.set_item("max_log_bytes", d.max_log_bytes)?;
-    m.add("SIM_DEFAULTS", defaults)?;
+    // Read-only: a user's write would reach the reader's defaults but neither simulate's
+    // nor the dataclass's.
+    m.add("SIM_DEFAULTS", py.import("types")?.getattr("MappingProxyType")?.call1((defaults,))?)?;
     m.add_function(wrap_pyfunction!(_test_panic, m)?)?;
     m.add_class::<arm::PyDh>()?;
     m.add_class::<arm::PyLink>()?;
