@@ -316,11 +316,45 @@ pub(crate) fn prepare_after_poses(model: &DualArmModel, data: &mut PlantData, qd
     }
     // S = sum over the rows z_c of Z of z_c z_c^T.
     let s = linalg::gram_lower6(data.zt.as_slice());
-    data.s_chol = Cholesky6::new(&s).ok_or_else(|| Error::Singular {
-        during: "plant dynamics",
-        detail: "the grasp constraints are singular (Phi M^-1 Phi^T is not positive definite in floating point): an arm is at a singular configuration, or the bodies' masses are too far apart for double precision (e.g. a plate 1e20 times a link's)".into(),
-    })?;
+    data.s_chol = Cholesky6::new(&s).ok_or_else(|| singular_constraints(model, data))?;
     Ok(())
+}
+
+/// Why `S = Phi M^-1 Phi^T` could not be factored (the failure path only): where the
+/// grasp Jacobian `Phi` itself is regular the configuration is not singular, and `S` lost
+/// its definiteness to the ratio of the bodies' masses (a 1e20 kg plate on 1 kg links
+/// leaves `M^-1` a direction 1e-20 times the others, below double precision), which
+/// `Error::Infeasible` says; otherwise an arm is at a singular configuration.
+#[cold]
+fn singular_constraints(model: &DualArmModel, data: &PlantData) -> Error {
+    // A bounded SVD of finite entries (NaN angles from an overflowed stage are the
+    // integrator's to name; an SVD would not converge on them).
+    let sv = if data.phi.iter().all(|v| v.is_finite()) {
+        nalgebra::SVD::try_new(data.phi.clone(), false, false, f64::EPSILON, 1000).map(|s| s.singular_values)
+    } else {
+        None
+    };
+    let (smin, smax) = sv.as_ref().map_or((0.0, 0.0), |s| (s.min(), s.max()));
+    if sv.is_some() && smin > 1e-8 * smax {
+        let masses = model.arms.iter().flat_map(|a| a.links.iter().map(|l| l.mass)).chain([model.payload.mass]);
+        let (lightest, heaviest) = masses.filter(|m| *m > 0.0).fold((f64::INFINITY, 0.0_f64), |(lo, hi), m| (lo.min(m), hi.max(m)));
+        return Error::Infeasible {
+            what: "plant dynamics",
+            detail: format!(
+                "the grasp constraints' Phi M^-1 Phi^T is not positive definite in double precision at a regular configuration (grasp Jacobian singular values {smin:.3e} to {smax:.3e}): the bodies' masses are too far apart (from {} kg to {} kg, the plate's {} kg)",
+                crate::error::Num(lightest),
+                crate::error::Num(heaviest),
+                crate::error::Num(model.payload.mass)
+            ),
+        };
+    }
+    Error::Singular {
+        during: "plant dynamics",
+        detail: match sv {
+            Some(_) => format!("the grasp constraints are singular: an arm is at a singular configuration (grasp Jacobian singular values {smin:.3e} of {smax:.3e})"),
+            None => "the grasp constraints are singular (Phi M^-1 Phi^T is not positive definite)".into(),
+        },
+    }
 }
 
 /// The torque-dependent rest of an evaluation, after [`prepare`] at the same state:
@@ -444,4 +478,27 @@ pub(crate) fn grasp_error(model: &DualArmModel, data: &PlantData) -> Vector6<f64
     let dp = data.tool[1].pos - target.pos;
     let dr = rotation_vector(&(data.tool[1].rot * target.rot.transpose()));
     Vector6::new(dp.x, dp.y, dp.z, dr.x, dr.y, dr.z)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::closed_chain::PAPER_INITIAL_POSE;
+
+    /// A singular `S` is put on the masses only where the grasp Jacobian is regular by
+    /// its own singular values; with `Phi` rank-deficient (a row zeroed: the arms cannot
+    /// move the grasp along it) it is a singular configuration, as before.
+    #[test]
+    fn a_singular_s_is_blamed_on_the_masses_only_where_the_grasp_jacobian_is_regular() {
+        let model = DualArmModel::paper().unwrap();
+        let q = model.joints(&nalgebra::Vector6::from(PAPER_INITIAL_POSE), None).unwrap().concat();
+        let mut data = PlantData::new(&model);
+        prepare(&model, &mut data, &q, &vec![0.0; q.len()]).unwrap();
+        assert!(matches!(singular_constraints(&model, &data), Error::Infeasible { what: "plant dynamics", .. }));
+        data.phi.row_mut(2).fill(0.0);
+        assert!(matches!(singular_constraints(&model, &data), Error::Singular { .. }));
+        data.phi[(0, 0)] = f64::NAN;
+        let e = singular_constraints(&model, &data);
+        assert!(matches!(e, Error::Singular { .. }) && !e.to_string().contains("NaN"), "{e}");
+    }
 }

@@ -84,16 +84,21 @@ impl Start {
 /// the evaluation would report only as a singular mass matrix of NaN angles. `None` for
 /// a finite stage state (the evaluation's own error stands).
 #[cold]
-fn stage_overflow(s: usize, dt: f64, q: &[f64], qd: &[f64]) -> Option<crate::Error> {
+fn stage_overflow(model: &DualArmModel, s: usize, dt: f64, q: &[f64], qd: &[f64]) -> Option<crate::Error> {
     let (what, j) = match q.iter().position(|v| !v.is_finite()) {
         Some(j) => ("angle", j),
         None => ("rate", qd.iter().position(|v| !v.is_finite())?),
     };
+    let n1 = model.arms[0].dof();
+    let (arm, joint) = if j < n1 { (&model.arms[0], j) } else { (&model.arms[1], j - n1) };
+    // Named neither dt nor plant_step: Plant.step takes the one, simulate the other.
     Some(crate::Error::InvalidArgument {
-        what: "dt",
+        what: "the plant step",
         reason: format!(
-            "the step of {} s overflowed the state: joint {j}'s {what} is not finite at RK4 stage {} of 4; take a shorter step",
+            "an RK4 step of {} s overflowed the state: {} joint {}'s {what} is not finite at stage {} of 4; take a shorter step",
             crate::error::Num(dt),
+            arm.name,
+            joint + 1,
             s + 1
         ),
     })
@@ -162,7 +167,7 @@ impl Integrator for Rk4 {
                 sqd[r] = qd[r] + c[s] * kv[r];
             }
             if let Err(e) = evaluate(model, data, self.stage_q.as_slice(), self.kq[s].as_slice(), tau) {
-                return Err(stage_overflow(s, dt, self.stage_q.as_slice(), self.kq[s].as_slice()).unwrap_or(e));
+                return Err(stage_overflow(model, s, dt, self.stage_q.as_slice(), self.kq[s].as_slice()).unwrap_or(e));
             }
             self.kv[s].as_mut_slice().copy_from_slice(data.qdd.as_slice());
         }
@@ -252,7 +257,7 @@ mod tests {
         let tau = vec![0.0; p.joint_count()];
         let q0 = p.state.q.clone();
         let e = p.step(&tau, 1e300).unwrap_err().to_string();
-        assert!(e.contains("dt: the step of 1e300 s overflowed the state") && e.contains("take a shorter step"), "{e}");
+        assert!(e.contains("the plant step: an RK4 step of 1e300 s overflowed the state: robot") && e.contains("take a shorter step"), "{e}");
         assert_eq!(p.state.q, q0);
         // 10 s under gravity: finite stages, a rate beyond the runaway bound.
         let e = p.step(&tau, 10.0).unwrap_err().to_string();

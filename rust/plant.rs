@@ -242,7 +242,8 @@ impl Plant {
         project(model, data, &self.options, &mut self.new_q, &mut self.new_qd, &mut self.proj).map_err(|e| Error::Diverged {
             t,
             step: steps,
-            detail: e.to_string(),
+            // Far off the manifold is what a step too long for the motion leaves.
+            detail: format!("{e}, after an RK4 step of {} s", crate::error::Num(dt)),
         })?;
         // One pass over the rates: `!(|v| <= max)` also catches NaN and infinities.
         let runaway = self.new_qd.iter().position(|v| !(v.abs() <= MAX_JOINT_RATE));

@@ -95,14 +95,19 @@ def test_a_step_that_overflows_the_state_says_so_and_names_dt() -> None:
     'mass matrix not positive definite' of the NaN angles; the state is kept."""
     plant = coopctl.Plant(coopctl.DualArm.paper(), X0)
     q0 = np.concatenate([plant.state["q1"], plant.state["q2"]])
-    with pytest.raises(coopctl.DivergenceError, match=r"dt: the step of 1e300 s overflowed the state: joint \d+'s (angle|rate) is not finite at RK4 stage [234] of 4"):
+    with pytest.raises(coopctl.DivergenceError, match=r"the plant step: an RK4 step of 1e300 s overflowed the state: robot[12] joint [1-5]'s (angle|rate) is not finite at stage [234] of 4"):
         plant.step(np.zeros(5), np.zeros(5), 1e300)
+    # A step long enough to leave the manifold far behind, not to overflow: the
+    # projection's failure says which step left it there.
+    with pytest.raises(coopctl.DivergenceError, match=r"manifold projection did not converge.*, after an RK4 step of 100 s"):
+        plant.step(np.zeros(5), np.zeros(5), 100.0)
     assert np.array_equal(np.concatenate([plant.state["q1"], plant.state["q2"]]), q0) and plant.t == 0.0
 
 
 def test_a_plate_too_heavy_for_double_precision_is_not_blamed_on_a_singular_arm() -> None:
     """A 1e20 kg plate on 1 kg links makes Phi M^-1 Phi^T singular in floating point at
-    a regular configuration: the message says both possible reasons."""
+    a regular configuration (the grasp Jacobian's singular values say it is regular):
+    the message says the masses, not a singular configuration."""
     plant = coopctl.Plant(coopctl.DualArm.paper(plate_mass=1e20), X0)
-    with pytest.raises(coopctl.DivergenceError, match=r"grasp constraints are singular .*or the bodies' masses are too far apart"):
+    with pytest.raises(coopctl.DivergenceError, match=r"infeasible plant dynamics: the grasp constraints' Phi M\^-1 Phi\^T is not positive definite in double precision at a regular configuration .*masses are too far apart \(from [0-9.e]+ kg to 1e20 kg, the plate's 1e20 kg\)"):
         plant.step(np.zeros(5), np.zeros(5), 1e-3)

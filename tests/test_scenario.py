@@ -322,7 +322,17 @@ def test_a_set_up_error_in_a_batch_names_its_scenario_and_controller(changes: di
         ({"initial_error": (0.0, 0.0, 5.0, 0.0, 0.0, 0.0)}, "initial_error", "start + error"),
         # The path's own start is out of reach: that, not the error, is what to change.
         ({"trajectory": scn.TrajectorySpec(kind="hold", start=(3.0, 0.0, 0.2, 0.15, 0.0, 0.0))}, "trajectory.start", "not one the arms can hold"),
-        ({"system_spec": scn.SystemSpec(plate_inertia=(-1.0, 1.0, 1.0))}, "system_spec", "plate"),  # the core refuses the system
+        ({"system_spec": scn.SystemSpec(plate_inertia=(-1.0, 1.0, 1.0))}, "system_spec.plate_inertia", "positive definite"),  # the core refuses the system
+        # The path's start out of reach is blamed even where start + error is in reach.
+        (
+            {"trajectory": scn.TrajectorySpec(kind="hold", start=(0.12, 0.0, 0.5, 0.15, 0.0, 0.0)), "initial_error": (0.0, 0.0, -0.03, 0.0, 0.0, 0.0)},
+            "trajectory.start",
+            "out of reach",
+        ),
+        # The core's errors about the system itself, not only ValueError/TypeError.
+        ({"system_spec": scn.SystemSpec(reference_pose=(5.0, 0.0, 0.2, 0.0, 0.0, 0.0))}, "system_spec.reference_pose", "out of reach"),
+        # Beyond the core's magnitude bound: named, not a bare ValueError about "x0".
+        ({"initial_error": (0.0, 0.0, 0.0, 1e300, 0.0, 0.0)}, "initial_error", "1e300"),
     ],
 )
 def test_a_scenario_made_in_python_is_refused_where_its_plant_could_not_be_built(changes: dict, field: str, says: str) -> None:
@@ -333,10 +343,39 @@ def test_a_scenario_made_in_python_is_refused_where_its_plant_could_not_be_built
     with pytest.raises(scn.ScenarioError, match=rf"^Scenario: {re.escape(field)}: .*{re.escape(says)}"):
         dataclasses.replace(good, **changes)
     # The unreachable pose is the core's verdict, not a rule of the dataclass.
-    if field != "system_spec":
-        pose = np.asarray(changes.get("trajectory", good.trajectory).start) + np.asarray(changes.get("initial_error", good.initial_error))
+    if field in ("initial_error", "trajectory.start") and says == "out of reach":
+        start = np.asarray(changes.get("trajectory", good.trajectory).start)
+        pose = start if field == "trajectory.start" else start + np.asarray(changes.get("initial_error", good.initial_error))
         with pytest.raises(coopctl.UnreachableError):
             coopctl.Plant(coopctl.DualArm.paper(), pose)
+
+
+def test_a_start_the_plant_refuses_as_singular_is_refused_where_the_scenario_is_made() -> None:
+    """The start check builds the plant, as the run does: at the edge of the workspace
+    the inverse kinematics succeeds but the plant refuses the singular configuration, so
+    a check by DualArm.joints alone let the scenario through to fail at its first run.
+    The edge is found by bisection on the plant itself."""
+    good = one_controller()
+    system = coopctl.DualArm.paper()
+    inside, outside = 0.2, 0.6
+
+    def solvable(z: float) -> bool:
+        try:
+            system.joints([0.12, 0.0, z, 0.15, 0.0, 0.0])
+            return True
+        except coopctl.CoopctlError:
+            return False
+
+    assert solvable(inside) and not solvable(outside)
+    for _ in range(60):
+        mid = 0.5 * (inside + outside)
+        inside, outside = (mid, outside) if solvable(mid) else (inside, mid)
+    singular = inside  # the last height the inverse kinematics reaches: the arm stretched out
+    with pytest.raises(coopctl.SingularityError):
+        coopctl.Plant(system, [0.12, 0.0, singular, 0.15, 0.0, 0.0])
+    path = scn.TrajectorySpec(kind="hold", start=(0.12, 0.0, float(singular), 0.15, 0.0, 0.0))
+    with pytest.raises(scn.ScenarioError, match=r"^Scenario: trajectory.start: .*singular"):
+        dataclasses.replace(good, trajectory=path, initial_error=(0.0,) * 6)
 
 
 def long_runs(n: int) -> list[scn.Scenario]:
@@ -415,13 +454,14 @@ def test_an_executor_shut_down_mid_batch_ends_the_batch_naming_the_cancelled_run
 
     def batch() -> None:
         try:
-            box["results"] = scn.run_batch(long_runs(3), pool, cancel=cancel)
+            box["results"] = scn.run_batch(long_runs(300), pool, cancel=cancel)
         except BaseException as exc:
             box["exc"] = exc
 
     worker = threading.Thread(target=batch, daemon=True)
     worker.start()
-    # long_runs take 4000 s: the first is in flight, the other two queued.
+    # long_runs take 4000 s: the first is in flight, the other 299 queued (cancelled in
+    # an order as_completed does not keep: the message names the first of them).
     assert cancel.asked.wait(20.0)
     pool.shutdown(wait=False, cancel_futures=True)
     worker.join(20.0)
@@ -431,8 +471,8 @@ def test_an_executor_shut_down_mid_batch_ends_the_batch_naming_the_cancelled_run
     assert not hung, "run_batch hung on runs its executor cancelled"
     exc = box["exc"]
     assert isinstance(exc, CancelledError)
-    assert str(exc).startswith("run_batch: run 2 of 3 (scenario 'long1', controller 'pd') was cancelled by the executor before it ran")
-    assert exc.results[1:] == [None, None]
+    assert str(exc).startswith("run_batch: run 2 of 300 (scenario 'long1', controller 'pd') was cancelled by the executor before it ran"), str(exc)
+    assert exc.results[1:] == [None] * 299
     assert exc.results[0] is not None and exc.results[0].result.outcome == "interrupted"
 
 
@@ -441,20 +481,31 @@ def test_an_executor_shut_down_while_the_batch_submits_ends_it_naming_the_run_no
     RuntimeError. The batch ends with CancelledError naming the first run it could not
     submit, and the run already in flight is stopped and kept in exc.results (before, the
     RuntimeError escaped with no results and the run in flight was left running)."""
+    import threading
     from concurrent.futures import CancelledError
+
+    asked = threading.Event()
+
+    class Asked:
+        """A cancel flag that says when a run has asked it (the run is in flight)."""
+
+        def is_set(self) -> bool:
+            asked.set()
+            return False
 
     class ShutsDownAfterOne(ThreadPoolExecutor):
         submitted = 0
 
         def submit(self, *args, **kwargs):  # type: ignore[no-untyped-def, override]
             if self.submitted == 1:
+                assert asked.wait(20.0)  # the first run is running, not queued
                 self.shutdown(wait=False, cancel_futures=True)
             self.submitted += 1
             return super().submit(*args, **kwargs)
 
     pool = ShutsDownAfterOne(1)
     with pytest.raises(CancelledError) as info:
-        scn.run_batch(long_runs(3), pool)
+        scn.run_batch(long_runs(3), pool, cancel=Asked())
     msg = str(info.value)
     assert msg.startswith("run_batch: run 2 of 3 (scenario 'long1', controller 'pd') was cancelled by the executor before it ran"), msg
     assert "shut down before the batch could submit it" in msg, msg

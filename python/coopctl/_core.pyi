@@ -54,7 +54,8 @@ class InternalError(CoopctlError): ...
 MAX_GRAVITY: float
 #: Gravity along world -z of a system built without one, m/s^2.
 GRAVITY: float
-#: ``simulate``'s defaults (and a scenario's): duration, plant_step, control_period,
+#: A run's defaults, read-only: a scenario's, and ``simulate``'s for every argument it
+#: has one for (``duration`` it requires): duration, plant_step, control_period,
 #: log_period (s), max_joint_speed (rad/s), settling_tolerance (m or rad), max_log_bytes.
 SIM_DEFAULTS: Mapping[str, float | int]
 

@@ -1081,11 +1081,13 @@ class Scenario:
                 raise ScenarioError(f"Scenario: {key}: {problem}")
         # The plant's start, as the reader checks it: an unreachable one is refused where
         # the scenario is made, not when its first run builds the plant.
-        try:
-            system = _spec_system(self.system_spec)
-        except (ValueError, TypeError) as exc:
-            raise ScenarioError(f"Scenario: system_spec: {exc}") from None
-        start = _start_problem(system, self.trajectory.start, self.initial_error)
+        built = _system_problem(self.system_spec)
+        if built is not None:
+            section, key, reason = built
+            # The spec's own field names (plate_mass, not the file's plate.mass).
+            where = key.replace("plate.", "plate_") if section == "system" else f"{section.removeprefix('system.')} {key}"
+            raise ScenarioError(f"Scenario: system_spec.{where}: {reason}")
+        start = _start_problem(_spec_system(self.system_spec), self.trajectory.start, self.initial_error)
         if start is not None:
             key, why = start
             raise ScenarioError(f"Scenario: {'trajectory.start' if key == 'start' else 'initial_error'}: {why}")
@@ -1407,23 +1409,9 @@ class _Reader:
 
     def check_system(self, spec: SystemSpec) -> None:
         """Builds the system once so that the file, section and key are in its errors."""
-        try:
-            spec.build()
-        except (ValueError, TypeError, coopctl.CoopctlError) as exc:
-            msg = str(exc)
-            head, sep, rest = msg.partition(": ")
-            key = _SYSTEM_KEYS.get(head)
-            if key is not None and sep:
-                self.fail("system", key, rest)
-            # The arm's own tables: "<arm>: <field> of link <i>: <reason>" (i from 1).
-            link = re.match(r"^[^:]+: (\w+) of link (\d+): (.*)$", msg, flags=re.S)
-            if link is not None and "dh" in (spec.arm, spec.arm2):
-                field, i, reason = link.groups()
-                table = "links" if field in ("mass", "com", "inertia") else "dh"
-                suffix = "2" if msg.startswith("dh2:") else ""
-                self.fail(f"system.{table}{suffix} #{i}", field, reason)
-            # A pose the arms cannot take is a fact of the reference pose (or the preset's).
-            self.fail("system", "reference_pose", f"the system cannot be built there: {msg}")
+        problem = _system_problem(spec)
+        if problem is not None:
+            self.fail(*problem)
 
     def multiple_of_step(self, sim: Mapping[str, Any], key: str, default: float, step: float, step_given: bool) -> None:
         """The core's rule (``SimConfig::schedule``), checked where the file is known."""
@@ -1712,30 +1700,64 @@ def _spec_system(spec: SystemSpec) -> coopctl.DualArm:
     return spec.build()
 
 
+def _hold_problem(system: coopctl.DualArm, pose: Any) -> str | None:
+    """Why a plant of ``system`` cannot start at rest at ``pose`` (the core's reason:
+    out of reach, an orientation a 5-DOF arm cannot take, joint limits, a singular
+    configuration, a non-finite pose), or None if it can."""
+    try:
+        coopctl.Plant(system, pose)
+    except (coopctl.CoopctlError, ValueError) as exc:
+        return str(exc)
+    return None
+
+
 def _start_problem(system: coopctl.DualArm, start: Pose, error: Pose | None) -> tuple[str, str] | None:
     """Why the plant's start pose (the path start plus the initial error) is not one the
     arms of ``system`` can hold, as (``"start"`` or ``"error"``: the key to blame, the
-    reason), or None if they can: the reader's rule and the ``Scenario``'s, one home."""
-    pose = np.asarray(start, dtype=float) + (np.asarray(error, dtype=float) if error is not None else 0.0)
+    reason), or None if they can: the reader's rule and the ``Scenario``'s, one home. The
+    path's own start is checked first (the path starts there, whatever the error), then
+    the plant's; both as the plant itself is built."""
+    alone = _hold_problem(system, np.asarray(start, dtype=float))
+    if alone is not None:
+        return "start", f"the plate pose is not one the arms can hold: {alone}"
+    if error is None or not any(error):
+        return None
+    with np.errstate(over="ignore"):  # an infinite sum is the core's to name
+        pose = np.asarray(start, dtype=float) + np.asarray(error, dtype=float)
+    problem = _hold_problem(system, pose)
+    if problem is None:
+        return None
+    free = system.free_coordinates
+    moved = [n for n, e in zip(("x", "y", "z", "roll", "pitch", "yaw"), error) if e != 0.0 and n not in free]
+    why = (
+        f"it moves {', '.join(moved)}, which this system's closed chain does not leave free "
+        f"(free coordinates: {', '.join(free)}); "
+        if moved
+        else ""
+    )
+    return "error", f"the plant's start pose {[round(float(x), 6) for x in pose]} (start + error) cannot be held: {why}{problem}"
+
+
+def _system_problem(spec: SystemSpec) -> tuple[str, str, str] | None:
+    """Why the core refuses to build the system of ``spec``, as (section, key, reason) in
+    the reader's terms, or None: the ``[system]`` reader's rule and the ``Scenario``'s."""
     try:
-        system.joints(pose)
-    except coopctl.CoopctlError as exc:
-        if error is None or not any(error):
-            return "start", f"the plate pose is not one the arms can hold: {exc}"
-        try:
-            system.joints(np.asarray(start, dtype=float))
-        except coopctl.CoopctlError as alone:
-            # The path's own start is out: the error is not what to change.
-            return "start", f"the plate pose is not one the arms can hold: {alone}"
-        free = system.free_coordinates
-        moved = [n for n, e in zip(("x", "y", "z", "roll", "pitch", "yaw"), error) if e != 0.0 and n not in free]
-        why = (
-            f"it moves {', '.join(moved)}, which this system's closed chain does not leave free "
-            f"(free coordinates: {', '.join(free)}); "
-            if moved
-            else ""
-        )
-        return "error", f"the plant's start pose {[round(float(x), 6) for x in pose]} (start + error) cannot be held: {why}{exc}"
+        _spec_system(spec)
+    except (ValueError, TypeError, coopctl.CoopctlError) as exc:
+        msg = str(exc)
+        head, sep, rest = msg.partition(": ")
+        key = _SYSTEM_KEYS.get(head)
+        if key is not None and sep:
+            return "system", key, rest
+        # The arm's own tables: "<arm>: <field> of link <i>: <reason>" (i from 1).
+        link = re.match(r"^[^:]+: (\w+) of link (\d+): (.*)$", msg, flags=re.S)
+        if link is not None and "dh" in (spec.arm, spec.arm2):
+            field, i, reason = link.groups()
+            table = "links" if field in ("mass", "com", "inertia") else "dh"
+            suffix = "2" if msg.startswith("dh2:") else ""
+            return f"system.{table}{suffix} #{i}", field, reason
+        # A pose the arms cannot take is a fact of the reference pose (or the preset's).
+        return "system", "reference_pose", f"the system cannot be built there: {msg}"
     return None
 
 
@@ -1759,7 +1781,7 @@ def build_system(scenario: Scenario) -> coopctl.DualArm:
         raise ScenarioError(f"scenario {scenario.name!r}: unknown system {scenario.system!r}")
     try:
         system = _spec_system(scenario.system_spec)
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError, coopctl.CoopctlError) as exc:
         raise ScenarioError(f"scenario {scenario.name!r}: [system]: {exc}") from None
     return system if scenario.gravity == system.gravity else system.with_gravity(scenario.gravity)
 
@@ -2352,7 +2374,14 @@ def run_batch(
                     raise
                 progressed(k + 1)
         else:
-            def cancelled(k: int, why: str) -> CancelledError:
+            def cancelled(submit_error: RuntimeError | None = None) -> CancelledError:
+                # The first run that did not run: futures finish (and are cancelled) in
+                # any order, and one submitted before a failed submit may be cancelled too.
+                gone = [i for i, f in enumerate(futures) if f.cancelled()]
+                if gone:
+                    k, why = gone[0], "an executor shut down with cancel_futures=True cancels what it has not started"
+                else:
+                    k, why = len(futures), f"the executor was shut down before the batch could submit it: {submit_error}"
                 s, c = jobs[k]
                 return CancelledError(
                     f"run_batch: run {k + 1} of {len(jobs)} (scenario {s.name!r}, controller {c.name!r}) was cancelled by the executor before it ran ({why})"
@@ -2366,12 +2395,12 @@ def run_batch(
                 except RuntimeError as exc:
                     if "shutdown" not in str(exc):
                         raise
-                    raise cancelled(len(futures), f"the executor was shut down before the batch could submit it: {exc}") from None
+                    raise cancelled(exc) from None
             index = {f: k for k, f in enumerate(futures)}
             for done, f in enumerate(_as_finished(futures), start=1):
                 k = index[f]
                 if f.cancelled():
-                    raise cancelled(k, "an executor shut down with cancel_futures=True cancels what it has not started")
+                    raise cancelled()
                 runs[k] = f.result()
                 progressed(done)
     except BaseException as exc:
