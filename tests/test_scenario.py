@@ -104,7 +104,9 @@ def test_missing_file_and_directory_are_scenario_errors(tmp_path: Path) -> None:
 
 
 def test_a_kind_this_build_lacks_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(scn, "available_controllers", lambda: ["pd"])
+    import coopctl.scenario.run
+
+    monkeypatch.setattr(coopctl.scenario.run, "available_controllers", lambda: ["pd"])
     with pytest.raises(scn.ScenarioError, match="'adaptive_robust' is not available in this build"):
         scn.run_batch([dataclasses.replace(scn.Scenario.paper(), controllers=scn.Scenario.paper().controllers[1:])])
     assert "pd" in scn.available_controllers()

@@ -35,7 +35,7 @@ from coopctl._core import (
     simulate,
 )
 
-# After the core: scenario.py refers to the names above at call time.
+# After the core: the scenario package refers to the names above at call time.
 from coopctl.scenario import Scenario, ScenarioError, run_batch, run_scenario
 
 __all__ = [
