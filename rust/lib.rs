@@ -27,6 +27,7 @@ pub mod linalg;
 pub mod model;
 pub mod object_model;
 pub mod pair;
+pub mod path_check;
 pub mod payload;
 pub mod plant;
 pub mod sim;
@@ -34,6 +35,7 @@ pub mod spatial;
 pub mod system;
 pub mod trajectory;
 pub mod trig;
+pub mod uncertainty;
 
 pub use error::{Error, Result};
 
