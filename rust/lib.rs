@@ -18,6 +18,7 @@ pub mod codec;
 pub mod constrained_dynamics;
 pub mod control;
 pub mod disturbance;
+pub mod distribution;
 pub mod dynamics;
 pub mod error;
 pub mod ik;
