@@ -11,6 +11,7 @@ use crate::error::Error;
 
 mod arm;
 mod control;
+mod disturbance;
 mod dual;
 mod dynamics;
 mod ik;
@@ -18,6 +19,7 @@ mod payload;
 mod pickle;
 mod pylaw;
 mod sim;
+mod trajectory;
 
 pub use arm::PyArm;
 
@@ -592,6 +594,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     dual::register(m)?;
     control::register(m)?;
     sim::register(m)?;
+    trajectory::register(m)?;
+    disturbance::register(m)?;
     pylaw::register(m)?;
     pickle::register(m)?;
     Ok(())
@@ -635,7 +639,7 @@ macro_rules! typed_arg {
 
 typed_arg!(SystemArg, dual::PyDualArm, "system", "a coopctl.DualArm");
 typed_arg!(PlantArg, dual::PyPlant, "plant", "a coopctl.Plant");
-typed_arg!(TrajectoryArg, sim::PyTrajectory, "trajectory", "a coopctl.Trajectory");
+typed_arg!(TrajectoryArg, trajectory::PyTrajectory, "trajectory", "a coopctl.Trajectory");
 typed_arg!(PayloadArg, payload::PyPayload, "payload", "a coopctl.Payload");
 typed_arg!(MeasurementArg, pylaw::PyMeasurement, "measurement", "a coopctl.Measurement");
 typed_arg!(ReferenceArg, pylaw::PyReference, "reference", "a coopctl.Reference");
@@ -665,7 +669,7 @@ impl<'py> std::ops::Deref for PlantArg<'py> {
 }
 
 impl<'py> std::ops::Deref for TrajectoryArg<'py> {
-    type Target = Bound<'py, sim::PyTrajectory>;
+    type Target = Bound<'py, trajectory::PyTrajectory>;
     fn deref(&self) -> &Self::Target {
         &self.0
     }
