@@ -869,6 +869,43 @@ mod tests {
         assert!(law.object_space().unwrap().set_internal_force(InternalForce::Squeeze { target: f64::NAN }).is_err());
     }
 
+    /// Every law of the registry, and the discrete adaptive-robust one, is built on
+    /// [`ObjectSpace`] and exposes it: squeeze regulation set through `object_space()`
+    /// gives the target squeeze in the plant (an independent evaluation of the constrained
+    /// dynamics) where the same law's minimum-norm torques do not, and survives `reset`.
+    #[test]
+    fn every_object_space_law_regulates_the_squeeze() {
+        use crate::closed_chain::PAPER_INITIAL_POSE;
+        use crate::plant::{self, Plant};
+        let model = DualArmModel::paper().unwrap();
+        let mut plant = Plant::new(model.clone(), &PAPER_INITIAL_POSE, &[0.02, 0.0, -0.01, 0.1, 0.05, 0.0], None).unwrap();
+        let (x0, xd) = plant.object_state().unwrap();
+        let q = plant.state.q.clone();
+        let qd = plant.state.qd.clone();
+        let meas = Measurement { t: 0.0, x0: &x0, x0_dot: &xd, q: [&q.as_slice()[..5], &q.as_slice()[5..]], qd: [&qd.as_slice()[..5], &qd.as_slice()[5..]] };
+        let xi_d: Vec<f64> = model.free.free.iter().map(|&i| PAPER_INITIAL_POSE[i] + 0.003).collect();
+        let zero = vec![0.0; xi_d.len()];
+        let reference = Reference { xi: &xi_d, xi_dot: &zero, xi_ddot: &zero };
+        let mut laws: Vec<Box<dyn Controller>> = ControllerKind::ALL.iter().map(|k| k.build(model.clone()).unwrap()).collect();
+        laws.push(Box::new(DiscreteAdaptiveRobust::new(model.clone(), DiscreteAdaptiveRobustGains::default_for(&model)).unwrap()));
+        for law in laws.iter_mut() {
+            let name = law.name();
+            let mut tau = vec![0.0; 10];
+            law.compute(&meas, &reference, 1e-3, &mut tau).unwrap();
+            let f = plant.grasp_wrenches_under(&tau).unwrap();
+            let (s_free, _) = plant::internal_wrench(&plant.data, &f);
+            assert!((s_free - 4.0).abs() > 0.5, "{name}: the minimum-norm squeeze is already the target ({s_free})");
+            law.object_space().unwrap_or_else(|| panic!("{name} hides its object space")).set_internal_force(InternalForce::Squeeze { target: 4.0 }).unwrap();
+            for round in 0..2 {
+                law.compute(&meas, &reference, 1e-3, &mut tau).unwrap();
+                let f = plant.grasp_wrenches_under(&tau).unwrap();
+                let (s, _) = plant::internal_wrench(&plant.data, &f);
+                assert!((s - 4.0).abs() < 1e-8, "{name}, round {round}: squeeze {s} N, target 4 N");
+                law.reset().unwrap();
+            }
+        }
+    }
+
     #[test]
     fn scalar_checks_name_the_gain() {
         assert!(check_scalar("eta", 0.0, false).is_ok());
