@@ -510,6 +510,127 @@ mod tests {
         testing::wrong_reference_is_an_error(&mut law);
     }
 
+    /// One sample against the law written out from its equations (50, 53, 54, 57 and
+    /// the module docs), evaluated here from an independent object model: `sigma`,
+    /// `S = [1, ||e||, ||e||^2]`, `eta_hat`, the gain, the weights, `tau_bar` (and that
+    /// the joint torques produce it, `B tau = tau_bar`), every diagnostic, and the update
+    /// of `[theta_hat; eps]` in closed form (Euler for the held growth, the exact
+    /// solution of the leak's linear ODE, the cap, the floor on `eps`). Over every
+    /// option: scalar and inertia weighting, gravity feed-forward, each modification.
+    #[test]
+    fn one_sample_equals_the_law_written_out() {
+        use crate::object_model::{object_model, ObjectModelData};
+        let model = DualArmModel::paper().unwrap();
+        let mut q = model.reference_joints[0].clone();
+        q.extend_from_slice(&model.reference_joints[1]);
+        let qd = [0.0; 10];
+        let x0 = model.reference_pose;
+        let x0_dot = nalgebra::Vector6::new(0.01, 0.0, -0.02, 0.05, 0.01, 0.0);
+        let (xi_d, xi_d_dot, xi_d_ddot) = ([0.121, 0.199, 0.16, 0.01], [0.01, -0.02, 0.03, 0.0], [0.1, 0.0, -0.1, 0.2]);
+        let free = &model.free.free;
+        let xi: Vec<f64> = free.iter().map(|&i| x0[i]).collect();
+        let xi_dot: Vec<f64> = free.iter().map(|&i| x0_dot[i]).collect();
+        let mut data = ObjectModelData::new(&model);
+        object_model(&model, &mut data, &xi, &xi_dot).unwrap();
+        let k = 4;
+        let base = AdaptiveRobustGains {
+            a: vec![10.0, 8.0, 12.0, 9.0],
+            kd: vec![5000.0, 4000.0, 1.5, 300.0],
+            gamma: [200.0, 150.0, 1000.0],
+            theta0: [0.5, 20.0, 300.0],
+            eps0: 0.1,
+            k_eps: 2.0,
+            eps_min: 0.0,
+            modification: BoundModification::None,
+            weighting: RobustWeighting::Scalar,
+            gravity: GravityCompensation::None,
+        };
+        let mut cases = Vec::new();
+        for weighting in [RobustWeighting::Scalar, RobustWeighting::Inertia] {
+            for gravity in [GravityCompensation::None, GravityCompensation::Model] {
+                cases.push(AdaptiveRobustGains { weighting, gravity, ..base.clone() });
+            }
+        }
+        // eps0 e^(-k_eps dt) falls below the floor: the floor is taken.
+        cases.push(AdaptiveRobustGains { eps_min: 0.09999, ..base.clone() });
+        // k_eps = 0: eps stays, V_eps is reported as 0.
+        cases.push(AdaptiveRobustGains { k_eps: 0.0, ..base.clone() });
+        // A leak with leak dt = 2, where explicit Euler would flip theta_hat's sign.
+        cases.push(AdaptiveRobustGains { modification: BoundModification::SigmaModification { rate: 200.0 }, ..base.clone() });
+        // The first entry capped (it starts at its cap and grows), the others free.
+        cases.push(AdaptiveRobustGains { modification: BoundModification::Projection { theta_max: [0.5, 1e6, 1e6] }, ..base.clone() });
+        for g in cases {
+            for dt in [1e-3, 1e-2] {
+                let mut law = AdaptiveRobust::new(model.clone(), g.clone()).unwrap();
+                let meas = Measurement { t: 0.0, x0: &x0, x0_dot: &x0_dot, q: [&q[..5], &q[5..]], qd: [&qd[..5], &qd[5..]] };
+                let r = Reference { xi: &xi_d, xi_dot: &xi_d_dot, xi_ddot: &xi_d_ddot };
+                let mut tau = [0.0; 10];
+                law.compute(&meas, &r, dt, &mut tau).unwrap();
+                let e: Vec<f64> = (0..k).map(|j| xi[j] - xi_d[j]).collect();
+                let ed: Vec<f64> = (0..k).map(|j| xi_dot[j] - xi_d_dot[j]).collect();
+                let sigma: Vec<f64> = (0..k).map(|j| ed[j] + g.a[j] * e[j]).collect();
+                let sn = sigma.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let en = e.iter().chain(&ed).map(|v| v * v).sum::<f64>().sqrt();
+                let sv = [1.0, en, en * en];
+                let th = g.theta0;
+                let eta = th[0] + en * th[1] + en * en * th[2];
+                let eps = g.eps0;
+                let gain = eta * eta / (eps + eta * sn);
+                let trace: f64 = (0..k).map(|j| data.m_bar[(j, j)]).sum();
+                let w: Vec<f64> = match g.weighting {
+                    RobustWeighting::Scalar => vec![1.0; k],
+                    RobustWeighting::Inertia => (0..k).map(|j| k as f64 * data.m_bar[(j, j)] / trace).collect(),
+                };
+                let what = format!("{:?} {:?} {:?} eps_min {} k_eps {} dt {dt}", g.weighting, g.gravity, g.modification, g.eps_min, g.k_eps);
+                let close = |a: f64, b: f64, scale: f64, name: &str| {
+                    assert!((a - b).abs() <= 1e-10 * scale.abs().max(b.abs()), "{what}: {name} {a} vs {b}");
+                };
+                let gbar_on = g.gravity == GravityCompensation::Model;
+                let tb = law.tau_bar().to_vec();
+                for j in 0..k {
+                    let grav = if gbar_on { data.g_bar[j] } else { 0.0 };
+                    let u0 = -w[j] * gain * sigma[j];
+                    close(tb[j], -g.kd[j] * sigma[j] + grav + u0, 1.0, "tau_bar");
+                }
+                let b_tau = &data.b * nalgebra::DVector::from_column_slice(&tau);
+                for j in 0..k {
+                    close(b_tau[j], tb[j], 1.0, "B tau");
+                }
+                let d = law.diagnostics().to_vec();
+                let s = nalgebra::DVector::from_column_slice(&sigma);
+                let v_sigma = 0.5 * (s.transpose() * &data.m_bar * &s)[(0, 0)];
+                let limit = (0..k).map(|j| (2.0 * data.m_bar[(j, j)] / dt - g.kd[j]) / w[j]).fold(f64::INFINITY, f64::min);
+                for j in 0..k {
+                    close(d[j], sigma[j], 0.0, "sigma");
+                    close(d[k + 3 + j], -w[j] * gain * sigma[j], 0.0, "u0");
+                }
+                close(d[k], eta, 0.0, "eta_hat");
+                close(law.eta_hat, eta, 0.0, "eta_hat field");
+                close(d[k + 1], gain, 0.0, "gain");
+                close(law.robust_gain, gain, 0.0, "gain field");
+                close(d[k + 2], limit, 0.0, "g_limit");
+                close(d[2 * k + 3], eps, 0.0, "eps");
+                close(d[2 * k + 4], v_sigma, 0.0, "V_sigma");
+                close(d[2 * k + 5], if g.k_eps > 0.0 { eps / g.k_eps } else { 0.0 }, 0.0, "V_eps");
+                let est = law.estimates();
+                for i in 0..3 {
+                    let growth = g.gamma[i] * sv[i] * sn;
+                    let want = match g.modification {
+                        BoundModification::None => th[i] + dt * growth,
+                        BoundModification::SigmaModification { rate } => {
+                            let x = (-rate * dt).exp();
+                            th[i] * x + growth * (1.0 - x) / rate
+                        }
+                        BoundModification::Projection { theta_max } => (th[i] + dt * growth).min(theta_max[i]),
+                    };
+                    close(est[i], want, 0.0, "theta_hat");
+                    assert!(est[i] >= th[i] || matches!(g.modification, BoundModification::SigmaModification { .. }));
+                }
+                close(est[3], (eps * (-g.k_eps * dt).exp()).max(g.eps_min), 0.0, "eps next");
+            }
+        }
+    }
+
     #[test]
     fn compute_does_not_allocate() {
         let model = DualArmModel::paper().unwrap();
