@@ -518,6 +518,108 @@ mod tests {
         assert!(e.starts_with("kd") && e.contains("sampled limit"), "{e}");
     }
 
+    /// One sample against the law written out from the module docs, with an independent
+    /// object model: `sigma`, `S`, `eta_hat`, eq. (50)'s gain in acceleration units and
+    /// its cap `kappa/dt - k_D`, `tau_bar = -M_hat (lambda sigma + beta_hat)` (and that
+    /// the joint torques produce it, `B tau = tau_bar`), every diagnostic, and the update:
+    /// `theta_hat += dt gamma S ||sigma||` only below the cap, `eps e^(-k_eps dt)`,
+    /// `beta_hat += dt lambda^2/4 sigma` with the bias on. Below and at the cap, with no
+    /// bound (`eta_hat = 0`), without the bias, with `k_eps = 0`, from a nonzero bias.
+    #[test]
+    fn one_sample_equals_the_law_written_out() {
+        use crate::object_model::{object_model, ObjectModelData};
+        let model = DualArmModel::paper().unwrap();
+        let mut q = model.reference_joints[0].clone();
+        q.extend_from_slice(&model.reference_joints[1]);
+        let qd = [0.0; 10];
+        let x0 = model.reference_pose;
+        let x0_dot = nalgebra::Vector6::new(0.01, 0.0, -0.02, 0.05, 0.01, 0.0);
+        let (xi_d, xi_d_dot, xi_d_ddot) = ([0.121, 0.199, 0.16, 0.01], [0.01, -0.02, 0.03, 0.0], [0.1, 0.0, -0.1, 0.2]);
+        let free = &model.free.free;
+        let xi: Vec<f64> = free.iter().map(|&i| x0[i]).collect();
+        let xi_dot: Vec<f64> = free.iter().map(|&i| x0_dot[i]).collect();
+        let mut data = ObjectModelData::new(&model);
+        object_model(&model, &mut data, &xi, &xi_dot).unwrap();
+        let k = 4;
+        let base = DiscreteAdaptiveRobustGains {
+            a: vec![10.0, 8.0, 12.0, 9.0],
+            kd: 20.0,
+            gamma: [200.0, 150.0, 1000.0],
+            theta0: [2.0, 10.0, 50.0],
+            eps0: 0.05,
+            k_eps: 2.0,
+            kappa: 0.5,
+            bias: true,
+        };
+        let cases = vec![
+            (base.clone(), false),
+            (DiscreteAdaptiveRobustGains { theta0: [1e4, 0.0, 0.0], ..base.clone() }, true),
+            (DiscreteAdaptiveRobustGains { theta0: [0.0; 3], ..base.clone() }, false),
+            (DiscreteAdaptiveRobustGains { bias: false, ..base.clone() }, false),
+            (DiscreteAdaptiveRobustGains { k_eps: 0.0, kappa: 0.4, ..base.clone() }, false),
+        ];
+        let beta0 = [0.3, -0.2, 5.0, -1.0];
+        for (g, capped) in cases {
+            for dt in [1e-3, 1e-2] {
+                let mut law = DiscreteAdaptiveRobust::new(model.clone(), g.clone()).unwrap();
+                law.state[4..].copy_from_slice(&beta0);
+                let meas = Measurement { t: 0.0, x0: &x0, x0_dot: &x0_dot, q: [&q[..5], &q[5..]], qd: [&qd[..5], &qd[5..]] };
+                let r = Reference { xi: &xi_d, xi_dot: &xi_d_dot, xi_ddot: &xi_d_ddot };
+                let mut tau = [0.0; 10];
+                law.compute(&meas, &r, dt, &mut tau).unwrap();
+                let e: Vec<f64> = (0..k).map(|j| xi[j] - xi_d[j]).collect();
+                let ed: Vec<f64> = (0..k).map(|j| xi_dot[j] - xi_d_dot[j]).collect();
+                let sigma = nalgebra::DVector::from_iterator(k, (0..k).map(|j| ed[j] + g.a[j] * e[j]));
+                let sn = sigma.norm();
+                let en = e.iter().chain(&ed).map(|v| v * v).sum::<f64>().sqrt();
+                let sv = [1.0, en, en * en];
+                let th = g.theta0;
+                let eta = th[0] + en * th[1] + en * en * th[2];
+                let eps = g.eps0;
+                let limit = g.kappa / dt;
+                let raw = if eta == 0.0 { 0.0 } else { eta * eta / (eps + eta * sn) };
+                assert_eq!(raw >= limit - g.kd, capped, "the case is not where it was meant to be: raw {raw}, limit {limit}");
+                let gain = raw.min(limit - g.kd);
+                let lambda = g.kd + gain;
+                let beta = nalgebra::DVector::from_column_slice(&beta0);
+                let m_sigma = &data.m_bar * &sigma;
+                let want_tau_bar = -(&data.m_bar * (lambda * &sigma + &beta));
+                let what = format!("{g:?} dt {dt}");
+                let close = |a: f64, b: f64, scale: f64, name: &str| {
+                    assert!((a - b).abs() <= 1e-10 * scale.abs().max(b.abs()), "{what}: {name} {a} vs {b}");
+                };
+                let tb = law.tau_bar().to_vec();
+                let b_tau = &data.b * nalgebra::DVector::from_column_slice(&tau);
+                for j in 0..k {
+                    close(tb[j], want_tau_bar[j], 1.0, "tau_bar");
+                    close(b_tau[j], tb[j], 1.0, "B tau");
+                }
+                let d = law.diagnostics().to_vec();
+                for j in 0..k {
+                    close(d[j], sigma[j], 0.0, "sigma");
+                    close(d[k + 3 + j], -gain * m_sigma[j], 0.0, "u0");
+                }
+                close(d[k], eta, 0.0, "eta_hat");
+                close(d[k + 1], lambda, 0.0, "lambda");
+                close(d[k + 2], limit, 0.0, "limit");
+                close(law.gain_limit(dt), limit, 0.0, "gain_limit");
+                close(d[2 * k + 3], eps, 0.0, "eps");
+                close(d[2 * k + 4], 0.5 * sigma.dot(&m_sigma), 0.0, "V_sigma");
+                close(d[2 * k + 5], if g.k_eps > 0.0 { eps / g.k_eps } else { 0.0 }, 0.0, "V_eps");
+                let est = law.estimates();
+                for i in 0..3 {
+                    let want = if capped { th[i] } else { th[i] + dt * g.gamma[i] * sv[i] * sn };
+                    close(est[i], want, 0.0, "theta_hat");
+                }
+                close(est[3], eps * (-g.k_eps * dt).exp(), 0.0, "eps next");
+                for j in 0..k {
+                    let want = if g.bias { beta0[j] + dt * 0.25 * lambda * lambda * sigma[j] } else { beta0[j] };
+                    close(est[4 + j], want, 0.0, "beta_hat");
+                }
+            }
+        }
+    }
+
     #[test]
     fn compute_does_not_allocate() {
         let model = DualArmModel::paper().unwrap();
