@@ -278,6 +278,24 @@ mod tests {
         }
     }
 
+    /// `from_model` is what its docs say: `A = a_rate`, `K_D = kd_rate M_ii` with `M_ii`
+    /// the diagonal of `M_bar` at the reference pose (evaluated here), `Gamma = gamma I`
+    /// over all `10 n1 + 10 n2 + 10` parameters; `default_for` is (10, 20, 2).
+    #[test]
+    fn gains_follow_their_documented_numbers() {
+        let model = testing::uncertain_model();
+        let mut data = ObjectModelData::new(&model);
+        let xi: Vec<f64> = model.free.free.iter().map(|&i| model.reference_pose[i]).collect();
+        object_model(&model, &mut data, &xi, &[0.0; 4]).unwrap();
+        let g = AdaptiveGains::from_model(&model, 7.0, 13.0, 0.5).unwrap();
+        for j in 0..4 {
+            assert!((g.kd[j] / data.m_bar[(j, j)] - 13.0).abs() < 1e-12, "kd[{j}] = {} for M_jj = {}", g.kd[j], data.m_bar[(j, j)]);
+        }
+        assert_eq!(g.a, vec![7.0; 4]);
+        assert_eq!(g.gamma, vec![0.5; 10 * 5 + 10 * 5 + 10]);
+        assert_eq!(AdaptiveGains::default_for(&model).unwrap(), AdaptiveGains::from_model(&model, 10.0, 20.0, 2.0).unwrap());
+    }
+
     #[test]
     fn estimates_start_at_the_model_parameters() {
         let belief = testing::uncertain_model();
