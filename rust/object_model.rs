@@ -1846,6 +1846,55 @@ mod tests {
     /// weights (`linalg`'s Cholesky factorisation and substitutions on `DMatrix`), in the
     /// torques and in the factor it leaves for the squeeze regulation; and the torques
     /// produce `tau_bar` (`B tau = tau_bar`).
+    /// Weighted distribution is eq. (36)'s least weighted norm solution, checked by its
+    /// defining conditions and not by the code path: the torques produce `tau_bar`
+    /// (`B tau = tau_bar`), and `W tau` has no part in the null space of `B` (from
+    /// [`squeeze_directions`], an eigen-decomposition), which makes `tau^T W tau` least
+    /// among all torques producing `tau_bar`; and they equal `W^-1/2 (B W^-1/2)^+ tau_bar`
+    /// by nalgebra's SVD. Weights far from one, so a weight used as its reciprocal shows.
+    /// Weights that are not positive, or of the wrong length, are refused.
+    #[test]
+    fn weighted_distribution_is_the_least_weighted_norm_solution() {
+        for model in [DualArmModel::paper().unwrap(), puma_pair(), mixed_pair()] {
+            let nq = model.joint_count();
+            let mut data = ObjectModelData::new(&model);
+            let w: Vec<f64> = (0..nq).map(|c| [0.2, 3.0, 1.0, 7.5, 0.5][c % 5] * (1.0 + 0.1 * c as f64)).collect();
+            for (xi, _, zeta, _) in states_of(&model) {
+                object_kinematics(&model, &mut data, &xi).unwrap();
+                let tau_bar: Vec<f64> = zeta.iter().enumerate().map(|(j, z)| 10.0 * z + 0.3 * j as f64 - 0.5).collect();
+                let mut tau = vec![0.0; nq];
+                distribute(&mut data, &tau_bar, Some(&w), &mut tau).unwrap();
+                let produced = &data.b * DVector::from_column_slice(&tau);
+                assert!(misfit(produced.as_slice(), &tau_bar) < 1e-11, "{}: B tau != tau_bar", model.arms[0].name);
+                let null = squeeze_directions(&data);
+                assert_eq!(null.ncols(), nq - xi.len());
+                let wt = DVector::from_iterator(nq, (0..nq).map(|c| w[c] * tau[c]));
+                let along = null.transpose() * &wt;
+                assert!(along.amax() < 1e-10 * wt.amax(), "{}: W tau has a null-space part {}", model.arms[0].name, along.amax());
+                let s = DVector::from_iterator(nq, w.iter().map(|v| v.sqrt()));
+                let bw = DMatrix::from_fn(xi.len(), nq, |r, c| data.b[(r, c)] / s[c]);
+                let y = bw.pseudo_inverse(1e-12).unwrap() * DVector::from_column_slice(&tau_bar);
+                let want: Vec<f64> = (0..nq).map(|c| y[c] / s[c]).collect();
+                assert!(misfit(&tau, &want) < 1e-9, "{}: against the SVD", model.arms[0].name);
+                // Unweighted: the same conditions with W = I.
+                distribute(&mut data, &tau_bar, None, &mut tau).unwrap();
+                let along = null.transpose() * DVector::from_column_slice(&tau);
+                assert!(along.amax() < 1e-10 * tau.iter().fold(0.0_f64, |m, v| m.max(v.abs())));
+                let produced = &data.b * DVector::from_column_slice(&tau);
+                assert!(misfit(produced.as_slice(), &tau_bar) < 1e-11);
+            }
+            let tb = vec![1.0; data.b.nrows()];
+            let mut out = vec![0.0; nq];
+            let mut bad = w.clone();
+            bad[nq - 1] = 0.0;
+            assert!(distribute(&mut data, &tb, Some(&bad), &mut out).unwrap_err().to_string().contains("weights"));
+            bad[nq - 1] = -1.0;
+            assert!(distribute(&mut data, &tb, Some(&bad), &mut out).is_err());
+            assert!(distribute(&mut data, &tb, Some(&w[..nq - 1]), &mut out).is_err());
+            assert!(distribute(&mut data, &tb, None, &mut out[..nq - 1]).is_err());
+        }
+    }
+
     #[test]
     fn fixed_size_distribution_equals_the_weighted_path() {
         for model in [DualArmModel::paper().unwrap(), puma_pair(), mixed_pair()] {
