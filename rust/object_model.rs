@@ -1842,10 +1842,6 @@ mod tests {
         }
     }
 
-    /// The unweighted distribution in fixed size equals the weighted path with unit
-    /// weights (`linalg`'s Cholesky factorisation and substitutions on `DMatrix`), in the
-    /// torques and in the factor it leaves for the squeeze regulation; and the torques
-    /// produce `tau_bar` (`B tau = tau_bar`).
     /// Weighted distribution is eq. (36)'s least weighted norm solution, checked by its
     /// defining conditions and not by the code path: the torques produce `tau_bar`
     /// (`B tau = tau_bar`), and `W tau` has no part in the null space of `B` (from
@@ -1895,6 +1891,10 @@ mod tests {
         }
     }
 
+    /// The unweighted distribution in fixed size equals the weighted path with unit
+    /// weights (`linalg`'s Cholesky factorisation and substitutions on `DMatrix`), in the
+    /// torques and in the factor it leaves for the squeeze regulation; and the torques
+    /// produce `tau_bar` (`B tau = tau_bar`).
     #[test]
     fn fixed_size_distribution_equals_the_weighted_path() {
         for model in [DualArmModel::paper().unwrap(), puma_pair(), mixed_pair()] {
