@@ -501,4 +501,53 @@ mod tests {
         let e = singular_constraints(&model, &data);
         assert!(matches!(e, Error::Singular { .. }) && !e.to_string().contains("NaN"), "{e}");
     }
+
+    /// A plate whose centre of mass is off the object origin (the paper's is on it, so
+    /// the first moment `h` of `plate_wrench` is zero there and its terms go untested):
+    /// with the plate turning (`w x (w x h)`) under gravity (`h x g`), the grasp wrenches
+    /// must still satisfy each arm's own inverse dynamics, `RNEA(q, qd, qdd) = tau + J^T F`
+    /// (robot 1's without the plate), and the plate's independent inverse dynamics in
+    /// `x0` coordinates (`payload::inverse_dynamics`): the net wrench of `-F1`, `-F2`.
+    #[test]
+    fn grasp_wrenches_hold_for_a_plate_with_its_centre_of_mass_off_the_origin() {
+        use crate::kinematics::ArmData;
+        use crate::payload::{inverse_dynamics, Payload};
+        use crate::plant::Plant;
+        use crate::spatial::{rpy_rate_matrix, Mat3};
+        let mut model = DualArmModel::paper().unwrap();
+        model.payload = Payload::new(0.4, Vec3::new(0.03, -0.02, 0.015), Mat3::from_diagonal(&Vec3::new(1.1e-3, 1.6e-3, 2.2e-3))).unwrap();
+        let v0 = [0.05, 0.0, -0.04, 0.8, -0.6, 0.0];
+        let p = Plant::new(model, &PAPER_INITIAL_POSE, &v0, None).unwrap();
+        let (model, q, qd) = (&p.model, p.state.q.as_slice(), p.state.qd.as_slice());
+        let tau: Vec<f64> = (0..q.len()).map(|i| 0.4 * ((i as f64) * 1.3).cos() - 0.1).collect();
+        let mut data = PlantData::new(model);
+        evaluate(model, &mut data, q, qd, &tau).unwrap();
+        let f = grasp_wrenches(model, &data);
+        // The plate turns, and its first moment about the origin is not small.
+        let h = plate_world_inertia(model, &data.object).h;
+        assert!(data.object_twist.ang.norm() > 0.5 && h.norm() > 0.01);
+        let n1 = model.arms[0].dof();
+        for i in 0..2 {
+            let arm = &model.arms[i];
+            let (off, ni) = (if i == 0 { 0 } else { n1 }, arm.dof());
+            let mut ad = ArmData::new(arm);
+            dynamics::rnea(arm, &mut ad, &q[off..off + ni], &qd[off..off + ni], &data.qdd.as_slice()[off..off + ni]);
+            let jtf = data.arm[i].jacobian.transpose() * f[i].to_vector();
+            for r in 0..ni {
+                let res = ad.tau[r] - tau[off + r] - jtf[r];
+                assert!(res.abs() < 1e-9, "arm {} joint {}: residual {res:.3e}", i + 1, r + 1);
+            }
+        }
+        let (x0, xd) = object_coordinates(&data).unwrap();
+        let xdd = object_acceleration(&data).unwrap();
+        let id = inverse_dynamics(&model.payload, &x0, &xd, &xdd);
+        let mut w = Force::ZERO;
+        for (fi, tool) in f.iter().zip(&data.tool) {
+            let d = tool.pos - data.object.pos;
+            w = w - Force::new(fi.lin, fi.ang + d.cross(&fi.lin));
+        }
+        let en = rpy_rate_matrix(&Vec3::new(x0[3], x0[4], x0[5])).transpose() * w.ang;
+        let gen = Vector6::new(w.lin.x, w.lin.y, w.lin.z, en.x, en.y, en.z);
+        assert!((gen - id).norm() < 1e-9 * (1.0 + id.norm()), "plate residual {:.3e} of {:.3e}", (gen - id).norm(), id.norm());
+    }
 }
