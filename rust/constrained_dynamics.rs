@@ -550,4 +550,41 @@ mod tests {
         let gen = Vector6::new(w.lin.x, w.lin.y, w.lin.z, en.x, en.y, en.z);
         assert!((gen - id).norm() < 1e-9 * (1.0 + id.norm()), "plate residual {:.3e} of {:.3e}", (gen - id).norm(), id.norm());
     }
+
+    /// A closed form for the squeeze: at rest without gravity, torques `tau_i = J_i^T W_i`
+    /// with `W_1 = s e`, `W_2 = -s e` (each tool pushing on the plate along the grasp line
+    /// `e` from tool 1 to tool 2, a couple-free pair of opposite forces on one line) hold
+    /// the plate in equilibrium: the unique solution is `qdd = 0` with the payload's
+    /// wrenches on the tools `F_i = -W_i`, all of it internal, and a squeeze of exactly
+    /// `s`, positive as the arms press the plate together.
+    #[test]
+    fn opposite_pushes_along_the_grasp_line_are_a_pure_squeeze_of_their_size() {
+        let model = DualArmModel::paper().unwrap().with_gravity(0.0).unwrap();
+        let q = model.joints(&nalgebra::Vector6::from(PAPER_INITIAL_POSE), None).unwrap().concat();
+        let qd = vec![0.0; q.len()];
+        let mut data = PlantData::new(&model);
+        kinematics_at(&model, &mut data, &q, &qd);
+        let line = data.tool[1].pos - data.tool[0].pos;
+        let e = line / line.norm();
+        for s in [3.0, -1.5] {
+            let w = [Force::new(e * s, Vec3::zeros()), Force::new(-e * s, Vec3::zeros())];
+            let mut tau = Vec::new();
+            for i in 0..2 {
+                tau.extend((data.arm[i].jacobian.transpose() * w[i].to_vector()).iter());
+            }
+            evaluate(&model, &mut data, &q, &qd, &tau).unwrap();
+            assert!(data.qdd.amax() < 1e-9, "the plate should stay at rest: qdd {:.3e}", data.qdd.amax());
+            let f = grasp_wrenches(&model, &data);
+            for i in 0..2 {
+                let err = (f[i].to_vector() + w[i].to_vector()).amax();
+                assert!(err < 1e-9 * s.abs(), "F{} is not -W{}: {err:.3e}", i + 1, i + 1);
+            }
+            let (squeeze, internal) = internal_wrench(&data, &f);
+            assert!((squeeze - s).abs() < 1e-9 * s.abs(), "squeeze {squeeze} for pushes of {s}");
+            let whole = [f[0].to_vector(), f[1].to_vector()];
+            for (k, v) in internal.iter().enumerate() {
+                assert!((v - whole[k / 6][k % 6]).abs() < 1e-9 * s.abs(), "the pair is all internal: entry {k} {v}");
+            }
+        }
+    }
 }
