@@ -587,4 +587,22 @@ mod tests {
             }
         }
     }
+
+    /// Whether `Phi` is regular is a ratio of its singular values, free of scale (of the
+    /// units of its rows, say): `Phi` scaled by 1e-6 or 1e6 is blamed as `Phi` is, on the
+    /// masses where it is regular and on the configuration where a row is zero.
+    #[test]
+    fn the_blame_for_a_singular_s_does_not_depend_on_the_scale_of_phi() {
+        let model = DualArmModel::paper().unwrap();
+        let q = model.joints(&nalgebra::Vector6::from(PAPER_INITIAL_POSE), None).unwrap().concat();
+        let mut data = PlantData::new(&model);
+        prepare(&model, &mut data, &q, &vec![0.0; q.len()]).unwrap();
+        let phi = data.phi.clone();
+        for c in [1e-6, 1e6] {
+            data.phi = &phi * c;
+            assert!(matches!(singular_constraints(&model, &data), Error::Infeasible { .. }), "scale {c}");
+            data.phi.row_mut(2).fill(0.0);
+            assert!(matches!(singular_constraints(&model, &data), Error::Singular { .. }), "scale {c}");
+        }
+    }
 }
