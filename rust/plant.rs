@@ -1079,4 +1079,39 @@ mod tests {
         }
         assert_eq!(crate::alloc_counter::allocations(), before);
     }
+
+    /// The projection from configurations off the manifold (by 1e-6 to 0.1 rad a joint,
+    /// joint rates off the constraint too) ends on it, checked by fresh kinematics: grasp
+    /// error at round-off and `Phi qd = 0`; and the velocity correction is the least-norm
+    /// one, `Phi^T lambda` (in the row space of `Phi`, so orthogonal to the rates kept).
+    #[test]
+    fn the_projection_lands_on_the_manifold_with_the_least_norm_velocity_correction() {
+        let p = Plant::new(paper(9.81), &PAPER_INITIAL_POSE, &V0, None).unwrap();
+        let n = p.joint_count();
+        let mut data = PlantData::new(&p.model);
+        let mut scratch = DVector::zeros(n);
+        for scale in [1e-6, 1e-3, 3e-2, 0.1] {
+            let mut q = p.state.q.clone();
+            let mut qd = p.state.qd.clone();
+            for i in 0..n {
+                q[i] += scale * ((i as f64) * 0.9 + 0.3).sin();
+                qd[i] += 0.2 * ((i as f64) * 1.7).cos();
+            }
+            let qd_before = qd.clone();
+            project(&p.model, &mut data, &p.options, &mut q, &mut qd, &mut scratch).unwrap();
+            kinematics_at(&p.model, &mut data, q.as_slice(), qd.as_slice());
+            let e = grasp_error(&p.model, &data).norm();
+            assert!(e < 1e-12, "off by {scale}: grasp error {e:.3e} after the projection");
+            let pq = (&data.phi * &qd).amax();
+            assert!(pq < 1e-12, "off by {scale}: |Phi qd| {pq:.3e} after the projection");
+            let removed = &qd_before - &qd;
+            assert!(removed.norm() > 1e-3, "the rates were off the constraint");
+            let phit = data.phi.transpose();
+            let lam = (&data.phi * &phit).cholesky().unwrap().solve(&(&data.phi * &removed));
+            let off_rows = (&removed - &phit * lam).amax();
+            assert!(off_rows < 1e-12, "off by {scale}: correction outside the row space of Phi by {off_rows:.3e}");
+            assert!(removed.dot(&qd).abs() < 1e-12 * qd_before.norm_squared(), "off by {scale}: correction not orthogonal to the kept rates");
+        }
+    }
+
 }
