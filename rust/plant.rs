@@ -1114,4 +1114,22 @@ mod tests {
         }
     }
 
+    /// Beyond a million turns a wound joint is a state gone wrong, not roundoff to accept:
+    /// at 1e14 rad an angle's own ulp (0.016 rad) is far above the largest floor the
+    /// projection allows (`projection_tolerance` times a million, 1e-7), so the projection
+    /// must fail to converge rather than accept the error it stagnates at.
+    #[test]
+    fn the_projection_refuses_a_joint_wound_beyond_a_million_turns() {
+        let p = Plant::new(paper(9.81), &PAPER_INITIAL_POSE, &V0, None).unwrap();
+        let n = p.joint_count();
+        let mut data = PlantData::new(&p.model);
+        let mut scratch = DVector::zeros(n);
+        for j in [0, 2, 6] {
+            let mut q = p.state.q.clone();
+            let mut qd = p.state.qd.clone();
+            q[j] += 2.0 * std::f64::consts::PI * 1.6e13;
+            let r = project(&p.model, &mut data, &p.options, &mut q, &mut qd, &mut scratch);
+            assert!(matches!(r, Err(Error::NoConvergence { .. })), "joint {j}: {r:?}");
+        }
+    }
 }
