@@ -527,12 +527,11 @@ mod tests {
         let h = plate_world_inertia(model, &data.object).h;
         assert!(data.object_twist.ang.norm() > 0.5 && h.norm() > 0.01);
         let n1 = model.arms[0].dof();
-        for i in 0..2 {
-            let arm = &model.arms[i];
+        for (i, (arm, fi)) in model.arms.iter().zip(&f).enumerate() {
             let (off, ni) = (if i == 0 { 0 } else { n1 }, arm.dof());
             let mut ad = ArmData::new(arm);
             dynamics::rnea(arm, &mut ad, &q[off..off + ni], &qd[off..off + ni], &data.qdd.as_slice()[off..off + ni]);
-            let jtf = data.arm[i].jacobian.transpose() * f[i].to_vector();
+            let jtf = data.arm[i].jacobian.transpose() * fi.to_vector();
             for r in 0..ni {
                 let res = ad.tau[r] - tau[off + r] - jtf[r];
                 assert!(res.abs() < 1e-9, "arm {} joint {}: residual {res:.3e}", i + 1, r + 1);
@@ -569,8 +568,8 @@ mod tests {
         for s in [3.0, -1.5] {
             let w = [Force::new(e * s, Vec3::zeros()), Force::new(-e * s, Vec3::zeros())];
             let mut tau = Vec::new();
-            for i in 0..2 {
-                tau.extend((data.arm[i].jacobian.transpose() * w[i].to_vector()).iter());
+            for (arm, wi) in data.arm.iter().zip(&w) {
+                tau.extend((arm.jacobian.transpose() * wi.to_vector()).iter());
             }
             evaluate(&model, &mut data, &q, &qd, &tau).unwrap();
             assert!(data.qdd.amax() < 1e-9, "the plate should stay at rest: qdd {:.3e}", data.qdd.amax());
