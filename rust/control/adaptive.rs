@@ -238,12 +238,7 @@ mod tests {
         let model = DualArmModel::paper().unwrap();
         let gains = AdaptiveGains::default_for(&model).unwrap();
         let mut law = Adaptive::new(model.clone(), gains.clone()).unwrap();
-        let mut q = model.reference_joints[0].clone();
-        q.extend_from_slice(&model.reference_joints[1]);
-        let qd = [0.0; 10];
-        let x0 = model.reference_pose;
-        let x0_dot = nalgebra::Vector6::new(0.01, 0.0, -0.02, 0.05, 0.01, 0.0);
-        let (xi_d, xi_d_dot, xi_d_ddot) = ([0.121, 0.199, 0.16, 0.01], [0.01, -0.02, 0.03, 0.0], [0.1, 0.0, -0.1, 0.2]);
+        let testing::SampleCase { q, qd, x0, x0_dot, xi_d, xi_d_dot, xi_d_ddot, xi, xi_dot } = testing::SampleCase::at_reference(&model);
         let dt = 1e-3;
         let p = law.rho_hat.len();
         for (trial, rho) in [system_parameters(&model), (0..p).map(|i| ((i * 37 % 11) as f64 - 5.0) * 0.3).collect::<Vec<f64>>()].into_iter().enumerate() {
@@ -253,9 +248,6 @@ mod tests {
             let mut tau = [0.0; 10];
             law.compute(&meas, &r, dt, &mut tau).unwrap();
             let mut data = ObjectModelData::new(&model);
-            let free = &model.free.free;
-            let xi: Vec<f64> = free.iter().map(|&i| x0[i]).collect();
-            let xi_dot: Vec<f64> = free.iter().map(|&i| x0_dot[i]).collect();
             object_model(&model, &mut data, &xi, &xi_dot).unwrap();
             let zeta: Vec<f64> = (0..4).map(|j| xi_d_dot[j] - gains.a[j] * (xi[j] - xi_d[j])).collect();
             let zeta_dot: Vec<f64> = (0..4).map(|j| xi_d_ddot[j] - gains.a[j] * (xi_dot[j] - xi_d_dot[j])).collect();

@@ -521,15 +521,7 @@ mod tests {
     fn one_sample_equals_the_law_written_out() {
         use crate::object_model::{object_model, ObjectModelData};
         let model = DualArmModel::paper().unwrap();
-        let mut q = model.reference_joints[0].clone();
-        q.extend_from_slice(&model.reference_joints[1]);
-        let qd = [0.0; 10];
-        let x0 = model.reference_pose;
-        let x0_dot = nalgebra::Vector6::new(0.01, 0.0, -0.02, 0.05, 0.01, 0.0);
-        let (xi_d, xi_d_dot, xi_d_ddot) = ([0.121, 0.199, 0.16, 0.01], [0.01, -0.02, 0.03, 0.0], [0.1, 0.0, -0.1, 0.2]);
-        let free = &model.free.free;
-        let xi: Vec<f64> = free.iter().map(|&i| x0[i]).collect();
-        let xi_dot: Vec<f64> = free.iter().map(|&i| x0_dot[i]).collect();
+        let testing::SampleCase { q, qd, x0, x0_dot, xi_d, xi_d_dot, xi_d_ddot, xi, xi_dot } = testing::SampleCase::at_reference(&model);
         let mut data = ObjectModelData::new(&model);
         object_model(&model, &mut data, &xi, &xi_dot).unwrap();
         let k = 4;

@@ -599,6 +599,44 @@ pub(crate) mod testing {
     use crate::payload::Payload;
     use crate::plant::Plant;
 
+    /// One control sample's inputs for the laws' written-out checks: the plant at the
+    /// model's reference joints, at rest in the joints but with the object moving
+    /// (`x0_dot`), and a desired state a little off it; `xi`, `xi_dot` are the measured
+    /// free coordinates.
+    pub struct SampleCase {
+        pub q: Vec<f64>,
+        pub qd: [f64; 10],
+        pub x0: nalgebra::Vector6<f64>,
+        pub x0_dot: nalgebra::Vector6<f64>,
+        pub xi_d: [f64; 4],
+        pub xi_d_dot: [f64; 4],
+        pub xi_d_ddot: [f64; 4],
+        pub xi: Vec<f64>,
+        pub xi_dot: Vec<f64>,
+    }
+
+    impl SampleCase {
+        /// The case at `model`'s reference pose (a pair of 5-joint arms, 4 free coordinates).
+        pub fn at_reference(model: &DualArmModel) -> SampleCase {
+            let mut q = model.reference_joints[0].clone();
+            q.extend_from_slice(&model.reference_joints[1]);
+            let x0 = model.reference_pose;
+            let x0_dot = nalgebra::Vector6::new(0.01, 0.0, -0.02, 0.05, 0.01, 0.0);
+            let free = &model.free.free;
+            SampleCase {
+                q,
+                qd: [0.0; 10],
+                x0,
+                x0_dot,
+                xi_d: [0.121, 0.199, 0.16, 0.01],
+                xi_d_dot: [0.01, -0.02, 0.03, 0.0],
+                xi_d_ddot: [0.1, 0.0, -0.1, 0.2],
+                xi: free.iter().map(|&i| x0[i]).collect(),
+                xi_dot: free.iter().map(|&i| x0_dot[i]).collect(),
+            }
+        }
+    }
+
     /// A quintic rest-to-rest path on the free coordinates, held at its end afterwards.
     pub struct Path {
         pub start: Vec<f64>,
