@@ -521,9 +521,9 @@ mod tests {
     fn one_sample_equals_the_law_written_out() {
         use crate::object_model::{object_model, ObjectModelData};
         let model = DualArmModel::paper().unwrap();
-        let testing::SampleCase { q, qd, x0, x0_dot, xi_d, xi_d_dot, xi_d_ddot, xi, xi_dot } = testing::SampleCase::at_reference(&model);
+        let case = testing::SampleCase::at_reference(&model);
         let mut data = ObjectModelData::new(&model);
-        object_model(&model, &mut data, &xi, &xi_dot).unwrap();
+        object_model(&model, &mut data, &case.xi, &case.xi_dot).unwrap();
         let k = 4;
         let base = AdaptiveRobustGains {
             a: vec![10.0, 8.0, 12.0, 9.0],
@@ -554,15 +554,12 @@ mod tests {
         for g in cases {
             for dt in [1e-3, 1e-2] {
                 let mut law = AdaptiveRobust::new(model.clone(), g.clone()).unwrap();
-                let meas = Measurement { t: 0.0, x0: &x0, x0_dot: &x0_dot, q: [&q[..5], &q[5..]], qd: [&qd[..5], &qd[5..]] };
-                let r = Reference { xi: &xi_d, xi_dot: &xi_d_dot, xi_ddot: &xi_d_ddot };
+                let (meas, r) = case.inputs();
                 let mut tau = [0.0; 10];
                 law.compute(&meas, &r, dt, &mut tau).unwrap();
-                let e: Vec<f64> = (0..k).map(|j| xi[j] - xi_d[j]).collect();
-                let ed: Vec<f64> = (0..k).map(|j| xi_dot[j] - xi_d_dot[j]).collect();
+                let (e, ed, en) = case.errors();
                 let sigma: Vec<f64> = (0..k).map(|j| ed[j] + g.a[j] * e[j]).collect();
                 let sn = sigma.iter().map(|v| v * v).sum::<f64>().sqrt();
-                let en = e.iter().chain(&ed).map(|v| v * v).sum::<f64>().sqrt();
                 let sv = [1.0, en, en * en];
                 let th = g.theta0;
                 let eta = th[0] + en * th[1] + en * en * th[2];

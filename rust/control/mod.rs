@@ -635,6 +635,24 @@ pub(crate) mod testing {
                 xi_dot: free.iter().map(|&i| x0_dot[i]).collect(),
             }
         }
+
+        /// The sample's measurement (exact) and reference.
+        pub fn inputs(&self) -> (Measurement<'_>, Reference<'_>) {
+            let (q, qd) = (&self.q, &self.qd);
+            (
+                Measurement { t: 0.0, x0: &self.x0, x0_dot: &self.x0_dot, q: [&q[..5], &q[5..]], qd: [&qd[..5], &qd[5..]] },
+                Reference { xi: &self.xi_d, xi_dot: &self.xi_d_dot, xi_ddot: &self.xi_d_ddot },
+            )
+        }
+
+        /// The tracking errors `e = xi - xi_d`, `e_dot` and the norm `||(e, e_dot)||` the
+        /// adaptive-robust laws' regressor `S = [1, ||e||, ||e||^2]` is built on.
+        pub fn errors(&self) -> (Vec<f64>, Vec<f64>, f64) {
+            let e: Vec<f64> = (0..4).map(|j| self.xi[j] - self.xi_d[j]).collect();
+            let ed: Vec<f64> = (0..4).map(|j| self.xi_dot[j] - self.xi_d_dot[j]).collect();
+            let en = e.iter().chain(&ed).map(|v| v * v).sum::<f64>().sqrt();
+            (e, ed, en)
+        }
     }
 
     /// A quintic rest-to-rest path on the free coordinates, held at its end afterwards.
